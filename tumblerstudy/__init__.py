@@ -1,0 +1,17 @@
+"""tumblerstudy: parameter studies of the blinking spherical tumbler.
+
+Model: Christov, Lueptow, Ottino & Sturman, "A study in three-dimensional chaotic
+dynamics: granular flow and transport in a bi-axial spherical tumbler",
+SIAM J. Appl. Dyn. Syst. 13 (2014).
+"""
+
+__version__ = "0.1.0"
+
+from .protocol import PhysicalLimitWarning, Protocol
+from .model import (DomainError, bulk_radius, in_layer, iterate, layer_entry_point, orbit,
+                    rotate, streamline_period)
+from . import analytic
+
+__all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
+           "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "analytic",
+           "__version__"]

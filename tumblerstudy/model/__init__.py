@@ -1,0 +1,9 @@
+"""Kinematics of the blinking spherical tumbler: exact map, streamline quantities."""
+
+from .api import (DOMAIN_TOL, DomainError, as_points, bulk_radius, in_layer, iterate,
+                  layer_depth, layer_entry_point, orbit, rotate, streamline_period,
+                  streamline_phase)
+
+__all__ = ["DOMAIN_TOL", "DomainError", "as_points", "bulk_radius", "in_layer", "iterate",
+           "layer_depth", "layer_entry_point", "orbit", "rotate", "streamline_period",
+           "streamline_phase"]
