@@ -1,10 +1,10 @@
 """Kinematics of the blinking spherical tumbler: exact map, streamline quantities."""
 
-from .jacobian import jacobian
+from .jacobian import jacobian, volume_factor
 from .api import (DOMAIN_TOL, DomainError, as_points, bulk_radius, in_layer, iterate,
                   layer_depth, layer_entry_point, orbit, rotate, streamline_period,
                   streamline_phase)
 
-__all__ = ["jacobian", "DOMAIN_TOL", "DomainError", "as_points", "bulk_radius", "in_layer", "iterate",
+__all__ = ["jacobian", "volume_factor", "DOMAIN_TOL", "DomainError", "as_points", "bulk_radius", "in_layer", "iterate",
            "layer_depth", "layer_entry_point", "orbit", "rotate", "streamline_period",
            "streamline_phase"]
