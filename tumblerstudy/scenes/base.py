@@ -1,0 +1,366 @@
+"""The output contract: what a study ``[outputs]`` key declares, and the registry.
+
+An *output* is one key of a study file's ``[outputs]`` table (``escape_rate``,
+``bowl_depth``, ``fixed_points`` ...).  It declares everything the study engine
+(:mod:`tumblerstudy.study`) needs to validate, plan, dispatch, store and document
+it; the engine knows nothing else about it.  Adding an output is one module in
+``tumblerstudy/scenes/`` (every submodule there is imported by
+:func:`tumblerstudy.scenes.load_builtin_outputs`) that builds an :class:`Output`
+and calls :func:`register_output`.
+
+Minimal example (an analytic-only output, vectorised)::
+
+    import numpy as np
+    from tumblerstudy.scenes.base import Knob, Output, Variable, register_output
+
+    def _chunk(params, knobs, method):
+        # params: dict name -> 1-D float array (one entry per grid point of this
+        # chunk), holding exactly the parameters in ``depends_on``.
+        eps, theta = params["eps_z"], params["theta_z"]
+        return {"layer_time": eps * np.pi / np.maximum(theta, 1e-300)}
+
+    register_output(Output(
+        name="layer_fraction",
+        description="Share of one z rotation a layer point spends in the layer.",
+        depends_on=("eps_z", "theta_z"),
+        variables=(Variable("layer_time", long_name="layer time over theta_z", units="1",
+                            description="eps_z*pi/theta_z (Appendix A.4)"),),
+        compute_chunk=_chunk,
+        kernel=None,            # analytic: the engine computes it in the client, no dask task
+    ))
+
+Contract, field by field (see :class:`Output`):
+
+``name``
+    the ``[outputs]`` key.  Variable names must be unique across all outputs.
+``knobs``
+    accuracy knobs (:class:`Knob`: name, default, type, allowed range or choices).
+    The engine fills defaults, rejects unknown keys and out-of-range values with a
+    one-line error ``FILE: outputs.NAME.KNOB: message (allowed range)``, and passes
+    ``compute`` a plain ``dict`` of validated values.
+``depends_on``
+    which of :data:`PARAMS` the output's variables depend on.  The engine computes
+    the output once per *distinct* combination of those parameters in the grid (a
+    bowl depth depending on ``eps_z, theta_z`` is not recomputed for every ``rbar``)
+    and the archive variables carry only those parameter dimensions.  A
+    :class:`Variable` may narrow it further with its own ``depends_on`` (it must be
+    a subset; the engine then keeps the value at the first index of the dropped
+    dimensions, so the compute function must not let it vary along them).
+``kernel``
+    ``None`` for analytic-only outputs (computed in the calling process, vectorised,
+    no dask task, no trajectory); otherwise a short label of the kernel family it
+    runs (``"exact_map"``, ...), shown by ``tumblerstudy plan``.
+``methods``
+    the ``[method] kind`` values this output honours (e.g. ``("exact",)``), and
+    ``method_keys`` the ``[method]`` settings it reads (e.g. ``("dt",)``).  A study
+    asking for another kind is rejected at validation.  Only the honoured settings
+    enter the output's fingerprint, so changing an unrelated setting does not
+    invalidate stored results.
+``variables``
+    :class:`Variable` metadata declared once (``long_name``, ``units``,
+    ``description``, extra dims, dtype); it becomes the netCDF attributes.
+``extra_dims(knobs) -> {dim: size}``
+    sizes of the non-parameter dimensions (``tracer``, ``fixed_point``,
+    ``resonance`` ...), derived from the knobs; ``extra_coords(knobs)`` optionally
+    returns ``{dim: (values, attrs)}`` coordinates for them.
+``cost(knobs, method) -> float``
+    work per grid point in ``cost_unit`` (e.g. tracer-periods); with
+    ``seconds_per_unit`` (a calibrated model, refined by ``tumblerstudy plan``'s pilot)
+    it sizes the dask tasks.
+``compute(params, knobs, method) -> {var: ndarray}``
+    one grid point: ``params`` maps each ``depends_on`` name to a ``float``; returns
+    each variable as an array of shape ``extra dims`` (``()`` for scalars).
+``compute_chunk(params, knobs, method) -> {var: ndarray}``
+    optional vectorised form: ``params`` maps names to 1-D arrays of length ``m``;
+    returns arrays of shape ``(m, *extra dims)``.  The engine prefers it; if it
+    raises, the engine retries the chunk point by point with ``compute`` (or with
+    ``compute_chunk`` on single points) to isolate the failing points, which are
+    stored as failed with their error text while the others complete.
+``version``
+    bump it whenever results change for the same inputs: it is part of the
+    fingerprint that decides whether stored part files may be reused.
+
+Kernels must be serial ``@njit(cache=True, nogil=True, error_model="numpy")``
+functions: the engine runs one thread per dask worker process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+#: The five study parameters, in the canonical dimension order of the archive.
+PARAMS = ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
+
+#: CF attributes of the parameter coordinates.
+PARAM_ATTRS = {
+    "eps_z": {"long_name": "maximal flowing-layer depth of the rotation about z", "units": "1",
+              "description": "epsilon_z: layer depth at the centre over the sphere radius (Eq. delta_z)"},
+    "eps_x": {"long_name": "maximal flowing-layer depth of the rotation about x", "units": "1",
+              "description": "epsilon_x: layer depth at the centre over the sphere radius (Eq. delta_x)"},
+    "theta_z": {"long_name": "rotation angle about z per period", "units": "radian",
+                "description": "theta_z: angle of the first rotation of the protocol"},
+    "theta_x": {"long_name": "rotation angle about x per period", "units": "radian",
+                "description": "theta_x: angle of the second rotation of the protocol"},
+    "rbar": {"long_name": "radius of the bulk shell", "units": "1",
+             "description": "R-bar: radius in the bulk of the shell the output is evaluated on"},
+}
+
+
+class KnobError(ValueError):
+    """A knob or method value is invalid; ``str(err)`` is the one-line reason.
+
+    ``key`` names the offending knob when known (the engine prefixes the file and
+    the ``outputs.NAME.`` path).
+    """
+
+    def __init__(self, message, key=None):
+        super().__init__(message)
+        self.key = key
+
+
+_TYPE_NAMES = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One accuracy knob of an output (or one ``[method]`` setting).
+
+    ``type`` is ``int``, ``float``, ``str`` or ``bool``; numeric knobs may give
+    ``min``/``max`` (inclusive unless ``min_open``/``max_open``); strings may give
+    ``choices``.
+    """
+
+    name: str
+    default: Any
+    type: type = float
+    min: float | None = None
+    max: float | None = None
+    min_open: bool = False
+    max_open: bool = False
+    choices: tuple | None = None
+    doc: str = ""
+
+    def allowed(self) -> str:
+        """Human description of the allowed values, e.g. ``an integer in [1, 100000]``."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        what = _TYPE_NAMES[self.type]
+        if self.min is None and self.max is None:
+            return what
+        lo = "-inf" if self.min is None else f"{self.min:g}"
+        hi = "inf" if self.max is None else f"{self.max:g}"
+        lb = "(" if (self.min_open or self.min is None) else "["
+        rb = ")" if (self.max_open or self.max is None) else "]"
+        return f"{what} in {lb}{lo}, {hi}{rb}"
+
+    def validate(self, value):
+        """Return ``value`` converted to the knob's type; raise :class:`KnobError`."""
+        bad = KnobError(f"got {value!r} (allowed: {self.allowed()})")
+        if self.type is bool:
+            if not isinstance(value, bool):
+                raise bad
+            return value
+        if self.type is str:
+            if not isinstance(value, str) or (self.choices is not None and value not in self.choices):
+                raise bad
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise bad
+        if self.type is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise bad
+            v = int(value)
+        else:
+            v = float(value)
+            if not math.isfinite(v):
+                raise bad
+        if self.min is not None and (v < self.min or (self.min_open and v == self.min)):
+            raise bad
+        if self.max is not None and (v > self.max or (self.max_open and v == self.max)):
+            raise bad
+        if self.choices is not None and v not in self.choices:
+            raise bad
+        return v
+
+
+@dataclass(frozen=True)
+class Variable:
+    """Metadata of one data variable, declared once and written as netCDF attributes.
+
+    ``dims`` are the extra (non-parameter) dimensions, in order; ``depends_on``
+    (default: the output's) the parameter dimensions.  ``dtype`` is a numpy dtype
+    string; floating variables are NaN where a point failed, integer ones get
+    ``fill_value``.
+    """
+
+    name: str
+    long_name: str
+    units: str
+    description: str
+    dims: tuple[str, ...] = ()
+    depends_on: tuple[str, ...] | None = None
+    dtype: str = "f8"
+    fill_value: Any = None
+
+    def attrs(self) -> dict:
+        return {"long_name": self.long_name, "units": self.units, "description": self.description}
+
+    def missing(self):
+        """The value stored where the point failed or the variable is undefined."""
+        if np.dtype(self.dtype).kind == "f":
+            return np.nan
+        return -1 if self.fill_value is None else self.fill_value
+
+
+def _no_extra_dims(knobs):
+    return {}
+
+
+def _no_coords(knobs):
+    return {}
+
+
+def _zero_cost(knobs, method):
+    return 0.0
+
+
+@dataclass(frozen=True)
+class Output:
+    """Declaration of one study output; see the module docstring for the contract."""
+
+    name: str
+    description: str
+    depends_on: tuple[str, ...]
+    variables: tuple[Variable, ...]
+    knobs: tuple[Knob, ...] = ()
+    kernel: str | None = None
+    methods: tuple[str, ...] = ("exact",)
+    method_keys: tuple[str, ...] = ()
+    extra_dims: Callable[[Mapping], dict] = _no_extra_dims
+    extra_coords: Callable[[Mapping], dict] = _no_coords
+    cost: Callable[[Mapping, Mapping], float] = _zero_cost
+    cost_unit: str = "points"
+    seconds_per_unit: float = 1e-6
+    compute: Callable[[dict, dict, dict], dict] | None = None
+    compute_chunk: Callable[[dict, dict, dict], dict] | None = None
+    version: str = "1"
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.name.isidentifier():
+            raise ValueError(f"output name {self.name!r} must be an identifier")
+        bad = [p for p in self.depends_on if p not in PARAMS]
+        if bad:
+            raise ValueError(f"output {self.name}: unknown parameters {bad} in depends_on")
+        if self.compute is None and self.compute_chunk is None:
+            raise ValueError(f"output {self.name}: give compute or compute_chunk")
+        for v in self.variables:
+            if v.depends_on is not None and not set(v.depends_on) <= set(self.depends_on):
+                raise ValueError(f"output {self.name}: variable {v.name} depends on parameters "
+                                 f"outside the output's depends_on")
+        names = [v.name for v in self.variables]
+        if len(set(names)) != len(names):
+            raise ValueError(f"output {self.name}: duplicate variable names")
+        # Keep depends_on in canonical order so dims and fingerprints are stable.
+        object.__setattr__(self, "depends_on", tuple(p for p in PARAMS if p in self.depends_on))
+
+    @property
+    def needs_kernel(self) -> bool:
+        return self.kernel is not None
+
+    def knob(self, name) -> Knob:
+        for k in self.knobs:
+            if k.name == name:
+                return k
+        raise KeyError(name)
+
+    def validate_knobs(self, given: Mapping) -> dict:
+        """Defaults filled in, values checked; raises :class:`KnobError` with ``key`` set."""
+        known = {k.name: k for k in self.knobs}
+        for key in given:
+            if key not in known:
+                allowed = ", ".join(known) or "none"
+                raise KnobError(f"unknown knob (knobs of {self.name}: {allowed})", key)
+        out = {}
+        for k in self.knobs:
+            if k.name in given:
+                try:
+                    out[k.name] = k.validate(given[k.name])
+                except KnobError as exc:
+                    raise KnobError(str(exc), k.name) from None
+            else:
+                out[k.name] = k.default
+        return out
+
+    def variable_dims(self, var: Variable) -> tuple[str, ...]:
+        """Parameter dims of ``var`` (canonical order), without the extra dims."""
+        deps = self.depends_on if var.depends_on is None else var.depends_on
+        return tuple(p for p in PARAMS if p in deps)
+
+    def run_chunk(self, params: dict, knobs: dict, method: dict) -> dict:
+        """Compute a chunk (``params``: name -> 1-D array); uses ``compute_chunk`` or loops."""
+        if self.compute_chunk is not None:
+            return self.compute_chunk(params, knobs, method)
+        m = len(next(iter(params.values()))) if params else 1
+        rows = [self.compute({k: float(v[i]) for k, v in params.items()}, knobs, method)
+                for i in range(m)]
+        return {v.name: np.stack([np.asarray(r[v.name]) for r in rows]) for v in self.variables}
+
+    def run_point(self, params: dict, knobs: dict, method: dict) -> dict:
+        """Compute one point (``params``: name -> float); returns arrays of the extra dims."""
+        if self.compute is not None:
+            return self.compute(dict(params), knobs, method)
+        res = self.compute_chunk({k: np.array([v], dtype=float) for k, v in params.items()},
+                                 knobs, method)
+        return {k: np.asarray(v)[0] for k, v in res.items()}
+
+
+#: ``[method]`` kinds and their settings (knobs).  Other modules (alternative
+#: integrators) add theirs with :func:`register_method`.
+METHODS: dict[str, tuple[Knob, ...]] = {"exact": ()}
+
+_REGISTRY: dict[str, Output] = {}
+
+
+def register_method(kind: str, knobs: tuple[Knob, ...] = ()) -> None:
+    """Declare a ``[method] kind`` and its settings (e.g. ``rk4`` with ``dt``)."""
+    METHODS[kind] = tuple(knobs)
+
+
+def register_output(output: Output, *, replace: bool = False) -> Output:
+    """Add ``output`` to the registry (``replace=True`` to redefine one, e.g. in tests)."""
+    if output.name in _REGISTRY and not replace and _REGISTRY[output.name] is not output:
+        raise ValueError(f"output {output.name!r} is already registered")
+    taken = {v.name: o.name for o in _REGISTRY.values() if o.name != output.name for v in o.variables}
+    for v in output.variables:
+        if v.name in taken:
+            raise ValueError(f"variable {v.name!r} of output {output.name!r} is already "
+                             f"defined by output {taken[v.name]!r}")
+    _REGISTRY[output.name] = output
+    return output
+
+
+def unregister_output(name: str) -> None:
+    _REGISTRY.pop(name, None)
+
+
+def get_output(name: str) -> Output:
+    """The registered output ``name`` (built-in modules are loaded on first use)."""
+    from . import load_builtin_outputs
+
+    load_builtin_outputs()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise KeyError(f"unknown output {name!r} (available: {', '.join(available_outputs())})") from None
+
+
+def available_outputs() -> list[str]:
+    from . import load_builtin_outputs
+
+    load_builtin_outputs()
+    return sorted(_REGISTRY)
