@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..protocol import Protocol
+from ..protocol import Protocol, _check_eps
 from . import exact
 
 #: Points may lie this far outside the half-ball (round-off of user input); they are
@@ -111,7 +111,7 @@ def rotate(points, eps, theta, axis="z"):
     """One single-axis rotation (``axis`` 'z' or 'x') of angle ``theta`` (negative: backwards)."""
     pts, single = as_points(points)
     ax = _axis(axis)
-    eps = Protocol(eps, eps, 0.0, 0.0).eps_z  # validates eps
+    eps = _check_eps("eps", eps)
     theta = float(theta)
     if not np.isfinite(theta):
         raise ValueError(f"theta must be finite, got {theta!r}")
@@ -129,7 +129,7 @@ def _axis(axis):
 
 def _state(points, eps, axis):
     pts, single = as_points(points)
-    eps = Protocol(eps, eps, 0.0, 0.0).eps_z
+    eps = _check_eps("eps", eps)
     out = np.empty((pts.shape[0], 6))
     exact.streamline_kernel(pts, eps, _axis(axis), out)
     return pts, out, single, eps

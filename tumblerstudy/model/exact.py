@@ -50,6 +50,11 @@ import numpy as np
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PI = math.pi
+#: ``1 - |X|^2`` below this counts as 0 (the wall).  Rounding |X|^2 of a point on the
+#: wall leaves a residue of a few 1e-16, and near the free-surface corners (x = ±L,
+#: y = 0) a streamline at wall distance W has layer depth ~ eps sqrt(W): without the
+#: snap, a wall point would come back ~1e-9 off the wall there.
+WALL_SNAP = 1e-15
 
 
 @numba.njit(**_JIT)
@@ -78,6 +83,8 @@ def streamline_state(a, y, b, eps):
     else:
         in_layer = False
         W = 1.0 - (a * a + y * y + b * b)
+        if W < WALL_SNAP:
+            W = 0.0
         D = W / (1.0 - e2)
         A2 = a * a + (-y - dlt) * (-y + dlt) / (1.0 - e2)
     if D < 0.0:
@@ -126,7 +133,13 @@ def position(A, D, eps, s):
 
 @numba.njit(**_JIT)
 def advance(a, y, b, eps, theta):
-    """Advance ``(a, y)`` in section ``b`` by a rotation of angle ``theta`` (any sign)."""
+    """Advance ``(a, y)`` in section ``b`` by a rotation of angle ``theta`` (any sign).
+
+    ``theta == 0`` returns the point unchanged (exactly, not up to the round-off of
+    the round trip through streamline coordinates).
+    """
+    if theta == 0.0:
+        return a, y
     A, D, L2, s, T, in_layer = streamline_state(a, y, b, eps)
     if L2 <= 0.0:
         return 0.0, 0.0
