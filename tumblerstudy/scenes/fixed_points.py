@@ -1,0 +1,646 @@
+"""Output ``fixed_points``: period-one points of Phi on the bulk part of a shell (paper §4.1-4.2).
+
+What is searched
+----------------
+The *shell* of radius ``rbar`` is the sphere ``|X| = rbar``; its *bulk part* is where a
+point is in the bulk of both rotations, ``y < -max(eps_z, eps_x) sqrt(1 - x^2 - z^2)``
+(in the symmetric case ``eps_z == eps_x`` both interfaces coincide).  It is a graph over
+the disk ``x^2 + z^2 < rho_max^2 = (rbar^2 - e^2)/(1 - e^2)``, ``e = max(eps_z, eps_x)``,
+and is parametrised by ``(x, z)`` with ``y = -sqrt(rbar^2 - x^2 - z^2)``.
+
+1. **Constructed type** (the paper's §4.1): points fixed by *both* single-axis
+   rotations.  A point returns after a rotation ``theta`` iff ``theta = k T`` for a whole
+   number ``k`` of its streamline periods ``T``.  The paper constructs ``k = m = 1``:
+   ``T_z(X) = theta_z`` and ``T_x(X) = theta_x``; these are counted in
+   ``n_fixed_points`` and their positions are stored.  Points with
+   ``T_z = theta_z/k``, ``T_x = theta_x/m``, ``(k, m) != (1, 1)``, ``k, m <= kmax``, are
+   also fixed by Phi; they are counted separately in ``n_fixed_points_resonant``.
+
+   Method: for every admissible ``(k, m)`` (``theta/k`` inside the period range
+   ``[eps*pi, (1 + eps)*pi]``), damped Newton on the two period equations
+   ``T_z(x, z) - theta_z/k = 0``, ``T_x(x, z) - theta_x/m = 0`` from every node of a
+   ``n_seeds x n_seeds`` grid over the disk, with the exact streamline period of
+   :func:`tumblerstudy.model.exact.streamline_state` and a central-difference Jacobian;
+   converged when ``max |residual| <= period_tol`` (radian).  Roots are verified with the
+   exact maps: ``|P_z X - X|``, ``|P_x X - X|`` and ``|Phi X - X|`` must be
+   ``<= verify_tol``.  Roots closer than ``dedupe_tol`` are one point.
+
+   Degeneracy: at ``rbar^2 = c`` the period equation has a double root (the shell is
+   tangent to the period-one curve).  A double root is located only to
+   ``~sqrt(period_tol / T'')`` (about ``3e-7`` with the defaults), so Newton from
+   different seeds stops at slightly different places; they are merged by
+   ``dedupe_tol`` (default ``1e-6``).  Consequently radii with ``|rbar^2 - c|`` below about
+   ``dedupe_tol^2`` are numerically degenerate: the four (case 1) or two-plus-two
+   (case 2) points merge into the one (two) parabolic point(s) of the paper.  This is the
+   resolution of the method, not a tuning; it is reported in the attributes.
+
+2. **Other period-one points** of Phi on the bulk part of the shell (not fixed by the
+   single rotations, the "isolated periodic points" the paper leaves aside in its §4
+   introduction).  Symmetric case only, where the shell is part of an invariant surface
+   (paper §3): damped Gauss-Newton on the 3-vector ``Phi(X(x, z)) - X(x, z)`` from a
+   ``n_seeds_other x n_seeds_other`` grid, converged at ``|Phi X - X|_inf <= map_tol``.
+   Roots fixed by both rotations are constructed-type points found again (counted in
+   ``n_fixed_points_rediscovered``, a consistency check); the rest are counted in
+   ``n_fixed_points_other``.  A multi-start search can miss points with tiny basins, so
+   this count is a **lower bound**.  In the non-symmetric case the shell is not
+   invariant, fixed points of Phi are generically isolated in 3D and not on a prescribed
+   sphere, so the count is NaN there.
+
+Classification (Appendix C): the central-difference Jacobian ``D Phi`` (``h = 1e-6``,
+:func:`tumblerstudy.model.jacobian`) at each point; the eigenvalue closest to 1 is the
+unit eigenvalue (its distance from 1 is stored), ``det D Phi - 1`` is stored, and the
+other two eigenvalues ``lambda_2, lambda_3`` give ``s = lambda_2 + lambda_3``:
+hyperbolic if ``|s| > 2 + parabolic_tol``, elliptic if ``|s| < 2 - parabolic_tol``,
+parabolic otherwise.
+
+Analytic comparison: ``n_fixed_points_analytic`` and the analytic positions come from
+:mod:`tumblerstudy.analytic` (Eqs. xyz_soln_case1/2, case1_rb2_ineq,
+case2_inequality_final).  The paper proves them **only in the symmetric case**
+``eps_z == eps_x`` (the shell invariance of §3 and the bulk constraint with one
+``eps``).  In the non-symmetric case they are evaluated as the natural extension (bowls
+``c(eps_z, theta_z)``, ``c(eps_x, theta_x)``, bulk constraint with ``max(eps_z, eps_x)``)
+and flagged by ``fixed_points_analytic_proven = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..model.exact import advance, period_map, streamline_state
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+PI = math.pi
+
+KIND_NONE, KIND_HYPERBOLIC, KIND_ELLIPTIC, KIND_PARABOLIC = 0, 1, 2, 3
+KIND_NAMES = {KIND_HYPERBOLIC: "hyperbolic", KIND_ELLIPTIC: "elliptic",
+              KIND_PARABOLIC: "parabolic"}
+
+DEFAULTS = dict(n_seeds=24, n_seeds_other=40, kmax=4, period_tol=1e-13, map_tol=1e-12,
+                verify_tol=1e-10, dedupe_tol=1e-6, parabolic_tol=1e-6, jacobian_h=1e-6,
+                max_fixed_points=8)
+
+
+# --------------------------------------------------------------------------- kernels
+
+@numba.njit(**_JIT)
+def _shell_y(x, z, rbar):
+    w = (rbar - math.sqrt(x * x + z * z)) * (rbar + math.sqrt(x * x + z * z))
+    if w < 0.0:
+        w = 0.0
+    return -math.sqrt(w)
+
+
+@numba.njit(**_JIT)
+def _period_residual(x, z, rbar, eps_z, eps_x, tz, tx):
+    y = _shell_y(x, z, rbar)
+    Tz = streamline_state(x, y, z, eps_z)[4]
+    Tx = streamline_state(z, y, x, eps_x)[4]
+    return Tz - tz, Tx - tx
+
+
+@numba.njit(**_JIT)
+def _newton_periods(x, z, rbar, eps_z, eps_x, tz, tx, rho2max, tol, out):
+    """Damped Newton on the period equations from ``(x, z)``; ``out = (x, z, |g|)``."""
+    h = 1e-7
+    g1, g2 = _period_residual(x, z, rbar, eps_z, eps_x, tz, tx)
+    nrm = max(abs(g1), abs(g2))
+    for it in range(80):
+        if nrm <= tol:
+            break
+        a1, a2 = _period_residual(x + h, z, rbar, eps_z, eps_x, tz, tx)
+        b1, b2 = _period_residual(x - h, z, rbar, eps_z, eps_x, tz, tx)
+        c1, c2 = _period_residual(x, z + h, rbar, eps_z, eps_x, tz, tx)
+        d1, d2 = _period_residual(x, z - h, rbar, eps_z, eps_x, tz, tx)
+        j11 = (a1 - b1) / (2 * h)
+        j21 = (a2 - b2) / (2 * h)
+        j12 = (c1 - d1) / (2 * h)
+        j22 = (c2 - d2) / (2 * h)
+        det = j11 * j22 - j12 * j21
+        if det == 0.0 or not math.isfinite(det):
+            break
+        dx = -(j22 * g1 - j12 * g2) / det
+        dz = -(-j21 * g1 + j11 * g2) / det
+        lam = 1.0
+        accepted = False
+        for _ in range(40):
+            xn = x + lam * dx
+            zn = z + lam * dz
+            if xn * xn + zn * zn < rho2max:
+                n1, n2 = _period_residual(xn, zn, rbar, eps_z, eps_x, tz, tx)
+                nn = max(abs(n1), abs(n2))
+                if nn < nrm or (nn <= tol):
+                    x, z, g1, g2, nrm = xn, zn, n1, n2, nn
+                    accepted = True
+                    break
+            lam *= 0.5
+        if not accepted:
+            break
+    out[0] = x
+    out[1] = z
+    out[2] = nrm
+
+
+@numba.njit(**_JIT)
+def _period_roots_kernel(seeds, rbar, eps_z, eps_x, tz, tx, rho2max, tol, out):
+    for i in range(seeds.shape[0]):
+        _newton_periods(seeds[i, 0], seeds[i, 1], rbar, eps_z, eps_x, tz, tx, rho2max, tol,
+                        out[i])
+
+
+@numba.njit(**_JIT)
+def _map_residual(x, z, rbar, eps_z, eps_x, theta_z, theta_x):
+    y = _shell_y(x, z, rbar)
+    X, Y, Z = period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
+    return X - x, Y - y, Z - z
+
+
+@numba.njit(**_JIT)
+def _gauss_newton_map(x, z, rbar, eps_z, eps_x, theta_z, theta_x, rho2max, tol, out):
+    """Damped Gauss-Newton on ``Phi(X(x, z)) - X(x, z)``; ``out = (x, z, |r|_inf)``."""
+    h = 1e-7
+    r1, r2, r3 = _map_residual(x, z, rbar, eps_z, eps_x, theta_z, theta_x)
+    nrm = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
+    for it in range(100):
+        if max(abs(r1), abs(r2), abs(r3)) <= tol:
+            break
+        a1, a2, a3 = _map_residual(x + h, z, rbar, eps_z, eps_x, theta_z, theta_x)
+        b1, b2, b3 = _map_residual(x - h, z, rbar, eps_z, eps_x, theta_z, theta_x)
+        c1, c2, c3 = _map_residual(x, z + h, rbar, eps_z, eps_x, theta_z, theta_x)
+        d1, d2, d3 = _map_residual(x, z - h, rbar, eps_z, eps_x, theta_z, theta_x)
+        jx1 = (a1 - b1) / (2 * h)
+        jx2 = (a2 - b2) / (2 * h)
+        jx3 = (a3 - b3) / (2 * h)
+        jz1 = (c1 - d1) / (2 * h)
+        jz2 = (c2 - d2) / (2 * h)
+        jz3 = (c3 - d3) / (2 * h)
+        # normal equations (J^T J) d = -J^T r
+        m11 = jx1 * jx1 + jx2 * jx2 + jx3 * jx3
+        m12 = jx1 * jz1 + jx2 * jz2 + jx3 * jz3
+        m22 = jz1 * jz1 + jz2 * jz2 + jz3 * jz3
+        q1 = -(jx1 * r1 + jx2 * r2 + jx3 * r3)
+        q2 = -(jz1 * r1 + jz2 * r2 + jz3 * r3)
+        det = m11 * m22 - m12 * m12
+        if not (det > 0.0) or not math.isfinite(det):
+            break
+        dx = (m22 * q1 - m12 * q2) / det
+        dz = (-m12 * q1 + m11 * q2) / det
+        lam = 1.0
+        accepted = False
+        for _ in range(40):
+            xn = x + lam * dx
+            zn = z + lam * dz
+            if xn * xn + zn * zn < rho2max:
+                n1, n2, n3 = _map_residual(xn, zn, rbar, eps_z, eps_x, theta_z, theta_x)
+                nn = math.sqrt(n1 * n1 + n2 * n2 + n3 * n3)
+                if nn < nrm:
+                    x, z, r1, r2, r3, nrm = xn, zn, n1, n2, n3, nn
+                    accepted = True
+                    break
+            lam *= 0.5
+        if not accepted:
+            break
+    out[0] = x
+    out[1] = z
+    out[2] = max(abs(r1), abs(r2), abs(r3))
+
+
+@numba.njit(**_JIT)
+def _map_roots_kernel(seeds, rbar, eps_z, eps_x, theta_z, theta_x, rho2max, tol, out):
+    for i in range(seeds.shape[0]):
+        _gauss_newton_map(seeds[i, 0], seeds[i, 1], rbar, eps_z, eps_x, theta_z, theta_x,
+                          rho2max, tol, out[i])
+
+
+@numba.njit(**_JIT)
+def _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, out):
+    """Per point: ``|P_z X - X|, |P_x X - X|, |Phi X - X|`` (max norm) and the bulk margins."""
+    for i in range(pts.shape[0]):
+        x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
+        ax, ay = advance(x, y, z, eps_z, theta_z)
+        ez = max(abs(ax - x), abs(ay - y))
+        bz, by = advance(z, y, x, eps_x, theta_x)
+        ex = max(abs(bz - z), abs(by - y))
+        X, Y, Z = period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
+        ep = max(abs(X - x), abs(Y - y), abs(Z - z))
+        w = 1.0 - x * x - z * z
+        if w < 0.0:
+            w = 0.0
+        out[i, 0] = ez
+        out[i, 1] = ex
+        out[i, 2] = ep
+        out[i, 3] = -y - max(eps_z, eps_x) * math.sqrt(w)  # > 0: bulk of both rotations
+        out[i, 4] = streamline_state(x, y, z, eps_z)[4]
+        out[i, 5] = streamline_state(z, y, x, eps_x)[4]
+
+
+# --------------------------------------------------------------------------- helpers
+
+def bulk_disk_radius2(rbar, eps_z, eps_x):
+    """``rho_max^2`` of the bulk part of the shell (<= 0: the bulk part is empty)."""
+    e = max(eps_z, eps_x)
+    return (rbar - e) * (rbar + e) / ((1.0 - e) * (1.0 + e))
+
+
+def seed_grid(rho2max, n):
+    """Nodes of an ``n x n`` cell-centred grid on ``[-rho, rho]^2`` inside the disk."""
+    rho = math.sqrt(max(rho2max, 0.0))
+    g = (np.arange(n) + 0.5) / n * 2.0 - 1.0
+    X, Z = np.meshgrid(g * rho, g * rho, indexing="ij")
+    s = np.stack([X.ravel(), Z.ravel()], axis=1)
+    s = s[(s ** 2).sum(axis=1) < rho2max * (1.0 - 1e-12)]
+    return np.ascontiguousarray(s)
+
+
+def _dedupe(xz, tol):
+    """Greedy merge of points closer than ``tol`` (keeps the first of each cluster)."""
+    kept = []
+    for p in xz:
+        if all(math.hypot(p[0] - q[0], p[1] - q[1]) > tol for q in kept):
+            kept.append(p)
+    return np.array(kept).reshape(-1, 2)
+
+
+def _admissible(eps, theta, kmax):
+    ks = []
+    lo, hi = eps * PI, (1.0 + eps) * PI
+    slack = 1e-12
+    for k in range(1, kmax + 1):
+        t = theta / k
+        if lo - slack <= t <= hi + slack:
+            ks.append(k)
+    return ks
+
+
+def _to_points(xz, rbar):
+    pts = np.empty((len(xz), 3))
+    for i, (x, z) in enumerate(xz):
+        pts[i] = (x, _shell_y(x, z, rbar), z)
+    return pts
+
+
+def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6):
+    """FD-Jacobian (Appendix C) classification of fixed points.
+
+    Returns a dict of arrays: ``kind`` (1 hyperbolic, 2 elliptic, 3 parabolic),
+    ``s`` (sum of the two non-unit eigenvalues), ``det_error`` (``det - 1``),
+    ``unit_error`` (distance of the eigenvalue closest to 1 from 1).
+    """
+    from ..model import jacobian
+    from ..protocol import Protocol
+
+    pts = np.asarray(points, float).reshape(-1, 3)
+    n = pts.shape[0]
+    res = dict(kind=np.zeros(n, int), s=np.full(n, np.nan), det_error=np.full(n, np.nan),
+               unit_error=np.full(n, np.nan))
+    if n == 0:
+        return res
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prot = Protocol(eps_z, eps_x, theta_z, theta_x)
+    J = jacobian(pts, prot, h=h).reshape(n, 3, 3)
+    for i in range(n):
+        lam = np.linalg.eigvals(J[i])
+        j = int(np.argmin(np.abs(lam - 1.0)))
+        rest = np.delete(lam, j)
+        s = float(np.real(rest.sum()))
+        res["s"][i] = s
+        res["det_error"][i] = float(np.real(np.linalg.det(J[i]))) - 1.0
+        res["unit_error"][i] = float(abs(lam[j] - 1.0))
+        if abs(s) > 2.0 + parabolic_tol:
+            res["kind"][i] = KIND_HYPERBOLIC
+        elif abs(s) < 2.0 - parabolic_tol:
+            res["kind"][i] = KIND_ELLIPTIC
+        else:
+            res["kind"][i] = KIND_PARABOLIC
+    return res
+
+
+# --------------------------------------------------------------------------- searches
+
+def constructed_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds=None, kmax=None,
+                             period_tol=None, verify_tol=None, dedupe_tol=None):
+    """Bulk points of the shell ``|X| = rbar`` fixed by both rotations.
+
+    Returns a list of dicts ``{x, y, z, k, m, residual_period, residual_map, ...}``,
+    sorted by ``(k, m, x, z)``.  ``theta == 0`` (a rotation that is the identity) makes
+    the fixed set a curve or the whole shell: raises ``ValueError`` (callers report NaN).
+    """
+    o = dict(DEFAULTS)
+    for key, v in dict(n_seeds=n_seeds, kmax=kmax, period_tol=period_tol,
+                       verify_tol=verify_tol, dedupe_tol=dedupe_tol).items():
+        if v is not None:
+            o[key] = v
+    if theta_z == 0.0 or theta_x == 0.0:
+        raise ValueError("a zero rotation angle fixes a continuum of points")
+    rho2 = bulk_disk_radius2(rbar, eps_z, eps_x)
+    if rho2 <= 0.0:
+        return []
+    seeds = seed_grid(rho2, int(o["n_seeds"]))
+    found = []
+    for k in _admissible(eps_z, theta_z, int(o["kmax"])):
+        for m in _admissible(eps_x, theta_x, int(o["kmax"])):
+            out = np.empty((seeds.shape[0], 3))
+            _period_roots_kernel(seeds, float(rbar), float(eps_z), float(eps_x), theta_z / k,
+                                 theta_x / m, rho2, float(o["period_tol"]), out)
+            good = out[out[:, 2] <= o["period_tol"]]
+            if good.size == 0:
+                continue
+            xz = _dedupe(good[:, :2], o["dedupe_tol"])
+            pts = _to_points(xz, rbar)
+            ver = np.empty((len(pts), 6))
+            _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
+            for p, v, g in zip(pts, ver, xz):
+                if v[3] <= 0.0:
+                    continue  # not in the bulk of both rotations
+                if max(v[0], v[1], v[2]) > o["verify_tol"]:
+                    continue  # a period root that the exact map does not confirm
+                found.append(dict(x=p[0], y=p[1], z=p[2], k=k, m=m,
+                                  residual_period=max(abs(v[4] - theta_z / k),
+                                                      abs(v[5] - theta_x / m)),
+                                  residual_map=v[2], residual_z=v[0], residual_x=v[1]))
+    found.sort(key=lambda d: (d["k"], d["m"], d["x"], d["z"]))
+    return found
+
+
+def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=None,
+                       map_tol=None, verify_tol=None, dedupe_tol=None):
+    """Multi-start search for period-one points of Phi on the bulk part of the shell.
+
+    Returns ``(other, rediscovered)``: lists of dicts ``{x, y, z, residual_map}``; points
+    fixed by both rotations go to ``rediscovered``.  A lower bound on the number of
+    period-one points.  Symmetric case only (raises ``ValueError`` otherwise).
+    """
+    o = dict(DEFAULTS)
+    for key, v in dict(n_seeds_other=n_seeds_other, map_tol=map_tol, verify_tol=verify_tol,
+                       dedupe_tol=dedupe_tol).items():
+        if v is not None:
+            o[key] = v
+    if eps_z != eps_x:
+        raise ValueError("the shell is invariant only in the symmetric case")
+    rho2 = bulk_disk_radius2(rbar, eps_z, eps_x)
+    if rho2 <= 0.0:
+        return [], []
+    seeds = seed_grid(rho2, int(o["n_seeds_other"]))
+    out = np.empty((seeds.shape[0], 3))
+    _map_roots_kernel(seeds, float(rbar), float(eps_z), float(eps_x), float(theta_z),
+                      float(theta_x), rho2, float(o["map_tol"]), out)
+    good = out[out[:, 2] <= o["map_tol"]]
+    xz = _dedupe(good[:, :2], o["dedupe_tol"])
+    pts = _to_points(xz, rbar)
+    ver = np.empty((len(pts), 6))
+    _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
+    other, again = [], []
+    for p, v in zip(pts, ver):
+        if v[3] <= 0.0 or v[2] > o["verify_tol"]:
+            continue
+        d = dict(x=p[0], y=p[1], z=p[2], residual_map=v[2])
+        if v[0] <= o["verify_tol"] and v[1] <= o["verify_tol"]:
+            again.append(d)
+        else:
+            other.append(d)
+    other.sort(key=lambda d: (d["x"], d["z"]))
+    again.sort(key=lambda d: (d["x"], d["z"]))
+    return other, again
+
+
+# --------------------------------------------------------------------------- output
+
+from .base import Knob, Output, Variable, register_output  # noqa: E402
+
+
+def _hausdorff(a, b):
+    """Hausdorff distance between two point sets (rows); NaN if either is empty."""
+    if len(a) == 0 or len(b) == 0:
+        return math.nan
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
+
+
+def analytic_points(eps_z, eps_x, theta_z, theta_x, rbar):
+    """Analytic count, existing positions (n, 3), kinds and a 'proven' flag (paper §4.2).
+
+    Symmetric case only (``eps_z == eps_x``); in the non-symmetric case the paper has no
+    result: count NaN, no positions, proven False.  ``proven`` is True where the paper's
+    derivation applies: symmetric and both bowls valid.
+    """
+    from .. import analytic
+
+    if eps_z != eps_x:
+        return math.nan, np.empty((0, 3)), np.empty(0, int), False
+    sfp = analytic.shell_fixed_points(eps_z, theta_z, theta_x, rbar)
+    count = float(np.asarray(analytic.shell_fixed_point_count(eps_z, theta_z, theta_x, rbar)))
+    pos = np.asarray(sfp.positions, float).reshape(4, 3)
+    ex = np.asarray(sfp.exists, bool).reshape(4)
+    types = np.asarray(sfp.types).reshape(4)
+    code = {analytic.HYPERBOLIC: KIND_HYPERBOLIC, analytic.ELLIPTIC: KIND_ELLIPTIC,
+            analytic.PARABOLIC: KIND_PARABOLIC}
+    kinds = np.array([code.get(str(t), KIND_NONE) for t in types])
+    return count, pos[ex], kinds[ex], bool(np.asarray(sfp.valid))
+
+
+def _pad(values, n, fill=np.nan, dtype=float):
+    out = np.full(n, fill, dtype=dtype)
+    v = np.asarray(values, dtype=dtype).ravel()[:n]
+    out[:v.size] = v
+    return out
+
+
+def _compute(params, knobs, method):
+    ez, ex = float(params["eps_z"]), float(params["eps_x"])
+    tz, tx = float(params["theta_z"]), float(params["theta_x"])
+    rbar = float(params["rbar"])
+    nmax = int(knobs["max_fixed_points"])
+    nan = math.nan
+    out = {}
+    cnt_an, pos_an, kind_an, valid_an = analytic_points(ez, ex, tz, tx, rbar)
+    out["n_fixed_points_analytic"] = np.float64(cnt_an)
+    out["fixed_points_analytic_proven"] = np.int8(1 if (valid_an and ez == ex) else 0)
+    out["fixed_point_x_analytic"] = _pad(pos_an[:, 0], 4)
+    out["fixed_point_y_analytic"] = _pad(pos_an[:, 1], 4)
+    out["fixed_point_z_analytic"] = _pad(pos_an[:, 2], 4)
+    out["fixed_point_kind_analytic"] = _pad(kind_an, 4, 0, np.int8)
+    if not (0.0 < rbar <= 1.0):
+        raise ValueError(f"fixed_points needs 0 < rbar <= 1, got {rbar:g}")
+    degenerate = tz == 0.0 or tx == 0.0
+    if degenerate:
+        found = []
+    else:
+        found = constructed_fixed_points(ez, ex, tz, tx, rbar, n_seeds=knobs["n_seeds"],
+                                         kmax=knobs["kmax"], period_tol=knobs["period_tol"],
+                                         verify_tol=knobs["verify_tol"],
+                                         dedupe_tol=knobs["dedupe_tol"])
+    main = [d for d in found if d["k"] == 1 and d["m"] == 1]
+    res = [d for d in found if not (d["k"] == 1 and d["m"] == 1)]
+    P = np.array([[d["x"], d["y"], d["z"]] for d in main]).reshape(-1, 3)
+    cl = classify(P, ez, ex, tz, tx, h=knobs["jacobian_h"], parabolic_tol=knobs["parabolic_tol"])
+    kinds = cl["kind"]
+    cnt = lambda v: nan if degenerate else np.float64(v)  # noqa: E731
+    out["n_fixed_points"] = cnt(len(main))
+    out["n_fixed_points_hyperbolic"] = cnt((kinds == KIND_HYPERBOLIC).sum())
+    out["n_fixed_points_elliptic"] = cnt((kinds == KIND_ELLIPTIC).sum())
+    out["n_fixed_points_parabolic"] = cnt((kinds == KIND_PARABOLIC).sum())
+    out["n_fixed_points_resonant"] = cnt(len(res))
+    out["fixed_point_x"] = _pad(P[:, 0], nmax)
+    out["fixed_point_y"] = _pad(P[:, 1], nmax)
+    out["fixed_point_z"] = _pad(P[:, 2], nmax)
+    out["fixed_point_kind"] = _pad(kinds, nmax, 0, np.int8)
+    out["fixed_point_trace"] = _pad(cl["s"], nmax)
+    out["fixed_point_det_error"] = _pad(cl["det_error"], nmax)
+    out["fixed_point_unit_eigenvalue_error"] = _pad(cl["unit_error"], nmax)
+    out["fixed_point_residual"] = _pad([d["residual_map"] for d in main], nmax)
+    out["fixed_point_period_residual"] = _pad([d["residual_period"] for d in main], nmax)
+    out["fixed_points_max_residual"] = np.float64(
+        max([d["residual_map"] for d in found], default=nan))
+    out["fixed_points_position_error"] = np.float64(_hausdorff(P, pos_an))
+    # isolated period-one points of Phi (symmetric case only)
+    if ez == ex and not degenerate and knobs["search_other"]:
+        other, again = other_fixed_points(ez, ex, tz, tx, rbar,
+                                          n_seeds_other=knobs["n_seeds_other"],
+                                          map_tol=knobs["map_tol"], verify_tol=knobs["verify_tol"],
+                                          dedupe_tol=knobs["dedupe_tol"])
+        O = np.array([[d["x"], d["y"], d["z"]] for d in other]).reshape(-1, 3)
+        clo = classify(O, ez, ex, tz, tx, h=knobs["jacobian_h"],
+                       parabolic_tol=knobs["parabolic_tol"])
+        out["n_fixed_points_other"] = np.float64(len(other))
+        out["n_fixed_points_rediscovered"] = np.float64(len(again))
+        out["other_fixed_point_x"] = _pad(O[:, 0], nmax)
+        out["other_fixed_point_y"] = _pad(O[:, 1], nmax)
+        out["other_fixed_point_z"] = _pad(O[:, 2], nmax)
+        out["other_fixed_point_kind"] = _pad(clo["kind"], nmax, 0, np.int8)
+    else:
+        out["n_fixed_points_other"] = np.float64(nan)
+        out["n_fixed_points_rediscovered"] = np.float64(nan)
+        for c in "xyz":
+            out[f"other_fixed_point_{c}"] = np.full(nmax, nan)
+        out["other_fixed_point_kind"] = np.zeros(nmax, np.int8)
+    return out
+
+
+_KIND_DOC = "0 no point, 1 hyperbolic, 2 elliptic, 3 parabolic"
+
+
+def _variables():
+    V = Variable
+    fp = ("fixed_point",)
+    ap = ("analytic_fixed_point",)
+    op = ("other_fixed_point",)
+    vs = [
+        V("n_fixed_points", "number of constructed-type period-one points on the bulk shell", "1",
+          "numeric count of bulk points of the shell |X| = rbar with T_z = theta_z and "
+          "T_x = theta_x (fixed by both rotations, paper section 4.1); float, NaN where a zero "
+          "angle makes the fixed set a continuum"),
+        V("n_fixed_points_analytic", "analytic number of period-one points on the bulk shell", "1",
+          "from Eqs. case1_rb2_ineq / case2_inequality_final (tumblerstudy.analytic."
+          "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
+        V("fixed_points_analytic_proven", "1 where the paper's shell results apply", "1",
+          "symmetric case eps_z = eps_x and both bowls valid (eps*pi <= theta <= (1+eps)*pi)",
+          dtype="i1", fill_value=-1),
+        V("n_fixed_points_hyperbolic", "number of hyperbolic constructed-type points", "1",
+          "FD-Jacobian classification (Appendix C): |lambda_2 + lambda_3| > 2 + parabolic_tol"),
+        V("n_fixed_points_elliptic", "number of elliptic constructed-type points", "1",
+          "|lambda_2 + lambda_3| < 2 - parabolic_tol"),
+        V("n_fixed_points_parabolic", "number of parabolic constructed-type points", "1",
+          "||lambda_2 + lambda_3| - 2| <= parabolic_tol"),
+        V("n_fixed_points_resonant", "number of resonant points fixed by both rotations", "1",
+          "bulk shell points with T_z = theta_z/k, T_x = theta_x/m, (k, m) != (1, 1), "
+          "k, m <= kmax: also fixed by Phi, not constructed in the paper"),
+        V("n_fixed_points_other", "period-one points of Phi not fixed by the rotations (lower bound)",
+          "1", "multi-start Gauss-Newton on Phi(X) - X over the bulk shell; a lower bound; "
+          "symmetric case only (NaN otherwise)"),
+        V("n_fixed_points_rediscovered", "constructed-type points found again by the Phi search",
+          "1", "consistency check of the two searches (any k, m); NaN where not searched"),
+        V("fixed_points_max_residual", "largest |Phi X - X| of the numeric points", "1",
+          "max norm over all constructed-type points incl. resonant (error estimate)"),
+        V("fixed_points_position_error", "Hausdorff distance numeric vs analytic positions", "1",
+          "between the k = m = 1 numeric points and the analytic points that exist; NaN if "
+          "either set is empty"),
+    ]
+    for c in "xyz":
+        vs.append(V(f"fixed_point_{c}", f"{c} of the numeric constructed-type points", "1",
+                    "sorted by (x, z); NaN padded", dims=fp))
+    vs += [
+        V("fixed_point_kind", "stability type of the numeric points", "1", _KIND_DOC, dims=fp,
+          dtype="i1", fill_value=-1),
+        V("fixed_point_trace", "lambda_2 + lambda_3 of the FD Jacobian", "1",
+          "sum of the two eigenvalues other than the one closest to 1", dims=fp),
+        V("fixed_point_det_error", "det(D Phi) - 1 of the FD Jacobian", "1",
+          "volume preservation check (Appendix C)", dims=fp),
+        V("fixed_point_unit_eigenvalue_error", "distance of the eigenvalue closest to 1 from 1",
+          "1", "unit eigenvalue check (Appendix C: lambda_1 = 1 along the curve)", dims=fp),
+        V("fixed_point_residual", "|Phi X - X| at the numeric point", "1", "max norm", dims=fp),
+        V("fixed_point_period_residual", "max(|T_z - theta_z|, |T_x - theta_x|)", "radian",
+          "exact streamline periods at the numeric point", dims=fp),
+    ]
+    for c in "xyz":
+        vs.append(V(f"fixed_point_{c}_analytic", f"{c} of the analytic points", "1",
+                    "Eqs. xyz_soln_case1/2, existing points in the paper's slot order; NaN padded",
+                    dims=ap))
+    vs.append(V("fixed_point_kind_analytic", "analytic stability type", "1", _KIND_DOC, dims=ap,
+                dtype="i1", fill_value=-1))
+    for c in "xyz":
+        vs.append(V(f"other_fixed_point_{c}", f"{c} of the other period-one points", "1",
+                    "sorted by (x, z); NaN padded", dims=op))
+    vs.append(V("other_fixed_point_kind", "stability type of the other points", "1", _KIND_DOC,
+                dims=op, dtype="i1", fill_value=-1))
+    return tuple(vs)
+
+
+def _coords(knobs):
+    n = knobs["max_fixed_points"]
+    return {"fixed_point": (np.arange(n), {"long_name": "numeric fixed point slot", "units": "1"}),
+            "other_fixed_point": (np.arange(n), {"long_name": "other fixed point slot",
+                                                 "units": "1"}),
+            "analytic_fixed_point": (np.arange(1, 5), {"long_name": "analytic point slot "
+                                                       "(Eq. xyz_list_case1 order)", "units": "1"})}
+
+
+def _cost(knobs, method):
+    k = knobs["kmax"]
+    return float(k * k * knobs["n_seeds"] ** 2 + 5 * knobs["n_seeds_other"] ** 2)
+
+
+FIXED_POINTS = register_output(Output(
+    name="fixed_points",
+    description="Period-one points of Phi on the bulk part of the shell rbar (paper sections "
+                "4.1-4.2): numeric search, FD-Jacobian classification, analytic count.",
+    depends_on=("eps_z", "eps_x", "theta_z", "theta_x", "rbar"),
+    knobs=(
+        Knob("n_seeds", DEFAULTS["n_seeds"], int, min=2, max=2000,
+             doc="seed grid per axis for the period equations"),
+        Knob("n_seeds_other", DEFAULTS["n_seeds_other"], int, min=2, max=2000,
+             doc="seed grid per axis for the search of other period-one points"),
+        Knob("kmax", DEFAULTS["kmax"], int, min=1, max=64,
+             doc="largest resonance order searched (periods theta/k, k <= kmax)"),
+        Knob("period_tol", DEFAULTS["period_tol"], float, min=0.0, max=1e-6, min_open=True,
+             doc="Newton convergence on the period equations (radian)"),
+        Knob("map_tol", DEFAULTS["map_tol"], float, min=0.0, max=1e-6, min_open=True,
+             doc="Gauss-Newton convergence on |Phi X - X|"),
+        Knob("verify_tol", DEFAULTS["verify_tol"], float, min=0.0, max=1e-4, min_open=True,
+             doc="a root counts only if |P_z X - X|, |P_x X - X|, |Phi X - X| <= this"),
+        Knob("dedupe_tol", DEFAULTS["dedupe_tol"], float, min=0.0, max=1e-2, min_open=True,
+             doc="roots closer than this are one point (sets the degeneracy resolution)"),
+        Knob("parabolic_tol", DEFAULTS["parabolic_tol"], float, min=0.0, max=0.5,
+             doc="| |lambda_2 + lambda_3| - 2 | below this: parabolic"),
+        Knob("jacobian_h", DEFAULTS["jacobian_h"], float, min=0.0, max=1e-2, min_open=True,
+             doc="finite-difference step of D Phi (Appendix C uses 1e-6)"),
+        Knob("max_fixed_points", DEFAULTS["max_fixed_points"], int, min=4, max=1000,
+             doc="length of the fixed_point dimensions"),
+        Knob("search_other", True, bool, doc="search period-one points not fixed by the rotations"),
+    ),
+    kernel="exact_map",
+    methods=("exact",),
+    variables=_variables(),
+    extra_dims=lambda knobs: {"fixed_point": knobs["max_fixed_points"],
+                              "other_fixed_point": knobs["max_fixed_points"],
+                              "analytic_fixed_point": 4},
+    extra_coords=_coords,
+    cost=_cost,
+    cost_unit="seed-pairs",
+    seconds_per_unit=1e-5,
+    compute=_compute,
+    version="1",
+))
