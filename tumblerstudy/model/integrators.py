@@ -1,0 +1,886 @@
+"""Alternative integrators of the period map for the speed/accuracy trade (issue 5).
+
+Every method advances points with the same protocol interface as :mod:`.exact`
+(rotate about z by ``theta_z``, then about x by ``theta_x``; a negative number of
+periods applies the inverse map).  Methods:
+
+``exact``
+    The piecewise-analytic map of :mod:`.exact` (float64, the reference).
+``exact32``
+    The same closed forms with float32 state *and* arithmetic (every constant and
+    intermediate is float32; ``tests/test_integrators.py`` checks the LLVM IR for
+    ``double``).  Half the memory, SIMD-friendlier; error ~1e-7 per period.
+``rk4``
+    Classical fourth-order Runge--Kutta on the velocity field (Eq. vel_z and its
+    x-axis twin) with fixed step ``dt``; the last step of each rotation is shortened
+    so that the rotation lasts exactly ``theta``.  ``interface="step"`` evaluates the
+    piecewise field pointwise and steps blindly across the bulk/layer interface
+    (the field jumps there, so the method drops to first order);
+    ``interface="locate"`` integrates each region with its own smooth field,
+    finds the crossing of ``g = y + delta(x) = 0`` inside the step by an Illinois
+    (safeguarded regula falsi) search on re-stepped RK4 sub-steps, stops on the
+    interface and continues with the other region's field (fourth order kept).
+``dopri5``
+    Adaptive Dormand--Prince 5(4) (Hairer, Norsett & Wanner's DOPRI5 tableau and
+    step-size controller) with ``rtol``, ``atol``, the same interface location,
+    and ``max_steps`` trial steps per rotation; points that exhaust it, or whose step
+    size underflows, are *flagged* (status 1 or 2) and frozen where they were.
+
+Stiffness.  In the flowing layer the shear rate is ``1/eps^2`` but the layer is only
+``eps`` deep, so velocities are ``O(1/eps)``; in the coordinates ``(x, (y+delta)/eps)``
+the layer flow is a rigid rotation at rate ``1/eps`` (every streamline spends ``eps*pi``
+in the layer).  The linearisation at the stagnation point has eigenvalues
+``+-i/eps``.  An explicit step therefore needs ``dt = O(eps)`` -- not ``O(eps^2)`` --
+to be stable and accurate: ``rk4`` *refuses* (``StiffnessError``, a ``ValueError``)
+``dt > RK4_DT_PER_EPS * min(eps)`` (``RK4_DT_PER_EPS = 0.5``: at least ``2 pi`` steps
+per layer transit, inside RK4's stability interval ``|h lambda| < 2.83``).
+``dopri5`` adapts its step and reports non-convergence instead of refusing.
+(The wall is a second, spatial, stiffness: ``d(dy/dt)/dy = x/delta`` grows without
+bound as ``delta -> 0`` near ``|x| -> L``; fixed steps lose accuracy on streamlines
+grazing the corners, adaptive steps shrink there.)
+
+Domain.  The free surface ``y = 0`` (the layer streamline ``A = L``) and the wall
+(the bulk circle of radius ``L``) are invariant sets of the exact flow, so a
+discrete step can cross them only by its truncation error.  After every step the
+ODE methods project the point back (``y -> min(y, 0)``, then ``(a, y)`` scaled onto
+the circle of radius ``L`` if outside): this is the only clamp, it moves a point by
+at most that step's local error, and it is what keeps every returned point in the
+half-ball.  The corner ``(a, y) = (-L, 0)``, where the wall streamline enters the free
+surface, is the one non-Lipschitz point of the field (``delta`` has infinite slope):
+the layer field vanishes there and the bulk field points out of the domain, so the
+ODE solution is not unique.  The integrators detect the resulting zero-progress
+region ping-pong and leave the corner with one blind (pointwise-field) step; on
+the ``A = L`` streamline they are therefore only low-order accurate.
+
+Use from an output's kernel
+---------------------------
+``get_method(name, **settings)`` returns a :class:`Method`.  Chunk-level:
+``m.iterate(pts, eps_z, eps_x, theta_z, theta_x, n)`` (float64 ``(n, 3)`` in, the
+method's dtype out; raises :class:`NonConvergenceError` if any point was flagged) or
+``m.iterate_status(...)`` returning ``(out, status)``.  Inside a numba kernel: call
+``generic_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, m.params)`` (one
+cached njit function for every method; returns ``(x, y, z, status)``) passing
+``m.params`` (a plain tuple) as a kernel argument, or use ``m.period_map`` (a
+scalar njit function with exactly :func:`.exact.period_map`'s signature).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from . import exact
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+# ---------------------------------------------------------------------------
+# method codes and status codes
+EXACT, EXACT32, RK4, DOPRI5 = 0, 1, 2, 3
+OK, MAX_STEPS, STEP_UNDERFLOW = 0, 1, 2
+STATUS_TEXT = {OK: "ok", MAX_STEPS: "max_steps exhausted", STEP_UNDERFLOW: "step size underflow"}
+
+#: rk4 refuses ``dt > RK4_DT_PER_EPS * eps`` (see the module docstring).
+RK4_DT_PER_EPS = 0.5
+
+
+class StiffnessError(ValueError):
+    """A fixed-step method was asked for a step too large for the flowing layer."""
+
+
+class NonConvergenceError(RuntimeError):
+    """An adaptive method could not finish some points (they are flagged, not NaN)."""
+
+    def __init__(self, msg, out=None, status=None):
+        super().__init__(msg)
+        self.out = out
+        self.status = status
+
+
+# ===========================================================================
+# exact32: float32 twins of the exact kernels
+# ===========================================================================
+F0 = np.float32(0.0)
+F1 = np.float32(1.0)
+F2 = np.float32(2.0)
+FH = np.float32(0.5)
+FPI = np.float32(math.pi)
+
+
+@numba.njit(**_JIT)
+def streamline_state32(a, y, b, eps):
+    """float32 twin of :func:`.exact.streamline_state` (all arguments float32)."""
+    L2 = F1 - b * b
+    if L2 <= F0:
+        return F0, F0, F0, F0, eps * FPI, False
+    da = L2 - a * a
+    if da < F0:
+        da = F0
+    dlt = eps * np.sqrt(da)
+    u = y + dlt
+    e2 = eps * eps
+    if u > F0:
+        in_layer = True
+        D = (-y) * (u + dlt) / e2
+        w = u / eps
+        A2 = a * a + w * w
+    else:
+        in_layer = False
+        w = F0
+        W = F1 - (a * a + y * y + b * b)
+        D = W / (F1 - e2)
+        A2 = a * a + (-y - dlt) * (-y + dlt) / (F1 - e2)
+    if D < F0:
+        D = F0
+    if D > L2:
+        D = L2
+    if A2 < F0:
+        A2 = F0
+    if A2 > L2:
+        A2 = L2
+    A = np.sqrt(A2)
+    alpha_e = np.arctan2(A, eps * np.sqrt(D))
+    T = eps * FPI + F2 * alpha_e
+    if in_layer:
+        phi = np.arctan2(a, w)
+        s = eps * (phi + FH * FPI)
+        if s > eps * FPI:
+            s = eps * FPI
+    else:
+        alpha = np.arctan2(a, -y)
+        s = eps * FPI + (alpha_e - alpha)
+        if s < eps * FPI:
+            s = eps * FPI
+        if s > T:
+            s = T
+    return A, D, L2, s, T, in_layer
+
+
+@numba.njit(**_JIT)
+def position32(A, D, eps, s):
+    """float32 twin of :func:`.exact.position`."""
+    epi = eps * FPI
+    if s < epi:
+        phi = s / eps - FH * FPI
+        a = A * np.sin(phi)
+        c = A * np.cos(phi)
+        den = c + np.sqrt(D + c * c)
+        y = F0
+        if den > F0:
+            y = -eps * D / den
+        return a, y
+    alpha = np.arctan2(A, eps * np.sqrt(D)) - (s - epi)
+    rho = np.sqrt(A * A + eps * eps * D)
+    return rho * np.sin(alpha), -rho * np.cos(alpha)
+
+
+@numba.njit(**_JIT)
+def advance32(a, y, b, eps, theta):
+    """float32 twin of :func:`.exact.advance`."""
+    A, D, L2, s, T, in_layer = streamline_state32(a, y, b, eps)
+    if L2 <= F0:
+        return F0, F0
+    s = s + theta
+    s = s - T * np.floor(s / T)
+    if s >= T or s < F0:
+        s = F0
+    return position32(A, D, eps, s)
+
+
+@numba.njit(**_JIT)
+def period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x):
+    """float32 Phi: z rotation then x rotation (all arguments float32)."""
+    x, y = advance32(x, y, z, eps_z, theta_z)
+    z, y = advance32(z, y, x, eps_x, theta_x)
+    return x, y, z
+
+
+@numba.njit(**_JIT)
+def inverse_period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x):
+    z, y = advance32(z, y, x, eps_x, -theta_x)
+    x, y = advance32(x, y, z, eps_z, -theta_z)
+    return x, y, z
+
+
+@numba.njit(**_JIT)
+def _exact32_kernel_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    x = pts[i, 0]
+    y = pts[i, 1]
+    z = pts[i, 2]
+    if n_periods >= 0:
+        for _ in range(n_periods):
+            x, y, z = period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x)
+    else:
+        for _ in range(-n_periods):
+            x, y, z = inverse_period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x)
+    out[i, 0] = x
+    out[i, 1] = y
+    out[i, 2] = z
+
+
+@numba.njit(**_JIT)
+def iterate_kernel32(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    """float32 ``out[i] = Phi^n(pts[i])`` (``pts``/``out`` float32 arrays, parameters float32)."""
+    for i in range(pts.shape[0]):
+        _exact32_kernel_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, out)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def iterate_kernel32_parallel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    for i in numba.prange(pts.shape[0]):
+        _exact32_kernel_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, out)
+
+
+@numba.njit(**_JIT)
+def orbit_kernel32(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        z = pts[i, 2]
+        out[i, 0, 0] = x
+        out[i, 0, 1] = y
+        out[i, 0, 2] = z
+        for k in range(1, abs(n_periods) + 1):
+            if n_periods > 0:
+                x, y, z = period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x)
+            else:
+                x, y, z = inverse_period_map32(x, y, z, eps_z, eps_x, theta_z, theta_x)
+            out[i, k, 0] = x
+            out[i, k, 1] = y
+            out[i, k, 2] = z
+
+
+# ===========================================================================
+# ODE integrators of the velocity field
+# ===========================================================================
+@numba.njit(**_JIT)
+def _depth(a, L2, eps):
+    """Interface depth ``delta = eps sqrt(L^2 - a^2)`` (Eq. delta_z), 0 beyond the wall."""
+    da = L2 - a * a
+    if da < 0.0:
+        da = 0.0
+    return eps * math.sqrt(da)
+
+
+@numba.njit(**_JIT)
+def _gfun(a, y, L2, eps):
+    """Interface function ``g = y + delta(a)``: > 0 in the layer, <= 0 in the bulk."""
+    return y + _depth(a, L2, eps)
+
+
+@numba.njit(**_JIT)
+def _field(a, y, L2, eps, region, sgn):
+    """Velocity (Eq. vel_z in the section; x-rotation: a = z) times ``sgn`` (+1/-1).
+
+    ``region`` 0: bulk field, 1: layer field (each extended smoothly past the
+    interface, for interface location), -1: pointwise (the paper's piecewise field).
+    Off-domain stage points get a bounded extension: the layer's ``y/delta`` is taken
+    as 0 above the free surface and -1 where ``delta = 0`` (beyond the wall).
+    """
+    dl = _depth(a, L2, eps)
+    if region < 0:
+        region = 1 if y + dl > 0.0 else 0
+    if region == 0:
+        return sgn * y, -sgn * a
+    va = (dl + y) / (eps * eps)
+    if y >= 0.0:
+        r = 0.0
+    elif dl > 0.0:
+        r = y / dl
+    else:
+        r = -1.0
+    return sgn * va, sgn * a * r
+
+
+@numba.njit(**_JIT)
+def _rk4_step(a, y, h, L2, eps, region, sgn):
+    k1a, k1y = _field(a, y, L2, eps, region, sgn)
+    k2a, k2y = _field(a + 0.5 * h * k1a, y + 0.5 * h * k1y, L2, eps, region, sgn)
+    k3a, k3y = _field(a + 0.5 * h * k2a, y + 0.5 * h * k2y, L2, eps, region, sgn)
+    k4a, k4y = _field(a + h * k3a, y + h * k3y, L2, eps, region, sgn)
+    a1 = a + h / 6.0 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    y1 = y + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+    return a1, y1
+
+
+# Dormand--Prince 5(4) tableau
+_C2, _C3, _C4, _C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
+_A21 = 1.0 / 5.0
+_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
+_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+_A61, _A62, _A63, _A64, _A65 = (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0,
+                                -5103.0 / 18656.0)
+_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+_E1, _E3, _E4, _E5, _E6, _E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
+                                22.0 / 525.0, -1.0 / 40.0)
+
+
+@numba.njit(**_JIT)
+def _dp5_step(a, y, h, L2, eps, region, sgn):
+    """One Dormand--Prince step: ``(a1, y1, err_a, err_y)`` (5th-order solution, 4th-order error)."""
+    k1a, k1y = _field(a, y, L2, eps, region, sgn)
+    k2a, k2y = _field(a + h * _A21 * k1a, y + h * _A21 * k1y, L2, eps, region, sgn)
+    k3a, k3y = _field(a + h * (_A31 * k1a + _A32 * k2a), y + h * (_A31 * k1y + _A32 * k2y),
+                      L2, eps, region, sgn)
+    k4a, k4y = _field(a + h * (_A41 * k1a + _A42 * k2a + _A43 * k3a),
+                      y + h * (_A41 * k1y + _A42 * k2y + _A43 * k3y), L2, eps, region, sgn)
+    k5a, k5y = _field(a + h * (_A51 * k1a + _A52 * k2a + _A53 * k3a + _A54 * k4a),
+                      y + h * (_A51 * k1y + _A52 * k2y + _A53 * k3y + _A54 * k4y),
+                      L2, eps, region, sgn)
+    k6a, k6y = _field(a + h * (_A61 * k1a + _A62 * k2a + _A63 * k3a + _A64 * k4a + _A65 * k5a),
+                      y + h * (_A61 * k1y + _A62 * k2y + _A63 * k3y + _A64 * k4y + _A65 * k5y),
+                      L2, eps, region, sgn)
+    a1 = a + h * (_B1 * k1a + _B3 * k3a + _B4 * k4a + _B5 * k5a + _B6 * k6a)
+    y1 = y + h * (_B1 * k1y + _B3 * k3y + _B4 * k4y + _B5 * k5y + _B6 * k6y)
+    k7a, k7y = _field(a1, y1, L2, eps, region, sgn)
+    ea = h * (_E1 * k1a + _E3 * k3a + _E4 * k4a + _E5 * k5a + _E6 * k6a + _E7 * k7a)
+    ey = h * (_E1 * k1y + _E3 * k3y + _E4 * k4y + _E5 * k5y + _E6 * k6y + _E7 * k7y)
+    return a1, y1, ea, ey
+
+
+@numba.njit(**_JIT)
+def _trial(a, y, h, L2, eps, region, sgn, method):
+    if method == RK4:
+        a1, y1 = _rk4_step(a, y, h, L2, eps, region, sgn)
+        return a1, y1, 0.0, 0.0
+    return _dp5_step(a, y, h, L2, eps, region, sgn)
+
+
+@numba.njit(**_JIT)
+def _project(a, y, L2):
+    """Project onto the section's half-disc (see 'Domain' in the module docstring)."""
+    if y > 0.0:
+        y = 0.0
+    r2 = a * a + y * y
+    if r2 > L2:
+        f = math.sqrt(L2 / r2)
+        a = a * f
+        y = y * f
+    return a, y
+
+
+@numba.njit(**_JIT)
+def _crossed(g1, region):
+    if region == 1:
+        return g1 <= 0.0
+    return g1 > 0.0
+
+
+@numba.njit(**_JIT)
+def _locate(a, y, h, L2, eps, region, sgn, method):
+    """Time ``tau`` in ``(0, h]`` at which the region-``region`` trajectory from ``(a, y)``
+    meets ``g = 0`` (Illinois on re-stepped sub-steps); returns ``(tau, a(tau), y(tau))``
+    with the point on or just past the interface."""
+    s = 1.0 if region == 1 else -1.0  # phi = s*g > 0 inside
+    tlo = 0.0
+    plo = s * _gfun(a, y, L2, eps)
+    if plo < 0.0:
+        plo = 0.0
+    thi = h
+    a1, y1, _, _ = _trial(a, y, h, L2, eps, region, sgn, method)
+    ahi, yhi = a1, y1
+    phi_ = s * _gfun(a1, y1, L2, eps)
+    side = 0
+    for _ in range(200):
+        w = thi - tlo
+        if w <= 1e-15 * h or w <= 5e-324:
+            break
+        den = plo - phi_
+        tm = tlo + w * plo / den if den > 0.0 else 0.5 * (tlo + thi)
+        if not (tlo + 0.01 * w < tm < thi - 0.01 * w):
+            tm = 0.5 * (tlo + thi)
+        am, ym, _, _ = _trial(a, y, tm, L2, eps, region, sgn, method)
+        pm = s * _gfun(am, ym, L2, eps)
+        inside = pm > 0.0 if region == 1 else pm >= 0.0
+        if inside:
+            tlo = tm
+            plo = pm
+            if side == -1:
+                phi_ *= 0.5
+            side = -1
+        else:
+            thi = tm
+            phi_ = pm
+            ahi, yhi = am, ym
+            if side == 1:
+                plo *= 0.5
+            side = 1
+            if pm == 0.0:
+                break
+    return thi, ahi, yhi
+
+
+@numba.njit(**_JIT)
+def _outside(a, y, L2):
+    """Distance by which ``(a, y)`` lies outside the section's half-disc (0 inside)."""
+    d = 0.0
+    if y > 0.0:
+        d = y
+    r = math.sqrt(a * a + y * y) - math.sqrt(L2)
+    if r > d:
+        d = r
+    return d
+
+
+#: a trial step ending this far outside the domain, or an interface location this far
+#: from g = 0, is retried with half the step (the wall singularity, see 'Stiffness').
+_BAD_TOL = 1e-9
+
+
+@numba.njit(**_JIT)
+def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
+    """Integrate one single-axis rotation of angle ``theta`` (time ``|theta|``; negative
+    runs the flow backwards).  Returns ``(a, y, status, n_trial_steps)``.
+
+    Step logic: a trial step of the current region's field (``locate``) or of the
+    pointwise field; a trial ending outside the domain by more than ``_BAD_TOL``, or
+    whose interface location misses ``g = 0`` by more than that (the field's
+    extension past the wall is not smooth), is retried with half the step (``rk4``
+    returns to ``dt`` after the next accepted step).  Accepted points are projected
+    onto the domain (module docstring, 'Domain').
+    """
+    L2 = 1.0 - b * b
+    if L2 <= 0.0:
+        return 0.0, 0.0, OK, 0
+    a, y = _project(a, y, L2)
+    if theta == 0.0:
+        return a, y, OK, 0
+    sgn = 1.0
+    T = theta
+    if theta < 0.0:
+        sgn = -1.0
+        T = -theta
+    adaptive = method == DOPRI5
+    region = -1
+    if locate:
+        region = 1 if _gfun(a, y, L2, eps) > 0.0 else 0
+    if adaptive:
+        h = min(T, 0.05 * eps)
+        limit = max_steps
+        hfloor = 1e-13 * T
+    else:
+        h = dt
+        limit = 2 * int(math.ceil(T / dt)) + 200 * int(math.ceil(T / (eps * math.pi))) + 1000
+        hfloor = 1e-7 * dt
+    t = 0.0
+    n = 0
+    stall = 0
+    last_rejected = False
+    while True:
+        rem = T - t
+        if rem <= 1e-15 * T:
+            break
+        if n >= limit:
+            return a, y, MAX_STEPS, n
+        n += 1
+        hh = h if h < rem else rem
+        blind = region < 0 or stall > 2
+        reg = -1 if blind else region
+        a1, y1, ea, ey = _trial(a, y, hh, L2, eps, reg, sgn, method)
+        hnext = dt
+        if adaptive:
+            sa = atol + rtol * max(abs(a), abs(a1))
+            sy = atol + rtol * max(abs(y), abs(y1))
+            err = math.sqrt(0.5 * ((ea / sa) ** 2 + (ey / sy) ** 2))
+            if not (err <= 1.0):  # also catches NaN
+                fac = 0.2
+                if err == err:
+                    fac = 0.9 * err ** -0.2
+                    if fac < 0.2:
+                        fac = 0.2
+                h = hh * fac
+                last_rejected = True
+                if h < hfloor:
+                    return a, y, STEP_UNDERFLOW, n
+                continue
+            fac = 0.9 * err ** -0.2 if err > 0.0 else 5.0
+            if fac > 5.0:
+                fac = 5.0
+            if last_rejected and fac > 1.0:
+                fac = 1.0
+            last_rejected = False
+            hnext = hh * fac
+        crossing = False
+        tau = hh
+        if not blind:
+            crossing = _crossed(_gfun(a1, y1, L2, eps), region)
+            if crossing:
+                if region == 1 and a1 == a and y1 == y and abs(a) <= 0.5 * math.sqrt(L2):
+                    # the layer field vanishes here: the stagnation point (0, -eps L), an
+                    # equilibrium of the flow (the exact map keeps it fixed too)
+                    return a, y, OK, n
+                tau, a1, y1 = _locate(a, y, hh, L2, eps, region, sgn, method)
+        bad = _outside(a1, y1, L2) > _BAD_TOL
+        if crossing and abs(_gfun(a1, y1, L2, eps)) > _BAD_TOL:
+            bad = True
+        if bad and hh > hfloor:
+            h = 0.5 * hh
+            if adaptive and h < hfloor:
+                return a, y, STEP_UNDERFLOW, n
+            continue
+        a1, y1 = _project(a1, y1, L2)
+        moved = abs(a1 - a) + abs(y1 - y)
+        a, y = a1, y1
+        t += tau
+        h = hnext
+        if blind:
+            stall = 0
+            if region >= 0:
+                region = 1 if _gfun(a, y, L2, eps) > 0.0 else 0
+        elif crossing:
+            region = 1 - region
+            if moved <= 1e-15:
+                stall += 1  # zero-progress ping-pong (the corner (-L, 0)): blind step soon
+            else:
+                stall = 0
+        else:
+            stall = 0
+    return a, y, OK, n
+
+
+@numba.njit(**_JIT)
+def ode_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, method, dt, rtol, atol, locate,
+                   max_steps):
+    """Phi with an ODE method; returns ``(x, y, z, status)`` (status 0 = ok)."""
+    x, y, s1, _ = ode_advance(x, y, z, eps_z, theta_z, method, dt, rtol, atol, locate, max_steps)
+    if s1 != OK:
+        return x, y, z, s1
+    z, y, s2, _ = ode_advance(z, y, x, eps_x, theta_x, method, dt, rtol, atol, locate, max_steps)
+    return x, y, z, s2
+
+
+@numba.njit(**_JIT)
+def ode_inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, method, dt, rtol, atol,
+                           locate, max_steps):
+    z, y, s1, _ = ode_advance(z, y, x, eps_x, -theta_x, method, dt, rtol, atol, locate, max_steps)
+    if s1 != OK:
+        return x, y, z, s1
+    x, y, s2, _ = ode_advance(x, y, z, eps_z, -theta_z, method, dt, rtol, atol, locate, max_steps)
+    return x, y, z, s2
+
+
+@numba.njit(**_JIT)
+def generic_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, params):
+    """Phi with any method: ``params = (code, dt, rtol, atol, locate, max_steps)`` as in
+    :attr:`Method.params`.  Returns ``(x, y, z, status)`` in float64 (exact32 runs the
+    period in float32; upcasting between periods is exact)."""
+    code = params[0]
+    if code == EXACT:
+        x, y, z = exact.period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
+        return x, y, z, OK
+    if code == EXACT32:
+        x3, y3, z3 = period_map32(np.float32(x), np.float32(y), np.float32(z), np.float32(eps_z),
+                                  np.float32(eps_x), np.float32(theta_z), np.float32(theta_x))
+        return float(x3), float(y3), float(z3), OK
+    return ode_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, code, params[1], params[2],
+                          params[3], params[4], params[5])
+
+
+@numba.njit(**_JIT)
+def _ode_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol, atol, locate,
+              max_steps, out, status):
+    x = pts[i, 0]
+    y = pts[i, 1]
+    z = pts[i, 2]
+    st = OK
+    for _ in range(abs(n_periods)):
+        if n_periods > 0:
+            x, y, z, st = ode_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, method, dt,
+                                         rtol, atol, locate, max_steps)
+        else:
+            x, y, z, st = ode_inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, method,
+                                                 dt, rtol, atol, locate, max_steps)
+        if st != OK:
+            break
+    out[i, 0] = x
+    out[i, 1] = y
+    out[i, 2] = z
+    status[i] = st
+
+
+@numba.njit(**_JIT)
+def ode_iterate_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol, atol,
+                       locate, max_steps, out, status):
+    """``out[i] = Phi^n(pts[i])`` with an ODE method; ``status[i]`` 0 ok, else the failure
+    code (the point is frozen where the failing rotation stopped)."""
+    for i in range(pts.shape[0]):
+        _ode_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol, atol,
+                  locate, max_steps, out, status)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def ode_iterate_kernel_parallel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol,
+                                atol, locate, max_steps, out, status):
+    for i in numba.prange(pts.shape[0]):
+        _ode_body(pts, i, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol, atol,
+                  locate, max_steps, out, status)
+
+
+@numba.njit(**_JIT)
+def ode_orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, method, dt, rtol, atol,
+                     locate, max_steps, out, status):
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        z = pts[i, 2]
+        out[i, 0, 0] = x
+        out[i, 0, 1] = y
+        out[i, 0, 2] = z
+        st = OK
+        for k in range(1, abs(n_periods) + 1):
+            if st == OK:
+                if n_periods > 0:
+                    x, y, z, st = ode_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, method,
+                                                 dt, rtol, atol, locate, max_steps)
+                else:
+                    x, y, z, st = ode_inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x,
+                                                         method, dt, rtol, atol, locate, max_steps)
+            out[i, k, 0] = x
+            out[i, k, 1] = y
+            out[i, k, 2] = z
+        status[i] = st
+
+
+@numba.njit(**_JIT)
+def ode_single_axis_kernel(pts, eps, theta, axis, method, dt, rtol, atol, locate, max_steps, out,
+                           status, nsteps):
+    """One rotation about ``axis`` (0: z, 1: x) for every point, with step counts."""
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        z = pts[i, 2]
+        if axis == 0:
+            x, y, st, n = ode_advance(x, y, z, eps, theta, method, dt, rtol, atol, locate,
+                                      max_steps)
+        else:
+            z, y, st, n = ode_advance(z, y, x, eps, theta, method, dt, rtol, atol, locate,
+                                      max_steps)
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+        status[i] = st
+        nsteps[i] = n
+
+
+# ===========================================================================
+# registry
+# ===========================================================================
+_INTERFACE = {"locate": True, "step": False}
+
+
+def _num(method, name, value, lo, hi, lo_open=True, integer=False):
+    try:
+        v = int(value) if integer else float(value)
+        if integer and v != value:
+            raise ValueError
+    except (TypeError, ValueError):
+        kind = "an integer" if integer else "a number"
+        raise ValueError(f"{method}: setting {name!r} must be {kind}, got {value!r}") from None
+    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
+    if not ok:
+        br = "(" if lo_open else "["
+        raise ValueError(f"{method}: setting {name!r} must be in {br}{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+def _interface(method, value):
+    if value not in _INTERFACE:
+        raise ValueError(f"{method}: setting 'interface' must be one of {sorted(_INTERFACE)}, "
+                         f"got {value!r}")
+    return value
+
+
+#: name -> (description, {setting: (default, validator)})
+_SETTINGS = {
+    "exact": ("piecewise-analytic map, float64 (reference)", {}),
+    "exact32": ("piecewise-analytic map, float32 state and arithmetic", {}),
+    "rk4": ("classical RK4 of Eq. vel_z, fixed step dt",
+            {"dt": (1e-3, lambda v: _num("rk4", "dt", v, 0.0, 1.0)),
+             "interface": ("locate", lambda v: _interface("rk4", v))}),
+    "dopri5": ("adaptive Dormand-Prince 5(4) of Eq. vel_z",
+               {"rtol": (1e-8, lambda v: _num("dopri5", "rtol", v, 1e-14, 0.1, lo_open=False)),
+                "atol": (1e-10, lambda v: _num("dopri5", "atol", v, 1e-16, 0.1, lo_open=False)),
+                "max_steps": (1_000_000,
+                              lambda v: int(_num("dopri5", "max_steps", v, 1, 1e12,
+                                                 lo_open=False, integer=True))),
+                "interface": ("locate", lambda v: _interface("dopri5", v))}),
+}
+_CODES = {"exact": EXACT, "exact32": EXACT32, "rk4": RK4, "dopri5": DOPRI5}
+
+
+def available_methods():
+    """``{name: description}`` of the registered methods."""
+    return {k: v[0] for k, v in _SETTINGS.items()}
+
+
+def method_settings(name):
+    """``{setting: default}`` of method ``name``."""
+    return {k: v[0] for k, v in _SETTINGS[_check_name(name)][1].items()}
+
+
+def _check_name(name):
+    if name not in _SETTINGS:
+        raise ValueError(f"unknown method {name!r}; available methods: "
+                         + ", ".join(f"{k} ({v[0]})" for k, v in _SETTINGS.items()))
+    return name
+
+
+@dataclass(frozen=True)
+class Method:
+    """A validated integration method (from :func:`get_method`)."""
+
+    name: str
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def code(self):
+        return _CODES[self.name]
+
+    @property
+    def dtype(self):
+        return np.float32 if self.name == "exact32" else np.float64
+
+    @property
+    def params(self):
+        """Plain tuple for :func:`generic_period_map` (usable as a numba kernel argument)."""
+        s = self.settings
+        return (self.code, float(s.get("dt", 0.0)), float(s.get("rtol", 0.0)),
+                float(s.get("atol", 0.0)), bool(_INTERFACE[s.get("interface", "locate")]),
+                int(s.get("max_steps", 0)))
+
+    @property
+    def period_map(self):
+        """Scalar njit ``(x, y, z, eps_z, eps_x, theta_z, theta_x) -> (x, y, z)``.
+
+        Exact methods return the module-level cached function; ODE methods a small
+        closure over :func:`ode_period_map` (compiled on first use, not cached on
+        disk; failures are not reported through it -- use :func:`generic_period_map`
+        where status matters).
+        """
+        if self.name == "exact":
+            return exact.period_map
+        if self.name == "exact32":
+            return period_map32
+        return _closure(self.params)
+
+    def check(self, eps_z, eps_x, theta_z=1.0, theta_x=1.0):
+        """Raise :class:`StiffnessError` if the settings cannot serve these parameters."""
+        if self.name != "rk4":
+            return
+        dt = self.settings["dt"]
+        for nm, eps, th in (("eps_z", eps_z, theta_z), ("eps_x", eps_x, theta_x)):
+            lim = RK4_DT_PER_EPS * eps
+            if th != 0.0 and dt > lim:
+                raise StiffnessError(
+                    f"rk4: dt={dt:g} is too large for {nm}={eps:g}: the flowing layer turns at "
+                    f"rate 1/eps (every streamline crosses it in time eps*pi), so fixed-step RK4 "
+                    f"needs dt <= {RK4_DT_PER_EPS:g}*eps = {lim:g}; use a smaller dt, "
+                    f"method='dopri5' (adaptive) or method='exact'")
+
+    def iterate_status(self, pts, eps_z, eps_x, theta_z, theta_x, n, parallel=False):
+        """``(Phi^n(pts), status)``; ``pts`` float64 ``(n, 3)`` already validated."""
+        self.check(eps_z, eps_x, theta_z, theta_x)
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        status = np.zeros(pts.shape[0], dtype=np.int8)
+        if self.name == "exact":
+            out = np.empty_like(pts)
+            kern = exact.iterate_kernel_parallel if parallel else exact.iterate_kernel
+            kern(pts, eps_z, eps_x, theta_z, theta_x, int(n), out)
+        elif self.name == "exact32":
+            p32 = pts.astype(np.float32)
+            out = np.empty_like(p32)
+            f = np.float32
+            kern = iterate_kernel32_parallel if parallel else iterate_kernel32
+            kern(p32, f(eps_z), f(eps_x), f(theta_z), f(theta_x), int(n), out)
+        else:
+            out = np.empty_like(pts)
+            c, dt, rtol, atol, loc, ms = self.params
+            kern = ode_iterate_kernel_parallel if parallel else ode_iterate_kernel
+            kern(pts, float(eps_z), float(eps_x), float(theta_z), float(theta_x), int(n), c, dt,
+                 rtol, atol, loc, ms, out, status)
+        return out, status
+
+    def iterate(self, pts, eps_z, eps_x, theta_z, theta_x, n, parallel=False):
+        """``Phi^n(pts)``; raises :class:`NonConvergenceError` if any point is flagged."""
+        out, status = self.iterate_status(pts, eps_z, eps_x, theta_z, theta_x, n, parallel)
+        _raise_failed(self, out, status)
+        return out
+
+    def orbit(self, pts, eps_z, eps_x, theta_z, theta_x, n):
+        """Positions after ``0..|n|`` periods, ``(npts, |n|+1, 3)``."""
+        self.check(eps_z, eps_x, theta_z, theta_x)
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        if self.name == "exact":
+            out = np.empty((pts.shape[0], abs(n) + 1, 3))
+            exact.orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, int(n), out)
+            return out
+        if self.name == "exact32":
+            f = np.float32
+            out = np.empty((pts.shape[0], abs(n) + 1, 3), dtype=np.float32)
+            orbit_kernel32(pts.astype(np.float32), f(eps_z), f(eps_x), f(theta_z), f(theta_x),
+                           int(n), out)
+            return out
+        out = np.empty((pts.shape[0], abs(n) + 1, 3))
+        status = np.zeros(pts.shape[0], dtype=np.int8)
+        c, dt, rtol, atol, loc, ms = self.params
+        ode_orbit_kernel(pts, float(eps_z), float(eps_x), float(theta_z), float(theta_x), int(n),
+                         c, dt, rtol, atol, loc, ms, out, status)
+        _raise_failed(self, out, status)
+        return out
+
+    def __repr__(self):
+        s = ", ".join(f"{k}={v!r}" for k, v in self.settings.items())
+        return f"Method({self.name!r}{', ' if s else ''}{s})"
+
+
+def _raise_failed(m, out, status):
+    bad = np.flatnonzero(status)
+    if bad.size:
+        kinds = ", ".join(f"{np.count_nonzero(status == c)} {STATUS_TEXT[c]}"
+                          for c in (MAX_STEPS, STEP_UNDERFLOW) if np.any(status == c))
+        raise NonConvergenceError(
+            f"{m!r} did not converge for {bad.size} of {status.size} points ({kinds}); "
+            f"first: #{bad[0]}. Raise max_steps or loosen rtol/atol, or use method='exact'. "
+            "The partial result and per-point status are attached as .out/.status.",
+            out=out, status=status)
+
+
+_closures = {}
+
+
+def _closure(params):
+    if params not in _closures:
+        c, dt, rtol, atol, loc, ms = params
+
+        @numba.njit(nogil=True, error_model="numpy")
+        def pm(x, y, z, eps_z, eps_x, theta_z, theta_x):
+            x, y, z, _ = ode_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, c, dt, rtol,
+                                        atol, loc, ms)
+            return x, y, z
+
+        _closures[params] = pm
+    return _closures[params]
+
+
+def get_method(name="exact", **settings):
+    """Validated :class:`Method` ``name`` with ``settings`` (defaults filled in).
+
+    Unknown names list the available methods; unknown or out-of-range settings name
+    the setting and its allowed values.
+    """
+    if isinstance(name, Method):
+        if settings:
+            raise ValueError("pass settings either in the Method or as keywords, not both")
+        return name
+    _check_name(name)
+    spec = _SETTINGS[name][1]
+    unknown = sorted(set(settings) - set(spec))
+    if unknown:
+        allowed = ", ".join(spec) if spec else "none"
+        raise ValueError(f"{name}: unknown setting(s) {', '.join(map(repr, unknown))}; "
+                         f"allowed: {allowed}")
+    vals = {k: (chk(settings[k]) if k in settings else default) for k, (default, chk) in spec.items()}
+    return Method(name, vals)
