@@ -14,4 +14,12 @@ from . import analytic
 
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
            "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "analytic",
-           "__version__"]
+           "__version__", "run_study", "open_archive"]
+
+
+def __getattr__(name):
+    # The study engine (xarray, dask) is imported on first use, not with the package.
+    if name in ("run_study", "open_archive"):
+        from . import study
+        return getattr(study, name)
+    raise AttributeError(f"module 'tumblerstudy' has no attribute {name!r}")

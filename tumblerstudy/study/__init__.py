@@ -1,0 +1,15 @@
+"""The study engine: study files -> plan -> dask -> labelled dataset -> netCDF archive.
+
+Modules: :mod:`.spec` (TOML parsing, validation), :mod:`.plan` (kernels, tasks,
+fingerprints), :mod:`.executors` (dask), :mod:`.store` (part files, resume, atomic
+archive), :mod:`.archive` (dataset layout, ``open_archive``, ``info``),
+:mod:`.runner` (``run_study``), :mod:`.progress`.
+"""
+
+from .archive import describe_archive, open_archive
+from .plan import describe_plan, make_plan
+from .runner import run_study
+from .spec import StudyError, StudySpec, load_spec, parse_expr, spec_from_text
+
+__all__ = ["run_study", "open_archive", "describe_archive", "describe_plan", "make_plan",
+           "StudyError", "StudySpec", "load_spec", "spec_from_text", "parse_expr"]

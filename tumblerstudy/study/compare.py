@@ -1,0 +1,300 @@
+"""``tumblerstudy compare``: numerics against the paper's analytic results, per grid point.
+
+What is compared (each only where the archive holds the variables)
+------------------------------------------------------------------
+``bowl_z`` / ``bowl_x`` (output ``bowl_depth``)
+    numeric bowl depth on the column ``x = z = 0`` against ``sqrt(c)`` (Eq. c_bowls).
+    Agreement: both finite and ``|numeric - analytic| <= bowl_tol``.  Categories of
+    disagreement: ``no streamline of period theta`` (numeric NaN: ``theta`` outside
+    ``[eps*pi, (1+eps)*pi]``, where the formula still gives a value) and
+    ``depth differs``.  Added: ``bowl_depth_{z,x}_abs_error``, ``bowl_{z,x}_agree``.
+``resonant_bowls_z`` / ``resonant_bowls_x``
+    informational: the number of resonant bowls (period ``theta/k``, ``k >= 2``) the
+    numerics find, which the paper's analysis (``k = 1`` only) does not describe.
+    Added: ``bowl_{z,x}_resonant_count``.  Counted as disagreement (the single-axis
+    rotation fixes more bowls than the analytic result describes).
+``fixed_points`` (output ``fixed_points``)
+    ``n_fixed_points`` (numeric, ``T = theta`` for both rotations) against
+    ``n_fixed_points_analytic`` (Eqs. case1_rb2_ineq / case2_inequality_final).
+    ``fixed_points_all`` compares the analytic count with *all* points fixed by both
+    rotations (``n_fixed_points + n_fixed_points_resonant``).  Categories split the
+    grid into the region where the paper proves its result (symmetric, both bowls
+    valid), where the bowls are invalid, and the non-symmetric case (no analytic
+    result: "not covered", which counts as disagreement: the analytic results do not
+    describe the map there).  Added: ``fixed_points_count_agree``,
+    ``fixed_points_all_count_agree`` (1 agree, 0 disagree, -1 not comparable).
+    Positions: ``fixed_points_position_error`` is summarised (max) where counts agree.
+``escape_rate`` (output ``escape_rate``)
+    the paper's §3 result: in the symmetric case every tracer keeps its bulk radius, so
+    ``escape_rate <= escape_tol``; the non-symmetric case has no analytic prediction
+    (not covered, informational).  Added: ``escape_rate_agree``.
+
+The agreement variables are added to the archive (rewritten atomically: temporary
+file, fsync, rename; the original is untouched if anything fails) or written to
+``-o OUT``.  A summary table lists, per comparison and category, the number of grid
+points and the parameter ranges they span.  :func:`compare` returns the dataset and
+the table; the CLI exits 0, or 1 with ``--strict`` when anything disagrees.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import xarray as xr
+
+from ..scenes.base import PARAMS
+
+BOWL_TOL = 1e-10
+ESCAPE_TOL = 1e-12
+POSITION_TOL = 1e-9
+
+AGREE_ATTRS = {"units": "1", "flag_values": np.array([-1, 0, 1], dtype=np.int8),
+               "flag_meanings": "not_comparable disagree agree"}
+
+
+class Row:
+    """One line of the summary table."""
+
+    def __init__(self, comparison, category, agree, n, ranges):
+        self.comparison = comparison
+        self.category = category
+        self.agree = agree  # True, False, or None (informational)
+        self.n = int(n)
+        self.ranges = ranges
+
+    def as_dict(self):
+        return {"comparison": self.comparison, "category": self.category, "agree": self.agree,
+                "n": self.n, "ranges": self.ranges}
+
+
+def _param_values(ds, da):
+    """Parameter values broadcast to ``da``'s shape: ``{param: ndarray}``."""
+    out = {}
+    for p in PARAMS:
+        if p in ds.coords and set(ds.coords[p].dims) <= set(da.dims):
+            out[p] = xr.broadcast(ds.coords[p], da)[0].transpose(*da.dims).values
+    return out
+
+
+def _ranges(ds, mask):
+    vals = _param_values(ds, mask)
+    m = np.asarray(mask.values, bool)
+    r = {}
+    for p, v in vals.items():
+        sel = np.asarray(v)[m]
+        if sel.size == 0:
+            continue
+        lo, hi = float(sel.min()), float(sel.max())
+        n = np.unique(sel).size
+        r[p] = (lo, hi, n)
+    return r
+
+
+def _rows_for(ds, name, agree_da, categories):
+    """``categories``: list of (label, mask DataArray, agree flag)."""
+    rows = []
+    for label, mask, flag in categories:
+        mask = mask.fillna(False).astype(bool) if mask.dtype.kind == "f" else mask.astype(bool)
+        n = int(mask.sum())
+        if n:
+            rows.append(Row(name, label, flag, n, _ranges(ds, mask)))
+    return rows
+
+
+def _set(ds, name, da, attrs):
+    da = da.copy()
+    da.attrs = dict(attrs)
+    ds[name] = da
+
+
+def _compare_bowls(ds, rows, bowl_tol):
+    for ax in ("z", "x"):
+        num, an = f"bowl_depth_{ax}", f"bowl_depth_{ax}_analytic"
+        if num not in ds or an not in ds:
+            continue
+        eps, theta = ds[f"eps_{ax}"], ds[f"theta_{ax}"]
+        d, a = ds[num], ds[an]
+        err = abs(d - a)
+        fin = np.isfinite(d) & np.isfinite(a)
+        ok = fin & (err <= bowl_tol)
+        below = theta < eps * np.pi
+        above = theta > (1 + eps) * np.pi
+        agree = xr.where(ok, 1, 0).astype(np.int8)
+        agree, ok, fin = xr.broadcast(agree, ok, fin)
+        _set(ds, f"bowl_depth_{ax}_abs_error", err,
+             {"long_name": f"|bowl_depth_{ax} - bowl_depth_{ax}_analytic|", "units": "1",
+              "description": "NaN where the numerics find no streamline with period theta"})
+        _set(ds, f"bowl_{ax}_agree", agree,
+             dict(AGREE_ATTRS, long_name=f"numeric and analytic {ax} bowl depth agree",
+                  description=f"1 if both finite and |difference| <= {bowl_tol:g}, else 0"))
+        nan_num = ~np.isfinite(d) & np.isfinite(a)
+        rows += _rows_for(ds, f"bowl_{ax}", agree, [
+            ("agree", ok, True),
+            ("no streamline of period theta (theta < eps*pi)", nan_num & below, False),
+            ("no streamline of period theta (theta > (1+eps)*pi)", nan_num & above, False),
+            ("no streamline of period theta (other)", nan_num & ~below & ~above, False),
+            ("depth differs", fin & ~ok, False),
+        ])
+        res = f"bowl_depth_{ax}_resonant"
+        if res in ds:
+            cnt = np.isfinite(ds[res]).sum("resonance").astype(np.int32)
+            _set(ds, f"bowl_{ax}_resonant_count", cnt,
+                 {"long_name": f"number of resonant {ax} bowls (period theta/k, k >= 2)",
+                  "units": "1", "description": "fixed by the rotation, not described by the paper"})
+            rows += _rows_for(ds, f"resonant_bowls_{ax}", cnt, [
+                ("none (k = 2..kmax)", cnt == 0, True),
+                ("resonant bowls the analytic result misses", cnt > 0, False),
+            ])
+
+
+def _compare_fixed_points(ds, rows, position_tol):
+    if "n_fixed_points" not in ds or "n_fixed_points_analytic" not in ds:
+        return
+    num = ds["n_fixed_points"]
+    an = ds["n_fixed_points_analytic"]
+    proven = ds["fixed_points_analytic_proven"] == 1 if "fixed_points_analytic_proven" in ds \
+        else xr.ones_like(num, dtype=bool)
+    sym = ds["eps_z"] == ds["eps_x"]
+    sym = xr.broadcast(sym, num)[0]
+    comparable = np.isfinite(num) & np.isfinite(an)
+    for label, n in (("fixed_points", num),
+                     ("fixed_points_all",
+                      num + ds["n_fixed_points_resonant"] if "n_fixed_points_resonant" in ds
+                      else None)):
+        if n is None:
+            continue
+        eq = comparable & (n == an)
+        agree = xr.where(comparable, xr.where(eq, 1, 0), -1).astype(np.int8)
+        vname = "fixed_points_count_agree" if label == "fixed_points" else \
+            "fixed_points_all_count_agree"
+        what = ("n_fixed_points" if label == "fixed_points"
+                else "n_fixed_points + n_fixed_points_resonant")
+        _set(ds, vname, agree, dict(AGREE_ATTRS, long_name=f"{what} equals n_fixed_points_analytic",
+                                    description="-1 where either is NaN (non-symmetric case: "
+                                                "no analytic result; zero angle: continuum)"))
+        cats = [
+            ("agree, symmetric, bowls valid (proven)", eq & proven, True),
+            ("agree, bowls invalid", eq & ~proven & sym, True),
+            ("DISAGREE, symmetric, bowls valid (proven)", comparable & ~eq & proven, False),
+            ("disagree, bowls invalid (formula outside its domain)",
+             comparable & ~eq & ~proven & sym, False),
+            ("not covered: non-symmetric, no analytic result", ~sym & np.isfinite(num), False),
+            ("numeric undefined (zero angle: continuum)", ~np.isfinite(num), None),
+        ]
+        rows += _rows_for(ds, label, agree, cats)
+        if label == "fixed_points" and "fixed_points_position_error" in ds:
+            pe = ds["fixed_points_position_error"]
+            okp = eq & np.isfinite(pe)
+            bad = okp & (pe > position_tol)
+            rows += _rows_for(ds, "fixed_point_positions", pe, [
+                (f"positions within {position_tol:g}", okp & ~bad, True),
+                (f"positions off by more than {position_tol:g}", bad, False),
+            ])
+    if "n_fixed_points_other" in ds:
+        oth = ds["n_fixed_points_other"]
+        rows += _rows_for(ds, "other_fixed_points (lower bound)", oth, [
+            ("none found", oth == 0, None),
+            ("found (not of the constructed type; the paper leaves them aside)", oth > 0, None),
+        ])
+
+
+def _compare_escape(ds, rows, escape_tol):
+    if "escape_rate" not in ds:
+        return
+    er = ds["escape_rate"]
+    sym = xr.broadcast(ds["eps_z"] == ds["eps_x"], er)[0]
+    ok = sym & (er <= escape_tol)
+    agree = xr.where(sym, xr.where(ok, 1, 0), -1).astype(np.int8)
+    _set(ds, "escape_rate_agree", agree,
+         dict(AGREE_ATTRS, long_name="symmetric-case escape rate is zero (paper section 3)",
+              description=f"1 if eps_z == eps_x and escape_rate <= {escape_tol:g}; -1 where "
+                          "non-symmetric (no analytic prediction)"))
+    rows += _rows_for(ds, "escape_rate", agree, [
+        ("symmetric, zero to round-off (section 3)", ok, True),
+        ("DISAGREE: symmetric but nonzero", sym & ~ok & np.isfinite(er), False),
+        ("non-symmetric (no analytic prediction)", ~sym & np.isfinite(er), None),
+    ])
+
+
+def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_tol=POSITION_TOL):
+    """Add the agreement variables to ``ds`` (in place) and return the summary rows."""
+    rows: list[Row] = []
+    _compare_bowls(ds, rows, bowl_tol)
+    _compare_fixed_points(ds, rows, position_tol)
+    _compare_escape(ds, rows, escape_tol)
+    ds.attrs["compare_tolerances"] = (f"bowl_tol={bowl_tol:g} escape_tol={escape_tol:g} "
+                                      f"position_tol={position_tol:g}")
+    ds.attrs["compare_disagreements"] = int(sum(r.n for r in rows if r.agree is False))
+    return rows
+
+
+def format_table(rows) -> str:
+    """The summary table: comparison, verdict, category, count, parameter ranges."""
+    if not rows:
+        return "nothing to compare (the archive holds no bowl_depth, fixed_points or escape_rate)"
+    lines = []
+    head = f"{'comparison':<34} {'verdict':<8} {'points':>7}  category / parameter ranges"
+    lines.append(head)
+    lines.append("-" * len(head))
+    for r in rows:
+        verdict = {True: "agree", False: "DIFFER", None: "info"}[r.agree]
+        lines.append(f"{r.comparison:<34} {verdict:<8} {r.n:>7}  {r.category}")
+        if r.ranges:
+            parts = []
+            for p, (lo, hi, n) in r.ranges.items():
+                if n == 1:
+                    parts.append(f"{p}={lo:.6g}")
+                else:
+                    parts.append(f"{p}∈[{lo:.6g}, {hi:.6g}] ({n} values)")
+            lines.append(" " * 53 + "; ".join(parts))
+    n_bad = sum(r.n for r in rows if r.agree is False)
+    lines.append("")
+    lines.append(f"disagreements: {n_bad} point-comparisons" if n_bad
+                 else "no disagreements")
+    return "\n".join(lines)
+
+
+def compare(path, out=None, **tols):
+    """Compare the archive at ``path``; write the result to ``out`` (default: ``path``).
+
+    Returns ``(dataset, rows)``.  The write is atomic (temporary file and rename), so
+    the original archive is never left half written.
+    """
+    from .archive import open_archive
+    from .store import write_archive
+
+    with open_archive(path) as src:
+        ds = src.load()
+    ds = ds.copy()
+    rows = compare_dataset(ds, **tols)
+    target = os.fspath(out) if out is not None else os.fspath(path)
+    write_archive(ds, target)
+    return ds, rows
+
+
+def add_parser(sub):
+    """Register the ``compare`` subcommand on an ``argparse`` subparsers object."""
+    p = sub.add_parser("compare", help="compare numerics with the paper's analytic results",
+                       description="Add agreement variables to ARCHIVE (atomically) or write "
+                                   "them to -o OUT, and print where numerics and the analytic "
+                                   "results agree and disagree.")
+    p.add_argument("archive", help="study archive (.nc)")
+    p.add_argument("-o", "--output", default=None, help="write the result here instead")
+    p.add_argument("--strict", action="store_true", help="exit 1 on any disagreement")
+    p.add_argument("--bowl-tol", type=float, default=BOWL_TOL)
+    p.add_argument("--escape-tol", type=float, default=ESCAPE_TOL)
+    p.add_argument("--position-tol", type=float, default=POSITION_TOL)
+    p.set_defaults(func=run_cli)
+    return p
+
+
+def run_cli(args) -> int:
+    if not os.path.exists(args.archive):
+        print(f"tumblerstudy compare: {args.archive}: no such file")
+        return 2
+    _, rows = compare(args.archive, args.output, bowl_tol=args.bowl_tol,
+                      escape_tol=args.escape_tol, position_tol=args.position_tol)
+    print(format_table(rows))
+    bad = any(r.agree is False for r in rows)
+    return 1 if (bad and args.strict) else 0

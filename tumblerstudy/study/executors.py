@@ -1,0 +1,114 @@
+"""Dispatch: the dask task function, the embedded cluster, and connecting to one.
+
+* :func:`compute_task` is what runs on a worker: it looks the output up by name
+  (the worker imports :mod:`tumblerstudy.scenes`), runs the vectorised chunk and,
+  if that raises, retries point by point so that only the failing points are
+  marked failed.  It returns plain numpy arrays; the client writes the part files.
+* :func:`local_cluster` starts an embedded ``LocalCluster`` of worker *processes*,
+  one thread each, with ``NUMBA_NUM_THREADS=1`` (serial kernels; one level of
+  parallelism at a time -- see DESIGN.md).
+* :func:`connect` reaches an existing scheduler (``--scheduler ADDRESS``).
+* ``"inline"`` (``run_study(..., client="inline")``) runs tasks one after another
+  in the calling process: no dask, used for debugging and by tests that count
+  kernel calls.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+import numpy as np
+
+from .spec import StudyError
+
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "OPENBLAS_NUM_THREADS": "1"}
+
+
+def _one_line(exc: BaseException) -> str:
+    msg = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def compute_task(name: str, columns: dict, knobs: dict, method: dict) -> dict:
+    """Compute one chunk of output ``name``; never raises for a failing point.
+
+    Returns ``{"results": {var: (m, ...) array}, "status": (m,) int8 (0 done, 1 failed),
+    "errors": [str] * m, "seconds": float, "worker": "host:pid"}``.
+    """
+    from ..scenes.base import get_output
+
+    out = get_output(name)
+    m = len(next(iter(columns.values()))) if columns else 1
+    t0 = time.perf_counter()
+    status = np.zeros(m, dtype=np.int8)
+    errors = [""] * m
+    try:
+        res = out.run_chunk(columns, knobs, method)
+        results = {v.name: np.asarray(res[v.name]) for v in out.variables}
+        for v in out.variables:
+            if results[v.name].shape[:1] != (m,):
+                raise ValueError(f"{name}.{v.name}: expected leading dimension {m}, "
+                                 f"got shape {results[v.name].shape}")
+    except Exception:
+        rows = []
+        for i in range(m):
+            try:
+                r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method)
+                rows.append({v.name: np.asarray(r[v.name]) for v in out.variables})
+            except Exception as exc:
+                rows.append(None)
+                status[i] = 1
+                errors[i] = f"{name}: {_one_line(exc)}"
+        template = next((r for r in rows if r is not None), None)
+        results = {}
+        for v in out.variables:
+            shape = template[v.name].shape if template is not None else ()
+            arr = np.full((m, *shape), v.missing(), dtype=v.dtype)
+            for i, r in enumerate(rows):
+                if r is not None:
+                    arr[i] = r[v.name]
+            results[v.name] = arr
+    return {"results": results, "status": status, "errors": errors,
+            "seconds": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def failed_task(name, m, variables, shapes, message):
+    """A task result marking all ``m`` points failed (the task itself could not run)."""
+    results = {v.name: np.full((m, *shapes[v.name]), v.missing(), dtype=v.dtype) for v in variables}
+    return {"results": results, "status": np.ones(m, dtype=np.int8),
+            "errors": [f"{name}: {message}"] * m, "seconds": 0.0, "worker": ""}
+
+
+def local_cluster(workers: int):
+    """Start an embedded ``LocalCluster`` (processes, one thread each) and a client for it."""
+    from distributed import Client, LocalCluster
+
+    for k, v in WORKER_ENV.items():
+        os.environ.setdefault(k, v)       # inherited by the spawned worker processes
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, host="127.0.0.1", env=dict(WORKER_ENV),
+                           silence_logs=40)
+    client = Client(cluster)
+    return client, cluster
+
+
+def connect(address: str, label: str, timeout: float = 10.0):
+    """A client of the scheduler at ``address``; :class:`StudyError` (key ``--scheduler``) if unreachable."""
+    from distributed import Client
+
+    try:
+        return Client(address, timeout=timeout)
+    except Exception as exc:
+        raise StudyError(label, "--scheduler", f"cannot connect to {address!r} within {timeout:g} s "
+                         f"({_one_line(exc)})") from None
+
+
+def describe_exception(exc: BaseException) -> str:
+    return _one_line(exc)
+
+
+__all__ = ["compute_task", "failed_task", "local_cluster", "connect", "WORKER_ENV",
+           "describe_exception"]

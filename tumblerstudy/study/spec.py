@@ -1,0 +1,411 @@
+"""Study files: TOML parsing and validation into a :class:`StudySpec`.
+
+Every error is a :class:`StudyError` whose text is one line
+``FILE: key: message (allowed range or offending value)``; nothing is computed or
+written before the whole file validates.  The keys are documented in
+``studies/README.md``.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import math
+import operator
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scenes.base import METHODS, PARAMS, KnobError, Output, get_output, available_outputs
+
+#: Default upper limit on the number of grid points (``[run] max_points`` overrides it).
+DEFAULT_MAX_POINTS = 100_000
+
+SECTIONS = ("study", "grid", "cases", "outputs", "method", "run")
+STUDY_KEYS = ("name", "description")
+RUN_KEYS = ("max_points", "chunk_size")
+MAX_EXPR_LEN = 200
+
+
+class StudyError(ValueError):
+    """Invalid study input; ``str()`` is the one-line message ``FILE: key: message``."""
+
+    def __init__(self, file, key, message):
+        self.file = file
+        self.key = key
+        self.message = message
+        super().__init__(f"{file}: {key}: {message}" if key else f"{file}: {message}")
+
+
+# --------------------------------------------------------------------------- expressions
+
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+           ast.Div: operator.truediv, ast.Pow: operator.pow}
+_UNOPS = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_NAMES = {"pi": math.pi}
+
+
+def parse_expr(text: str) -> float:
+    """Value of an arithmetic expression in numbers and ``pi`` (``"5*pi/12"``), without eval.
+
+    Allowed: decimal numbers, ``pi``, ``+ - * / **``, unary ``+ -`` and parentheses.
+    Raises ``ValueError`` with a short reason otherwise.
+    """
+    if len(text) > MAX_EXPR_LEN:
+        raise ValueError(f"expression longer than {MAX_EXPR_LEN} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        raise ValueError(f"{text!r} is not an expression in numbers and pi") from None
+
+    def ev(node):
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id in _NAMES:
+            return _NAMES[node.id]
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            a, b = ev(node.left), ev(node.right)
+            if isinstance(node.op, ast.Pow) and abs(b) > 64:
+                raise ValueError("exponent too large")
+            return _BINOPS[type(node.op)](a, b)
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNOPS:
+            return _UNOPS[type(node.op)](ev(node.operand))
+        if isinstance(node, ast.Name):
+            raise ValueError(f"unknown name {node.id!r} in {text!r} (only pi is allowed)")
+        raise ValueError(f"{text!r} is not an expression in numbers and pi")
+
+    try:
+        v = float(ev(tree))
+    except ZeroDivisionError:
+        raise ValueError(f"division by zero in {text!r}") from None
+    except (OverflowError, TypeError):
+        raise ValueError(f"{text!r} does not evaluate to a finite number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{text!r} does not evaluate to a finite number")
+    return v
+
+
+def _scalar(value, err):
+    """A number or an expression string -> float; ``err(msg)`` builds the StudyError."""
+    if isinstance(value, bool):
+        raise err(f"got {value!r}; expected a number or an expression such as \"5*pi/12\"")
+    if isinstance(value, (int, float)):
+        v = float(value)
+        if not math.isfinite(v):
+            raise err(f"got {value!r}; expected a finite number")
+        return v
+    if isinstance(value, str):
+        try:
+            return parse_expr(value)
+        except ValueError as exc:
+            raise err(str(exc)) from None
+    raise err(f"got {value!r}; expected a number or an expression such as \"5*pi/12\"")
+
+
+def parse_values(value, err) -> np.ndarray:
+    """One ``[grid]`` entry -> sorted 1-D float array (number, list, {start, stop, num}, string)."""
+    if isinstance(value, list):
+        if not value:
+            raise err("empty list (give at least one value)")
+        vals = []
+        for i, item in enumerate(value):
+            if isinstance(item, (list, dict)):
+                raise err(f"item {i} is {item!r}; list items must be numbers or expressions")
+            vals.append(_scalar(item, lambda m, i=i: err(f"item {i}: {m}")))
+    elif isinstance(value, dict):
+        unknown = sorted(set(value) - {"start", "stop", "num"})
+        if unknown:
+            raise err(f"unknown key {unknown[0]!r} in range (allowed: start, stop, num)")
+        missing = [k for k in ("start", "stop", "num") if k not in value]
+        if missing:
+            raise err(f"range is missing {missing[0]!r} (give start, stop, num)")
+        num = value["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise err(f"num = {num!r}; num must be an integer >= 1")
+        start = _scalar(value["start"], lambda m: err(f"start: {m}"))
+        stop = _scalar(value["stop"], lambda m: err(f"stop: {m}"))
+        if num == 1 and start != stop:
+            raise err("num = 1 needs start == stop (use a single value instead)")
+        vals = list(np.linspace(start, stop, num))
+    else:
+        vals = [_scalar(value, err)]
+    arr = np.asarray(vals, dtype=np.float64)
+    uniq, counts = np.unique(arr, return_counts=True)
+    if (counts > 1).any():
+        raise err(f"duplicate value {uniq[counts > 1][0]:.17g} (each value must appear once)")
+    return uniq
+
+
+def check_param(name, values, err):
+    """Range check of one parameter's values (eps in (0, 1), theta >= 0, rbar in [0, 1])."""
+    values = np.asarray(values, dtype=float)
+    if name.startswith("eps"):
+        bad = values[(values <= 0.0) | (values >= 1.0)]
+        rng = "allowed range (0, 1)"
+    elif name.startswith("theta"):
+        bad = values[values < 0.0]
+        rng = "allowed range [0, inf) radians"
+    else:
+        bad = values[(values < 0.0) | (values > 1.0)]
+        rng = "allowed range [max(eps_z, eps_x), 1]"
+    if bad.size:
+        raise err(f"{bad[0]:.17g} is out of range ({rng})")
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclass
+class StudySpec:
+    """A validated study.
+
+    ``points`` maps each parameter the study names to a 1-D array over all grid
+    points (for a product grid, the C-order flattening of the product of ``axes``
+    in the canonical order :data:`PARAMS`).  ``axes`` is ``None`` for ``[[cases]]``.
+    """
+
+    label: str
+    text: str
+    name: str
+    description: str
+    params: tuple
+    points: dict
+    axes: dict | None
+    outputs: dict
+    method: dict
+    max_points: int
+    chunk_size: int | None
+    sha256: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        return int(len(next(iter(self.points.values())))) if self.points else 1
+
+    @property
+    def is_product(self) -> bool:
+        return self.axes is not None
+
+    def shape(self):
+        return tuple(len(self.axes[p]) for p in self.params) if self.is_product else (self.n_points,)
+
+    def output(self, name) -> Output:
+        return get_output(name)
+
+
+def load_spec(source, *, max_points=None, label=None) -> StudySpec:
+    """Read and validate a study from a path (``str``/``PathLike``) or a :class:`StudySpec`."""
+    if isinstance(source, StudySpec):
+        return source
+    path = os.fspath(source)
+    label = label or path
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise StudyError(label, None, f"cannot read study file ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise StudyError(label, None, "study file is not UTF-8 text") from None
+    return spec_from_text(text, label, max_points=max_points,
+                          default_name=os.path.splitext(os.path.basename(path))[0])
+
+
+def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
+                   default_name="study") -> StudySpec:
+    """Validate study TOML ``text``; ``label`` names the file in error messages."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        line = getattr(exc, "lineno", None)
+        key = f"line {line}" if line else "TOML"
+        raise StudyError(label, key, f"TOML syntax error: {msg}") from None
+
+    def E(key):
+        return lambda msg: StudyError(label, key, msg)
+
+    for sec in doc:
+        if sec not in SECTIONS:
+            raise StudyError(label, sec, f"unknown section or key (allowed sections: {', '.join(SECTIONS)})")
+    for sec in ("study", "grid", "outputs", "method", "run"):
+        if sec in doc and not isinstance(doc[sec], dict):
+            raise StudyError(label, sec, f"must be a table [{sec}], got {doc[sec]!r}")
+
+    # [study]
+    st = doc.get("study", {})
+    for k in st:
+        if k not in STUDY_KEYS:
+            raise StudyError(label, f"study.{k}", f"unknown key (allowed: {', '.join(STUDY_KEYS)})")
+    name = st.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise StudyError(label, "study.name", f"got {name!r}; expected a non-empty string")
+    desc = st.get("description", "")
+    if not isinstance(desc, str):
+        raise StudyError(label, "study.description", f"got {desc!r}; expected a string")
+
+    # [run]
+    run = doc.get("run", {})
+    for k in run:
+        if k not in RUN_KEYS:
+            raise StudyError(label, f"run.{k}", f"unknown key (allowed: {', '.join(RUN_KEYS)})")
+    mp = run.get("max_points", DEFAULT_MAX_POINTS)
+    if isinstance(mp, bool) or not isinstance(mp, int) or mp < 1:
+        raise StudyError(label, "run.max_points", f"got {mp!r}; expected an integer >= 1")
+    if max_points is not None:
+        mp = int(max_points)
+    cs = run.get("chunk_size")
+    if cs is not None and (isinstance(cs, bool) or not isinstance(cs, int) or cs < 1):
+        raise StudyError(label, "run.chunk_size", f"got {cs!r}; expected an integer >= 1")
+
+    # [grid] and [[cases]]
+    grid = doc.get("grid", {})
+    for k in grid:
+        if k not in PARAMS:
+            raise StudyError(label, f"grid.{k}", f"unknown key (allowed: {', '.join(PARAMS)})")
+    axes = {p: parse_values(grid[p], E(f"grid.{p}")) for p in PARAMS if p in grid}
+    for p, v in axes.items():
+        check_param(p, v, E(f"grid.{p}"))
+    if "cases" in doc:
+        points, axes_out = _cases(doc["cases"], axes, label, E)
+    else:
+        if not axes:
+            raise StudyError(label, "grid", "no parameters given (give [grid] values or [[cases]])")
+        params = tuple(p for p in PARAMS if p in axes)
+        n = math.prod(len(axes[p]) for p in params)
+        if n > mp:
+            raise StudyError(label, "grid", f"{n} grid points exceed the maximum of {mp} "
+                             "(run.max_points or --max-points)")
+        mesh = np.meshgrid(*[axes[p] for p in params], indexing="ij")
+        points = {p: m.ravel() for p, m in zip(params, mesh)}
+        axes_out = {p: axes[p] for p in params}
+    params = tuple(p for p in PARAMS if p in points)
+    npts = len(next(iter(points.values())))
+    if npts > mp:
+        raise StudyError(label, "cases", f"{npts} cases exceed the maximum of {mp} "
+                         "(run.max_points or --max-points)")
+    _check_rbar(points, axes_out, label)
+
+    # [method]
+    method = dict(doc.get("method", {}))
+    kind = method.pop("kind", "exact")
+    if kind not in METHODS:
+        raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(METHODS)})")
+    mknobs = {k.name: k for k in METHODS[kind]}
+    msettings = {"kind": kind}
+    for k, v in method.items():
+        if k not in mknobs:
+            allowed = ", ".join(["kind", *mknobs])
+            raise StudyError(label, f"method.{k}", f"unknown setting for kind {kind!r} (allowed: {allowed})")
+        try:
+            msettings[k] = mknobs[k].validate(v)
+        except KnobError as exc:
+            raise StudyError(label, f"method.{k}", str(exc)) from None
+    for k, kn in mknobs.items():
+        msettings.setdefault(k, kn.default)
+
+    # [outputs]
+    outs = doc.get("outputs")
+    if not outs:
+        raise StudyError(label, "outputs", "no outputs requested (available: "
+                         f"{', '.join(available_outputs())})")
+    outputs = {}
+    for oname, knobs in outs.items():
+        try:
+            out = get_output(oname)
+        except KeyError:
+            raise StudyError(label, f"outputs.{oname}",
+                             f"unknown output (available: {', '.join(available_outputs())})") from None
+        if not isinstance(knobs, dict):
+            raise StudyError(label, f"outputs.{oname}", f"got {knobs!r}; expected a table of knobs, e.g. {{}}")
+        try:
+            outputs[oname] = out.validate_knobs(knobs)
+        except KnobError as exc:
+            raise StudyError(label, f"outputs.{oname}.{exc.key}", str(exc)) from None
+        missing = [p for p in out.depends_on if p not in params]
+        if missing:
+            where = "cases" if axes_out is None else f"grid.{missing[0]}"
+            raise StudyError(label, where, f"{missing[0]} is missing; output {oname} depends on it")
+        if kind not in out.methods:
+            raise StudyError(label, "method.kind", f"output {oname} supports only "
+                             f"{', '.join(repr(m) for m in out.methods)}, got {kind!r}")
+
+    return StudySpec(label=label, text=text, name=name.strip(), description=desc, params=params,
+                     points=points, axes=axes_out, outputs=outputs, method=msettings,
+                     max_points=mp, chunk_size=cs,
+                     sha256=hashlib.sha256(text.encode("utf-8")).hexdigest())
+
+
+def _cases(cases, shared, label, E):
+    if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
+        raise StudyError(label, "cases", "expected one or more [[cases]] tables")
+    for p, v in shared.items():
+        if len(v) != 1:
+            raise StudyError(label, f"grid.{p}", "only single values may be combined with [[cases]] "
+                             f"(got {len(v)} values)")
+    keys = None
+    rows = []
+    for i, case in enumerate(cases):
+        for k in case:
+            if k not in PARAMS:
+                raise StudyError(label, f"cases[{i}].{k}", f"unknown key (allowed: {', '.join(PARAMS)})")
+            if k in shared:
+                raise StudyError(label, f"cases[{i}].{k}", f"{k} is also given in [grid]")
+        if keys is None:
+            keys = set(case)
+        elif set(case) != keys:
+            diff = sorted(keys ^ set(case))[0]
+            raise StudyError(label, f"cases[{i}].{diff}",
+                             "every case must give the same parameters as cases[0]")
+        row = {}
+        for k, v in case.items():
+            row[k] = _scalar(v, E(f"cases[{i}].{k}"))
+            check_param(k, [row[k]], E(f"cases[{i}].{k}"))
+        rows.append(row)
+    params = [p for p in PARAMS if p in keys or p in shared]
+    points = {p: np.array([r[p] if p in r else shared[p][0] for r in rows], dtype=float) for p in params}
+    stacked = np.column_stack([points[p] for p in params])
+    seen = {}
+    for i, row in enumerate(map(bytes, stacked)):
+        if row in seen:
+            raise StudyError(label, f"cases[{i}]", f"duplicates cases[{seen[row]}] (each case must appear once)")
+        seen[row] = i
+    return points, None
+
+
+def _check_rbar(points, axes, label):
+    if "rbar" not in points:
+        return
+    eps = [points[p] for p in ("eps_z", "eps_x") if p in points]
+    if not eps:
+        return
+    emax = np.maximum.reduce(eps) if len(eps) > 1 else eps[0]
+    bad = np.flatnonzero(points["rbar"] < emax)
+    if bad.size:
+        j = bad[0]
+        at = ", ".join(f"{p}={points[p][j]:.6g}" for p in ("eps_z", "eps_x") if p in points)
+        key = "grid.rbar" if axes is not None else f"cases[{j}].rbar"
+        raise StudyError(label, key, f"{points['rbar'][j]:.17g} is below max(eps_z, eps_x) at {at} "
+                         "(allowed range [max(eps_z, eps_x), 1])")
+
+
+def canonical(obj):
+    """JSON-ready form used in fingerprints and attributes (floats kept exact via repr)."""
+    if isinstance(obj, dict):
+        return {str(k): canonical(v) for k, v in sorted(obj.items())}
+    if isinstance(obj, (list, tuple)):
+        return [canonical(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    return obj
+
+
+__all__ = ["StudyError", "StudySpec", "load_spec", "spec_from_text", "parse_expr", "parse_values",
+           "DEFAULT_MAX_POINTS", "canonical"]
