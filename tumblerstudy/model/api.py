@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..protocol import Protocol, _check_eps
-from . import exact
+from . import exact, integrators
 
 #: Points may lie this far outside the half-ball (round-off of user input); they are
 #: projected onto it (|X| scaled to 1, y set to 0) before any computation.
@@ -78,30 +78,44 @@ def _n_periods(n):
     return int(n)
 
 
-def iterate(points, protocol, n_periods=1, *, parallel=False):
+def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", **settings):
     """Apply the period map ``Phi`` (z rotation then x rotation) ``n_periods`` times.
 
     Negative ``n_periods`` applies the inverse ``Phi^{-1}``.  Returns an array of the
     same shape as ``points``.  ``parallel=True`` runs a numba ``prange`` kernel (do not
     use it inside dask workers: one level of parallelism at a time).
+
+    ``method`` selects the integrator (:mod:`.integrators`: ``"exact"`` (default),
+    ``"exact32"`` (returns float32), ``"rk4"`` (``dt``, ``interface``), ``"dopri5"``
+    (``rtol``, ``atol``, ``max_steps``, ``interface``)); its settings are keyword
+    arguments, e.g. ``iterate(pts, p, 10, method="rk4", dt=1e-3)``.
     """
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
+    if method != "exact" or settings:
+        m = integrators.get_method(method, **settings)
+        out = m.iterate(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, parallel=parallel)
+        return out[0] if single else out
     out = np.empty_like(pts)
     kern = exact.iterate_kernel_parallel if parallel else exact.iterate_kernel
     kern(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, out)
     return out[0] if single else out
 
 
-def orbit(points, protocol, n_periods):
+def orbit(points, protocol, n_periods, *, method="exact", **settings):
     """Positions after ``0, 1, ..., n_periods`` periods: array ``(n, |n_periods|+1, 3)``.
 
-    Negative ``n_periods`` follows the inverse map.
+    Negative ``n_periods`` follows the inverse map.  ``method`` and its settings as in
+    :func:`iterate`.
     """
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
+    if method != "exact" or settings:
+        m = integrators.get_method(method, **settings)
+        out = m.orbit(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n)
+        return out[0] if single else out
     out = np.empty((pts.shape[0], abs(n) + 1, 3))
     exact.orbit_kernel(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, out)
     return out[0] if single else out
