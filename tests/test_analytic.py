@@ -404,6 +404,31 @@ def test_case2_bound_literal_and_empty_at_optimum():
     assert an.shell_fixed_point_count(0.2, 0.9 * PI, 0.2 * PI, math.sqrt(lo + 1e-6)) == 0
 
 
+def test_case2_bound_literal_over_a_grid():
+    rng = np.random.default_rng(7)
+    eps = rng.uniform(0.02, 0.5, 3000)
+    tz = eps * PI + rng.uniform(0.01, 0.99, 3000) * PI
+    tx = eps * PI + rng.uniform(0.01, 0.99, 3000) * PI
+    c1, c3 = tan_form_c(eps, tz), tan_form_c(eps, tx)
+    e2 = eps ** 2
+    U = ((e2 - c1) * (1 - c3) + (e2 - 1) * (1 - c1) * c3) / ((e2 - c1) * (1 - c3) + (e2 - 1) * (1 - c1))
+    lo, up = an.shell_bounds_case2(eps, tz, tx)
+    np.testing.assert_allclose(lo, np.maximum(c1, c3), rtol=1e-12)
+    np.testing.assert_allclose(up, U, rtol=1e-9)
+    assert np.all(up > lo)
+
+
+def test_empty_interval_at_the_extreme_angles():
+    eps = 0.15
+    # both at the optimum: the only candidate is the stagnation point on the interface
+    r = an.shell_fixed_points(eps, eps * PI, eps * PI, eps)
+    assert r.count == 0 and r.lower == r.upper == pytest.approx(eps ** 2)
+    # theta = (1 + eps) pi: the bowl is the hemisphere, the interval is empty
+    lo, up = an.shell_bounds(eps, (1 + eps) * PI, PI)
+    assert lo == 1.0 and up == 1.0
+    assert an.shell_fixed_point_count(eps, (1 + eps) * PI, PI, 1.0) == 0
+
+
 def test_shell_points_where_bowls_invalid_are_flagged_and_not_fixed():
     eps, tz, tx = 0.15, 1.5 * PI, 1.5 * PI     # outside [eps pi, (1+eps) pi]
     lo, up = an.shell_bounds(eps, tz, tx)

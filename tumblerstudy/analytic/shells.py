@@ -48,7 +48,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._wrap import dispatch
-from .bowls import _c, _one_minus_c, _valid
+from .bowls import _c, _den, _one_minus_c, _valid
 
 #: default tolerance on ``|rbar^2 - max(c1, c3)|`` (and ``|c1 - c3|``) for degeneracy
 DEGENERATE_TOL = 1e-12
@@ -61,33 +61,40 @@ _TYPE_DTYPE = "<U10"
 
 
 # ----------------------------------------------------------------------------- bounds
-def _upper_case1(e, c1):
-    # Eq. case1_rb2_ineq: (eps^2 (1 + c1) - 2 c1) / (2 eps^2 - (1 + c1)), written with a
-    # positive denominator (1 + c1 - 2 eps^2 >= 1 - eps^2 > 0).
-    e2 = e * e
-    return (2.0 * c1 - e2 * (1.0 + c1)) / ((1.0 + c1) - 2.0 * e2)
+# The paper's upper bounds are evaluated as ``lower + gap`` with the gap in factored
+# form (algebraically identical to Eqs. case1_rb2_ineq and case2_inequality_final):
+#   case 1:            U - c1 = (1 - c1)(c1 - eps^2) / (1 + c1 - 2 eps^2)
+#   case 2, c1 >= c3:  U - c1 = (1 - c1)^2 (c3 - eps^2) / (-D)
+#   case 2, c3 >= c1:  U - c3 = (1 - c3)^2 (c1 - eps^2) / (-D)
+#   -D = (c1 - eps^2)(1 - c3) + (1 - eps^2)(1 - c1)  (> 0 unless c1 = c3 = 1)
+# with ``1 - c`` and ``c - eps^2 = eps^2 (1 - eps^2) sin^2 phi / den`` free of
+# cancellation, so that the interval is exactly empty at theta = eps pi (c = eps^2)
+# and at theta = (1 + eps) pi (c = 1) instead of a round-off sliver.
+def _c_minus_e2(e, theta):
+    den, _, s = _den(e, theta)
+    return e * e * (1.0 - e) * (1.0 + e) * s * s / den
 
 
-def _upper_case2(e, c1, c3, omc1, omc3):
-    # Eq. case2_inequality_final: N / D with
-    #   D = (eps^2 - c1)(1 - c3) + (eps^2 - 1)(1 - c1)        (< 0 unless c1 = c3 = 1)
-    #   N = (eps^2 - c1)(1 - c3) + (eps^2 - 1)(1 - c1) c3
-    e2 = e * e
-    a = (e2 - c1) * omc3
-    b = (e2 - 1.0) * omc1
+def _gap_case1(e, c1, omc1, cme1):
+    return omc1 * cme1 / ((1.0 - e) * (1.0 + e) + cme1)
+
+
+def _gap_case2(e, c1, c3, omc1, omc3, cme1, cme3):
+    mD = cme1 * omc3 + (1.0 - e) * (1.0 + e) * omc1
+    num = np.where(c1 >= c3, omc1 * omc1 * cme3, omc3 * omc3 * cme1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return (a + b * c3) / (a + b)
+        return num / mD
 
 
 def _bounds(e, tz, tx, tol):
     c1, c3 = _c(e, tz), _c(e, tx)
     omc1, omc3 = _one_minus_c(e, tz), _one_minus_c(e, tx)
+    cme1, cme3 = _c_minus_e2(e, tz), _c_minus_e2(e, tx)
     equal = np.abs(c1 - c3) <= tol
     lower = np.maximum(c1, c3)
-    up1 = _upper_case1(e, np.where(equal, 0.5 * (c1 + c3), c1))
-    up2 = _upper_case2(e, c1, c3, omc1, omc3)
-    upper = np.where(equal, up1, up2)
-    return c1, c3, omc1, omc3, equal, lower, upper
+    gap = np.where(equal, _gap_case1(e, c1, omc1, cme1),
+                   _gap_case2(e, c1, c3, omc1, omc3, cme1, cme3))
+    return c1, c3, omc1, omc3, equal, lower, gap
 
 
 def shell_bounds_case1(eps, theta):
@@ -95,12 +102,13 @@ def shell_bounds_case1(eps, theta):
 
     Period-one points of the section 4.1 type lie on the bulk shell of radius
     ``rbar`` (four of them) iff ``c1 < rbar^2 < (eps^2 (1 + c1) - 2 c1)/(2 eps^2 - (1 + c1))``,
-    ``c1 = c(eps, theta)``.  Symmetric case only; describes real fixed points of the map
-    only where ``bowl_valid(eps, theta)``.
+    ``c1 = c(eps, theta)``.  The interval is empty only at ``c1 = eps^2`` and ``c1 = 1``.
+    Symmetric case only; describes real fixed points of the map only where
+    ``bowl_valid(eps, theta)``.
     """
     def kern(e, t):
         c1 = _c(e, t)
-        return c1, _upper_case1(e, c1)
+        return c1, c1 + _gap_case1(e, c1, _one_minus_c(e, t), _c_minus_e2(e, t))
 
     return dispatch(kern, (eps, theta), out_dims=[(), ()])
 
@@ -109,14 +117,18 @@ def shell_bounds_case2(eps, theta_z, theta_x):
     """Bounds ``(lower, upper)`` on ``rbar^2`` from Eq. case2_inequality_final.
 
     ``max(c1, c3) < rbar^2 < N/D`` with ``D = (eps^2 - c1)(1 - c3) + (eps^2 - 1)(1 - c1)``,
-    ``N = (eps^2 - c1)(1 - c3) + (eps^2 - 1)(1 - c1) c3`` (the paper's formula, used as
-    written for any angles; it reduces to Eq. case1_rb2_ineq when ``c1 = c3``; NaN when
-    ``c1 = c3 = 1``).  Symmetric case ``eps_z = eps_x = eps`` only; real fixed points
+    ``N = (eps^2 - c1)(1 - c3) + (eps^2 - 1)(1 - c1) c3`` (evaluated in the factored form
+    noted in the source; it reduces to Eq. case1_rb2_ineq when ``c1 = c3``; NaN when
+    ``c1 = c3 = 1``).  The interval is empty when ``min(c1, c3) = eps^2`` or
+    ``max(c1, c3) = 1``.  Symmetric case ``eps_z = eps_x = eps`` only; real fixed points
     only where both bowls are valid.
     """
     def kern(e, tz, tx):
         c1, c3 = _c(e, tz), _c(e, tx)
-        return np.maximum(c1, c3), _upper_case2(e, c1, c3, _one_minus_c(e, tz), _one_minus_c(e, tx))
+        gap = _gap_case2(e, c1, c3, _one_minus_c(e, tz), _one_minus_c(e, tx),
+                         _c_minus_e2(e, tz), _c_minus_e2(e, tx))
+        lower = np.maximum(c1, c3)
+        return lower, lower + gap
 
     return dispatch(kern, (eps, theta_z, theta_x), out_dims=[(), ()])
 
@@ -125,17 +137,19 @@ def shell_bounds(eps, theta_z, theta_x, degenerate_tol=DEGENERATE_TOL):
     """Bounds ``(lower, upper)`` on ``rbar^2``: case 1 where ``|c1 - c3| <= tol``, else case 2."""
     def kern(e, tz, tx, tol):
         out = _bounds(e, tz, tx, tol)
-        return out[5], out[6]
+        return out[5], out[5] + out[6]
 
     return dispatch(kern, (eps, theta_z, theta_x, degenerate_tol), out_dims=[(), ()])
 
 
 # ----------------------------------------------------------------------------- count
 def _count(e, tz, tx, rbar, tol):
-    _, _, _, _, equal, lower, upper = _bounds(e, tz, tx, tol)
+    _, _, _, _, equal, lower, gap = _bounds(e, tz, tx, tol)
     R2 = rbar * rbar
-    inside = (R2 - lower > tol) & (R2 < upper)
-    degen = (np.abs(R2 - lower) <= tol) & (R2 < upper)
+    dR = R2 - lower
+    open_ = gap > tol                      # an interval narrower than tol counts as empty
+    inside = open_ & (dR > tol) & (dR < gap)
+    degen = open_ & (np.abs(dR) <= tol)
     return np.where(inside, 4, np.where(degen, np.where(equal, 1, 2), 0)).astype(np.int64)
 
 
@@ -149,6 +163,14 @@ def shell_fixed_point_count(eps, theta_z, theta_x, rbar, degenerate_tol=DEGENERA
     * ``|rbar^2 - lower| <= tol`` and ``rbar^2 < upper``: the tangent shell, 1 parabolic
       point if ``c1 = c3`` (case 1, ``(0, -sqrt(c1), 0)``), 2 if ``c1 != c3`` (case 2);
     * otherwise 0 (including ``rbar^2 = upper``: the points lie on the interface).
+
+    ``rbar^2 < upper`` is tested as ``rbar^2 - lower < gap`` with the gap in factored
+    form, so the interval is exactly empty where the paper's is: at ``min(c) = eps^2``
+    (a bowl shrunk to the stagnation line ``(0, -eps L, z)`` on the interface) and at
+    ``max(c) = 1`` (``theta = (1 + eps) pi``: that bowl is the whole hemisphere
+    ``|X| = 1``, the bound formulas lose their meaning and the count reported is 0;
+    the map then fixes every bulk point of the wall shell under that rotation).
+    A gap ``<= degenerate_tol`` counts as empty.
 
     Symmetric case only.  Computed for any angles; it counts real fixed points of the
     map only where both bowls are valid (see ``shell_fixed_points(...).valid``).
@@ -188,7 +210,8 @@ class ShellFixedPoints(NamedTuple):
 
 
 def _points(e, tz, tx, rbar, tol):
-    c1, c3, omc1, omc3, equal, lower, upper = _bounds(e, tz, tx, tol)
+    c1, c3, omc1, omc3, equal, lower, gap = _bounds(e, tz, tx, tol)
+    upper = lower + gap
     R2 = rbar * rbar
     shape = np.broadcast_shapes(np.shape(c1), np.shape(c3), np.shape(R2), np.shape(e))
     c1, c3, omc1, omc3, equal, lower, upper, R2, e = (
