@@ -20,6 +20,7 @@ import sys
 #: Subcommands implemented elsewhere: name -> ("module:function", help).
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("tumblerstudy.demo:main", "a guided tour: run a small study and show its results"),
+    "compare": ("tumblerstudy.study.compare:main", "compare numerics with the paper's analytic results"),
 }
 
 

@@ -538,7 +538,7 @@ def _variables():
           "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
         V("fixed_points_analytic_proven", "1 where the paper's shell results apply", "1",
           "symmetric case eps_z = eps_x and both bowls valid (eps*pi <= theta <= (1+eps)*pi)",
-          dtype="i1", fill_value=-1),
+          dtype="i1"),
         V("n_fixed_points_hyperbolic", "number of hyperbolic constructed-type points", "1",
           "FD-Jacobian classification (Appendix C): |lambda_2 + lambda_3| > 2 + parabolic_tol"),
         V("n_fixed_points_elliptic", "number of elliptic constructed-type points", "1",
@@ -564,7 +564,7 @@ def _variables():
                     "sorted by (x, z); NaN padded", dims=fp))
     vs += [
         V("fixed_point_kind", "stability type of the numeric points", "1", _KIND_DOC, dims=fp,
-          dtype="i1", fill_value=-1),
+          dtype="i1"),
         V("fixed_point_trace", "lambda_2 + lambda_3 of the FD Jacobian", "1",
           "sum of the two eigenvalues other than the one closest to 1", dims=fp),
         V("fixed_point_det_error", "det(D Phi) - 1 of the FD Jacobian", "1",
@@ -580,12 +580,12 @@ def _variables():
                     "Eqs. xyz_soln_case1/2, existing points in the paper's slot order; NaN padded",
                     dims=ap))
     vs.append(V("fixed_point_kind_analytic", "analytic stability type", "1", _KIND_DOC, dims=ap,
-                dtype="i1", fill_value=-1))
+                dtype="i1"))
     for c in "xyz":
         vs.append(V(f"other_fixed_point_{c}", f"{c} of the other period-one points", "1",
                     "sorted by (x, z); NaN padded", dims=op))
     vs.append(V("other_fixed_point_kind", "stability type of the other points", "1", _KIND_DOC,
-                dims=op, dtype="i1", fill_value=-1))
+                dims=op, dtype="i1"))
     return tuple(vs)
 
 

@@ -53,19 +53,26 @@ AGREE_ATTRS = {"units": "1", "flag_values": np.array([-1, 0, 1], dtype=np.int8),
                "flag_meanings": "not_comparable disagree agree"}
 
 
+#: verdicts of a summary row: agreement, disagreement, a region the analytic results do
+#: not cover (counts as disagreement for --strict), information only
+VERDICTS = ("agree", "differ", "uncovered", "info")
+
+
 class Row:
     """One line of the summary table."""
 
-    def __init__(self, comparison, category, agree, n, ranges):
+    def __init__(self, comparison, category, verdict, n, ranges):
+        if verdict not in VERDICTS:
+            raise ValueError(verdict)
         self.comparison = comparison
         self.category = category
-        self.agree = agree  # True, False, or None (informational)
+        self.verdict = verdict
         self.n = int(n)
         self.ranges = ranges
 
     def as_dict(self):
-        return {"comparison": self.comparison, "category": self.category, "agree": self.agree,
-                "n": self.n, "ranges": self.ranges}
+        return {"comparison": self.comparison, "category": self.category,
+                "verdict": self.verdict, "n": self.n, "ranges": self.ranges}
 
 
 def _param_values(ds, da):
@@ -130,11 +137,11 @@ def _compare_bowls(ds, rows, bowl_tol):
                   description=f"1 if both finite and |difference| <= {bowl_tol:g}, else 0"))
         nan_num = ~np.isfinite(d) & np.isfinite(a)
         rows += _rows_for(ds, f"bowl_{ax}", agree, [
-            ("agree", ok, True),
-            ("no streamline of period theta (theta < eps*pi)", nan_num & below, False),
-            ("no streamline of period theta (theta > (1+eps)*pi)", nan_num & above, False),
-            ("no streamline of period theta (other)", nan_num & ~below & ~above, False),
-            ("depth differs", fin & ~ok, False),
+            ("agree", ok, "agree"),
+            ("no streamline of period theta (theta < eps*pi)", nan_num & below, "differ"),
+            ("no streamline of period theta (theta > (1+eps)*pi)", nan_num & above, "differ"),
+            ("no streamline of period theta (other)", nan_num & ~below & ~above, "differ"),
+            ("depth differs", fin & ~ok, "differ"),
         ])
         res = f"bowl_depth_{ax}_resonant"
         if res in ds:
@@ -143,8 +150,8 @@ def _compare_bowls(ds, rows, bowl_tol):
                  {"long_name": f"number of resonant {ax} bowls (period theta/k, k >= 2)",
                   "units": "1", "description": "fixed by the rotation, not described by the paper"})
             rows += _rows_for(ds, f"resonant_bowls_{ax}", cnt, [
-                ("none (k = 2..kmax)", cnt == 0, True),
-                ("resonant bowls the analytic result misses", cnt > 0, False),
+                ("none (k = 2..kmax)", cnt == 0, "agree"),
+                ("resonant bowls the analytic result misses", cnt > 0, "differ"),
             ])
 
 
@@ -174,13 +181,13 @@ def _compare_fixed_points(ds, rows, position_tol):
                                     description="-1 where either is NaN (non-symmetric case: "
                                                 "no analytic result; zero angle: continuum)"))
         cats = [
-            ("agree, symmetric, bowls valid (proven)", eq & proven, True),
-            ("agree, bowls invalid", eq & ~proven & sym, True),
-            ("DISAGREE, symmetric, bowls valid (proven)", comparable & ~eq & proven, False),
+            ("agree, symmetric, bowls valid (proven)", eq & proven, "agree"),
+            ("agree, bowls invalid", eq & ~proven & sym, "agree"),
+            ("DISAGREE, symmetric, bowls valid (proven)", comparable & ~eq & proven, "differ"),
             ("disagree, bowls invalid (formula outside its domain)",
-             comparable & ~eq & ~proven & sym, False),
-            ("not covered: non-symmetric, no analytic result", ~sym & np.isfinite(num), False),
-            ("numeric undefined (zero angle: continuum)", ~np.isfinite(num), None),
+             comparable & ~eq & ~proven & sym, "differ"),
+            ("non-symmetric: the paper has no result", ~sym & np.isfinite(num), "uncovered"),
+            ("numeric undefined (zero angle: continuum)", ~np.isfinite(num), "info"),
         ]
         rows += _rows_for(ds, label, agree, cats)
         if label == "fixed_points" and "fixed_points_position_error" in ds:
@@ -188,14 +195,14 @@ def _compare_fixed_points(ds, rows, position_tol):
             okp = eq & np.isfinite(pe)
             bad = okp & (pe > position_tol)
             rows += _rows_for(ds, "fixed_point_positions", pe, [
-                (f"positions within {position_tol:g}", okp & ~bad, True),
-                (f"positions off by more than {position_tol:g}", bad, False),
+                (f"positions within {position_tol:g}", okp & ~bad, "agree"),
+                (f"positions off by more than {position_tol:g}", bad, "differ"),
             ])
     if "n_fixed_points_other" in ds:
         oth = ds["n_fixed_points_other"]
         rows += _rows_for(ds, "other_fixed_points (lower bound)", oth, [
-            ("none found", oth == 0, None),
-            ("found (not of the constructed type; the paper leaves them aside)", oth > 0, None),
+            ("none found", oth == 0, "info"),
+            ("found (not of the constructed type; the paper leaves them aside)", oth > 0, "info"),
         ])
 
 
@@ -211,9 +218,9 @@ def _compare_escape(ds, rows, escape_tol):
               description=f"1 if eps_z == eps_x and escape_rate <= {escape_tol:g}; -1 where "
                           "non-symmetric (no analytic prediction)"))
     rows += _rows_for(ds, "escape_rate", agree, [
-        ("symmetric, zero to round-off (section 3)", ok, True),
-        ("DISAGREE: symmetric but nonzero", sym & ~ok & np.isfinite(er), False),
-        ("non-symmetric (no analytic prediction)", ~sym & np.isfinite(er), None),
+        ("symmetric, zero to round-off (section 3)", ok, "agree"),
+        ("DISAGREE: symmetric but nonzero", sym & ~ok & np.isfinite(er), "differ"),
+        ("non-symmetric (no analytic prediction)", ~sym & np.isfinite(er), "info"),
     ])
 
 
@@ -225,7 +232,8 @@ def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_to
     _compare_escape(ds, rows, escape_tol)
     ds.attrs["compare_tolerances"] = (f"bowl_tol={bowl_tol:g} escape_tol={escape_tol:g} "
                                       f"position_tol={position_tol:g}")
-    ds.attrs["compare_disagreements"] = int(sum(r.n for r in rows if r.agree is False))
+    ds.attrs["compare_disagreements"] = int(sum(r.n for r in rows if r.verdict == "differ"))
+    ds.attrs["compare_uncovered"] = int(sum(r.n for r in rows if r.verdict == "uncovered"))
     return rows
 
 
@@ -238,7 +246,8 @@ def format_table(rows) -> str:
     lines.append(head)
     lines.append("-" * len(head))
     for r in rows:
-        verdict = {True: "agree", False: "DIFFER", None: "info"}[r.agree]
+        verdict = {"agree": "agree", "differ": "DIFFER", "uncovered": "UNCOVER",
+                   "info": "info"}[r.verdict]
         lines.append(f"{r.comparison:<34} {verdict:<8} {r.n:>7}  {r.category}")
         if r.ranges:
             parts = []
@@ -248,10 +257,11 @@ def format_table(rows) -> str:
                 else:
                     parts.append(f"{p}∈[{lo:.6g}, {hi:.6g}] ({n} values)")
             lines.append(" " * 53 + "; ".join(parts))
-    n_bad = sum(r.n for r in rows if r.agree is False)
+    n_bad = sum(r.n for r in rows if r.verdict == "differ")
+    n_unc = sum(r.n for r in rows if r.verdict == "uncovered")
     lines.append("")
-    lines.append(f"disagreements: {n_bad} point-comparisons" if n_bad
-                 else "no disagreements")
+    lines.append(f"disagreements: {n_bad} point-comparisons; not covered by the analytic "
+                 f"results: {n_unc}")
     return "\n".join(lines)
 
 
@@ -273,28 +283,50 @@ def compare(path, out=None, **tols):
     return ds, rows
 
 
-def add_parser(sub):
-    """Register the ``compare`` subcommand on an ``argparse`` subparsers object."""
-    p = sub.add_parser("compare", help="compare numerics with the paper's analytic results",
-                       description="Add agreement variables to ARCHIVE (atomically) or write "
-                                   "them to -o OUT, and print where numerics and the analytic "
-                                   "results agree and disagree.")
+def main(argv=None) -> int:
+    """``tumblerstudy compare ARCHIVE.nc [--strict] [-o OUT]``; returns the exit status.
+
+    0: compared (also with disagreements, unless ``--strict``); 1: ``--strict`` and
+    something disagrees or is not covered; 2: invalid input (one line on stderr).
+    """
+    import argparse
+    import sys
+
+    class _P(argparse.ArgumentParser):
+        def error(self, message):
+            self.exit(2, f"{self.prog}: {message}\n")
+
+    p = _P(prog="tumblerstudy compare",
+           description="Add numeric-vs-analytic agreement variables to ARCHIVE (rewritten "
+                       "atomically) or write them to -o OUT, and print where numerics and the "
+                       "paper's analytic results agree and disagree, as parameter ranges.")
     p.add_argument("archive", help="study archive (.nc)")
     p.add_argument("-o", "--output", default=None, help="write the result here instead")
-    p.add_argument("--strict", action="store_true", help="exit 1 on any disagreement")
-    p.add_argument("--bowl-tol", type=float, default=BOWL_TOL)
-    p.add_argument("--escape-tol", type=float, default=ESCAPE_TOL)
-    p.add_argument("--position-tol", type=float, default=POSITION_TOL)
-    p.set_defaults(func=run_cli)
-    return p
-
-
-def run_cli(args) -> int:
-    if not os.path.exists(args.archive):
-        print(f"tumblerstudy compare: {args.archive}: no such file")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 on any disagreement (including regions the analytic results "
+                        "do not cover)")
+    p.add_argument("--bowl-tol", type=float, default=BOWL_TOL,
+                   help=f"bowl depth agreement tolerance (default {BOWL_TOL:g})")
+    p.add_argument("--escape-tol", type=float, default=ESCAPE_TOL,
+                   help=f"symmetric-case escape rate tolerance (default {ESCAPE_TOL:g})")
+    p.add_argument("--position-tol", type=float, default=POSITION_TOL,
+                   help=f"fixed point position tolerance (default {POSITION_TOL:g})")
+    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if not os.path.isfile(args.archive):
+        print(f"{args.archive}: archive: no such file", file=sys.stderr)
         return 2
-    _, rows = compare(args.archive, args.output, bowl_tol=args.bowl_tol,
-                      escape_tol=args.escape_tol, position_tol=args.position_tol)
+    if args.output is not None:
+        d = os.path.dirname(os.path.abspath(args.output))
+        if not os.path.isdir(d):
+            print(f"{args.output}: output: directory does not exist", file=sys.stderr)
+            return 2
+    try:
+        _, rows = compare(args.archive, args.output, bowl_tol=args.bowl_tol,
+                          escape_tol=args.escape_tol, position_tol=args.position_tol)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"{args.archive}: archive: cannot compare ({type(exc).__name__}: {exc})",
+              file=sys.stderr)
+        return 2
     print(format_table(rows))
-    bad = any(r.agree is False for r in rows)
+    bad = any(r.verdict in ("differ", "uncovered") for r in rows)
     return 1 if (bad and args.strict) else 0
