@@ -377,6 +377,16 @@ def test_degenerate_tol():
     assert an.shell_fixed_point_count(eps, th, th, math.sqrt(c1 + 5e-9), degenerate_tol=1e-8) == 1
 
 
+def test_case1_y_real_bound_is_implied():
+    # section 4.2.1: rbar < sqrt(2 c1/(1 + c1)) (y* real) follows from Eq. case1_rb2_ineq
+    eps = np.linspace(0.02, 0.9, 45)[:, None]
+    th = eps * PI + np.linspace(0.0, 1.0, 101)[None, :] * PI
+    c1 = tan_form_c(eps, th)
+    lo, up = an.shell_bounds_case1(eps, th)
+    assert np.all(up <= 2 * c1 / (1 + c1) + 1e-15)
+    assert np.all(up <= 1 + 1e-15) and np.all(up >= lo)
+
+
 def test_case2_bound_reduces_to_case1():
     eps = np.array([0.05, 0.15, 0.3, 0.5])[:, None]
     th = np.linspace(0.2, 1.0, 9)[None, :] * (1 + eps) * PI
@@ -466,6 +476,16 @@ def test_r_final_against_the_map(ez, ex):
     assert an.r_final_valid(k, p2[:, 0]).all()
     rf = an.r_final(k, ex)
     np.testing.assert_allclose(rf, ts.bulk_radius(p2, ex, "x"), rtol=1e-11)
+    # Eqs. exit: y3 = -sqrt(-2 eps_x^2 kappa), |z3| = sqrt(1 - x2^2 + 2 kappa); the map
+    # leaves the x-layer at z3 > 0 (layer material moves towards +z); the paper's
+    # z3 = -sqrt(...) is the x-streamline's entry point (layer_entry_point)
+    t_exit = ex * PI - streamline_phase(p2, ex, "x")
+    p_exit = np.array([ts.rotate(q, ex, t, "x") for q, t in zip(p2, t_exit)])
+    z3 = np.sqrt(1 - p2[:, 0] ** 2 + 2 * k)
+    np.testing.assert_allclose(p_exit[:, 2], z3, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(p_exit[:, 1], -np.sqrt(-2 * ex ** 2 * k), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(p_exit[:, 0], p2[:, 0], atol=0)
+    np.testing.assert_allclose(ts.layer_entry_point(p2, ex, "x")[:, 2], -z3, rtol=1e-9, atol=1e-12)
     # follow the x rotation until it is back in the bulk: |X| = r_f there
     Tx = ts.streamline_period(p2, ex, "x")
     sx = streamline_phase(p2, ex, "x")

@@ -5,7 +5,8 @@ Every public formula is written once as a numpy kernel of broadcastable ndarrays
 arrays, or, when any argument is an xarray ``DataArray``/``Variable``, through
 ``xarray.apply_ufunc`` so that dimensions and coordinates are kept.  Outputs that
 add trailing dimensions (the four shell points, the three components, the
-resonance order ``k``) get named dimensions and coordinates.
+resonance order ``k``) get named dimensions and coordinates.  Inputs are computed
+eagerly: load dask-backed xarray objects (``.load()``) before calling.
 """
 
 from __future__ import annotations

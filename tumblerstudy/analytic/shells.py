@@ -5,7 +5,8 @@ only then are the invariant surfaces hemispherical shells of radius ``rbar`` in 
 bulk (section 3), and only then is the bulk ``y < -delta`` the same region for both
 rotations (``delta_z = delta_x``), which the existence bounds use.  The stability
 types (hyperbolic at ``xz > 0``, elliptic at ``xz < 0``, parabolic at ``xz = 0``) are
-quoted from a symmetry argument [smow08, Appendix E], not proved in the paper.
+quoted from a symmetry argument [smow08, Appendix E], not proved in the paper; the
+tests confirm them with finite-difference Jacobians of the exact map (Appendix C).
 
 A bulk point is a fixed point of ``Phi = P_x o P_z`` when it lies on both bowls
 (Eqs. sigma_1, sigma_2) and on the shell:
