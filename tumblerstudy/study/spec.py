@@ -13,6 +13,7 @@ import hashlib
 import math
 import operator
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 
@@ -136,7 +137,7 @@ def parse_values(value, err) -> np.ndarray:
     arr = np.asarray(vals, dtype=np.float64)
     uniq, counts = np.unique(arr, return_counts=True)
     if (counts > 1).any():
-        raise err(f"duplicate value {uniq[counts > 1][0]:.17g} (each value must appear once)")
+        raise err(f"duplicate value {float(uniq[counts > 1][0])!r} (each value must appear once)")
     return uniq
 
 
@@ -153,7 +154,7 @@ def check_param(name, values, err):
         bad = values[(values < 0.0) | (values > 1.0)]
         rng = "allowed range [max(eps_z, eps_x), 1]"
     if bad.size:
-        raise err(f"{bad[0]:.17g} is out of range ({rng})")
+        raise err(f"{float(bad[0])!r} is out of range ({rng})")
 
 
 # --------------------------------------------------------------------------- the spec
@@ -224,6 +225,9 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         line = getattr(exc, "lineno", None)
+        if line is None:  # Python < 3.14: the position is only in the message
+            m = re.search(r"at line (\d+)", msg)
+            line = m.group(1) if m else None
         key = f"line {line}" if line else "TOML"
         raise StudyError(label, key, f"TOML syntax error: {msg}") from None
 
@@ -292,22 +296,8 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
     _check_rbar(points, axes_out, label)
 
     # [method]
-    method = dict(doc.get("method", {}))
-    kind = method.pop("kind", "exact")
-    if kind not in METHODS:
-        raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(METHODS)})")
-    mknobs = {k.name: k for k in METHODS[kind]}
-    msettings = {"kind": kind}
-    for k, v in method.items():
-        if k not in mknobs:
-            allowed = ", ".join(["kind", *mknobs])
-            raise StudyError(label, f"method.{k}", f"unknown setting for kind {kind!r} (allowed: {allowed})")
-        try:
-            msettings[k] = mknobs[k].validate(v)
-        except KnobError as exc:
-            raise StudyError(label, f"method.{k}", str(exc)) from None
-    for k, kn in mknobs.items():
-        msettings.setdefault(k, kn.default)
+    msettings = _method(dict(doc.get("method", {})), label)
+    kind = msettings["kind"]
 
     # [outputs]
     outs = doc.get("outputs")
@@ -339,6 +329,52 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
                      points=points, axes=axes_out, outputs=outputs, method=msettings,
                      max_points=mp, chunk_size=cs,
                      sha256=hashlib.sha256(text.encode("utf-8")).hexdigest())
+
+
+def _integrator_registry():
+    try:
+        from ..model import integrators
+    except ImportError:  # pragma: no cover
+        return None
+    return integrators
+
+
+def method_kinds() -> list:
+    """``[method] kind`` values: the scenes' :data:`METHODS` plus the integrator registry's."""
+    kinds = list(METHODS)
+    reg = _integrator_registry()
+    if reg is not None:
+        kinds += [k for k in reg.available_methods() if k not in kinds]
+    return kinds
+
+
+def _method(method, label):
+    kind = method.pop("kind", "exact")
+    kinds = method_kinds()
+    if not isinstance(kind, str) or kind not in kinds:
+        raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(kinds)})")
+    out = {"kind": kind}
+    reg = _integrator_registry()
+    if kind in METHODS and METHODS[kind]:
+        knobs = {k.name: k for k in METHODS[kind]}
+        defaults = {k: kn.default for k, kn in knobs.items()}
+        check = lambda k, v: knobs[k].validate(v)  # noqa: E731
+    elif reg is not None and kind in reg.available_methods():
+        defaults = reg.method_settings(kind)
+        check = lambda k, v: reg.get_method(kind, **{k: v}).settings[k]  # noqa: E731
+    else:
+        defaults, check = {}, None
+    for k, v in method.items():
+        if k not in defaults:
+            allowed = ", ".join(["kind", *defaults])
+            raise StudyError(label, f"method.{k}", f"unknown setting for kind {kind!r} (allowed: {allowed})")
+        try:
+            out[k] = check(k, v)
+        except ValueError as exc:
+            raise StudyError(label, f"method.{k}", " ".join(str(exc).split())) from None
+    for k, d in defaults.items():
+        out.setdefault(k, d)
+    return out
 
 
 def _cases(cases, shared, label, E):
@@ -390,7 +426,7 @@ def _check_rbar(points, axes, label):
         j = bad[0]
         at = ", ".join(f"{p}={points[p][j]:.6g}" for p in ("eps_z", "eps_x") if p in points)
         key = "grid.rbar" if axes is not None else f"cases[{j}].rbar"
-        raise StudyError(label, key, f"{points['rbar'][j]:.17g} is below max(eps_z, eps_x) at {at} "
+        raise StudyError(label, key, f"{float(points['rbar'][j])!r} is below max(eps_z, eps_x) at {at} "
                          "(allowed range [max(eps_z, eps_x), 1])")
 
 
