@@ -10,10 +10,11 @@ __version__ = "0.1.0"
 from .protocol import PhysicalLimitWarning, Protocol
 from .model import (DomainError, bulk_radius, in_layer, iterate, layer_entry_point, orbit,
                     rotate, streamline_period)
+from .model.trajectory import trajectory
 from . import analytic
 
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
-           "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "analytic",
+           "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "trajectory", "analytic",
            "__version__", "run_study", "open_archive"]
 
 

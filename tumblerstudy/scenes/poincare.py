@@ -1,0 +1,213 @@
+"""Output ``poincare``: tracer positions once per flow period (paper §4.3, Figs. psecs_wns, psecs_dsnbf).
+
+Seeds
+    * ``seeding = "transect"`` (default, the paper's): ``tracers`` points on the
+      transect ``z = -x`` of the shell ``|X| = rbar``, strictly in the bulk of *both*
+      rotations -- the seeds of :mod:`tumblerstudy.scenes.escape` (same function), so a
+      ``poincare`` and an ``escape_rate`` output of one study follow the same tracers.
+    * ``seeding = "uniform"``: area-uniform over the bulk cap of the shell (as in
+      ``escape_rate``).
+    * ``seeding = "points"``: the knob ``points``, a list of ``[x, y, z]`` triples in
+      the filled half-ball (``tracers`` is then ignored; ``rbar`` must still be on the
+      grid, as for every output depending on it, but is not used).
+
+Stored periods
+    The map is applied ``periods`` times; the positions after ``n`` periods are stored
+    for ``n = first, first + every, first + 2 every, ... <= periods`` (``n = 0`` is the
+    seed).  ``periods = 500`` stores all 501 positions; ``every = 10`` every 10th.  Only
+    the stored periods are kept in memory.
+
+Variables (dims ``tracer``, ``period``, ``coord``)
+    ``poincare_position``: ``(x, y, z)`` after ``n`` periods;
+    ``poincare_bulk_radius``: the bulk-radius action of the z-streamline through the
+    point (``|X|`` in the bulk, else ``sqrt(1 - (1 - eps_z^2) D)``), the quantity
+    plotted in Fig. escape_rates and used by ``escape_rate``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..model.exact import period_map, streamline_state
+from .base import Knob, KnobError, Output, Variable, register_output
+from .escape import seed_points
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+SEEDINGS = ("transect", "uniform", "points")
+
+
+class PointsKnob(Knob):
+    """A knob holding a list of ``[x, y, z]`` points (possibly empty)."""
+
+    def allowed(self) -> str:
+        return "a list of [x, y, z] points in the filled half-ball |X| <= 1, y <= 0"
+
+    def validate(self, value):
+        bad = KnobError(f"got {value!r} (allowed: {self.allowed()})")
+        if not isinstance(value, (list, tuple)):
+            raise bad
+        out = []
+        for p in value:
+            if (not isinstance(p, (list, tuple)) or len(p) != 3
+                    or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in p)):
+                raise bad
+            v = [float(c) for c in p]
+            if not all(math.isfinite(c) for c in v) or v[1] > 0.0 or sum(c * c for c in v) > 1.0:
+                raise bad
+            out.append(v)
+        return out
+
+
+def stored_periods(knobs) -> np.ndarray:
+    """The period numbers stored for these knobs (``first, first+every, ... <= periods``)."""
+    return np.arange(knobs["first"], knobs["periods"] + 1, knobs["every"], dtype=np.int64)
+
+
+def n_tracers(knobs) -> int:
+    return len(knobs["points"]) if knobs["seeding"] == "points" else knobs["tracers"]
+
+
+@numba.njit(**_JIT)
+def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad):
+    """Per grid row of ``P`` (``eps_z, eps_x, theta_z, theta_x, rbar``), iterate and store.
+
+    ``mode`` 0/1: transect/uniform seeds on the shell rbar; 2: ``seeds_in``.
+    ``store``: sorted period numbers; ``out[j, i, k]`` the position of tracer ``i`` of
+    row ``j`` after ``store[k]`` periods, ``rad[j, i, k]`` its z bulk-radius action.
+    """
+    seeds = np.empty((n_tracers, 3))
+    nk = store.shape[0]
+    last = store[nk - 1] if nk > 0 else 0
+    for j in range(P.shape[0]):
+        ez = P[j, 0]
+        ex = P[j, 1]
+        tz = P[j, 2]
+        tx = P[j, 3]
+        if mode == 2:
+            for i in range(n_tracers):
+                for c in range(3):
+                    seeds[i, c] = seeds_in[i, c]
+        else:
+            seed_points(P[j, 4], max(ez, ex), n_tracers, mode, seeds)
+        e2 = ez * ez
+        for i in range(n_tracers):
+            x = seeds[i, 0]
+            y = seeds[i, 1]
+            z = seeds[i, 2]
+            k = 0
+            n = 0
+            while k < nk:
+                if n == store[k]:
+                    out[j, i, k, 0] = x
+                    out[j, i, k, 1] = y
+                    out[j, i, k, 2] = z
+                    A, D, L2, s, T, lay = streamline_state(x, y, z, ez)
+                    if lay:
+                        rad[j, i, k] = math.sqrt(max(0.0, 1.0 - (1.0 - e2) * D))
+                    else:
+                        rad[j, i, k] = math.sqrt(x * x + y * y + z * z)
+                    k += 1
+                if n >= last:
+                    break
+                x, y, z = period_map(x, y, z, ez, ex, tz, tx)
+                n += 1
+
+
+def poincare_points(P, knobs):
+    """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``."""
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    if not np.isfinite(P).all():
+        raise ValueError("poincare: parameters must be finite")
+    mode = SEEDINGS.index(knobs["seeding"])
+    nt = n_tracers(knobs)
+    if mode < 2:
+        emax = np.maximum(P[:, 0], P[:, 1])
+        bad = np.flatnonzero(~(P[:, 4] > emax) | ~(P[:, 4] <= 1.0))
+        if bad.size:
+            j = bad[0]
+            raise ValueError(f"poincare seeding on the shell needs max(eps_z, eps_x) < rbar <= 1; got "
+                             f"rbar={P[j, 4]:g} with eps_z={P[j, 0]:g}, eps_x={P[j, 1]:g}")
+        seeds = np.zeros((1, 3))
+    else:
+        seeds = np.ascontiguousarray(np.asarray(knobs["points"], dtype=float).reshape(-1, 3))
+    store = stored_periods(knobs)
+    m = P.shape[0]
+    out = np.empty((m, nt, store.size, 3))
+    rad = np.empty((m, nt, store.size))
+    poincare_kernel(P, seeds, nt, mode, store, out, rad)
+    return out, rad
+
+
+def _compute_chunk(params, knobs, method):
+    P = np.column_stack([np.asarray(params[p], dtype=float)
+                         for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
+    pos, rad = poincare_points(P, knobs)
+    return {"poincare_position": pos, "poincare_bulk_radius": rad}
+
+
+def _extra_dims(knobs):
+    return {"tracer": n_tracers(knobs), "period": int(stored_periods(knobs).size), "coord": 3}
+
+
+def _extra_coords(knobs):
+    return {
+        "tracer": (np.arange(n_tracers(knobs)), {"long_name": "tracer index", "units": "1"}),
+        "period": (stored_periods(knobs), {"long_name": "number of flow periods applied",
+                                           "units": "1"}),
+        "coord": (np.array(["x", "y", "z"]), {"long_name": "Cartesian coordinate"}),
+    }
+
+
+def _cost(knobs, method):
+    return float(n_tracers(knobs) * max(knobs["periods"], 1))
+
+
+class _PoincareOutput(Output):
+    """Adds the checks across knobs (a non-empty point list, ``first <= periods``)."""
+
+    def validate_knobs(self, given):
+        k = super().validate_knobs(given)
+        if k["seeding"] == "points" and not k["points"]:
+            raise KnobError("seeding = 'points' needs a non-empty list of [x, y, z] points", "points")
+        if k["first"] > k["periods"]:
+            raise KnobError(f"got {k['first']}; must be <= periods = {k['periods']}", "first")
+        return k
+
+
+POINCARE = register_output(_PoincareOutput(
+    name="poincare",
+    description="Tracer positions once per flow period (Poincare sections, paper §4.3, "
+                "Figs. psecs_wns and psecs_dsnbf).",
+    depends_on=("eps_z", "eps_x", "theta_z", "theta_x", "rbar"),
+    knobs=(
+        Knob("tracers", 20, int, min=1, max=100_000, doc="number of seeds on the shell"),
+        Knob("periods", 500, int, min=0, max=10_000_000, doc="flow periods applied"),
+        Knob("every", 1, int, min=1, max=10_000_000, doc="store every this many periods"),
+        Knob("first", 0, int, min=0, max=10_000_000, doc="first stored period (0: the seed)"),
+        Knob("seeding", "transect", str, choices=SEEDINGS,
+             doc="'transect': z = -x on the shell rbar (paper); 'uniform': area-uniform on the "
+                 "bulk cap; 'points': the knob points"),
+        PointsKnob("points", [], doc="seeds for seeding = 'points'"),
+    ),
+    kernel="exact_map",
+    methods=("exact",),
+    variables=(
+        Variable("poincare_position", "tracer position after n periods", "1",
+                 "(x, y, z) of each tracer after the stored numbers of periods of Phi "
+                 "(exact map); the Poincare section of the flow", dims=("tracer", "period", "coord")),
+        Variable("poincare_bulk_radius", "bulk-radius action after n periods", "1",
+                 "|X| where the point is in the bulk of the z rotation, else the bulk radius "
+                 "sqrt(1 - (1 - eps_z^2) D) of its z-streamline (Fig. escape_rates)",
+                 dims=("tracer", "period")),
+    ),
+    extra_dims=_extra_dims,
+    extra_coords=_extra_coords,
+    cost=_cost,
+    cost_unit="tracer-periods",
+    seconds_per_unit=2.5e-7,
+    compute_chunk=_compute_chunk,
+    version="1",
+))
