@@ -89,7 +89,7 @@ def local_cluster(workers: int):
     for k, v in WORKER_ENV.items():
         os.environ.setdefault(k, v)       # inherited by the spawned worker processes
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, host="127.0.0.1", env=dict(WORKER_ENV),
+                           dashboard_address="127.0.0.1:0", host="127.0.0.1", env=dict(WORKER_ENV),
                            silence_logs=40)
     client = Client(cluster)
     return client, cluster

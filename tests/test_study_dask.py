@@ -1,0 +1,247 @@
+"""The engine on real dask clusters: embedded LocalCluster, external scheduler, killed workers, SIGKILL + resume.
+
+Only 127.0.0.1.  Every subprocess has a timeout and every wait loop a deadline.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import tumblerstudy
+from tumblerstudy.study import runner
+
+pytestmark = pytest.mark.timeout(180)
+
+# 16 points, one per task, ~0.15-0.3 s of kernel each: long enough to interrupt mid-run.
+STUDY = """
+[study]
+name = "dask-test"
+[grid]
+eps_z = 0.15
+eps_x = [0.15, 0.155, 0.16, 0.165]
+theta_z = "pi"
+theta_x = ["pi", "5*pi/6"]
+rbar = [0.75, 0.9]
+[outputs]
+escape_rate = {tracers = 10, periods = 80000}
+[run]
+chunk_size = 1
+"""
+N = 16
+
+
+def wait_for(cond, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def n_parts(out):
+    d = out.parent / (out.name + ".parts")
+    return len(list(d.glob("*.npz"))) if d.exists() else 0
+
+
+def data_of(ds):
+    """The results without run bookkeeping (times, host, counts)."""
+    return ds.drop_attrs()
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    p = tmp_path_factory.mktemp("study") / "s.toml"
+    p.write_text(STUDY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def local_client():
+    from tumblerstudy.study.executors import local_cluster
+
+    client, cluster = local_cluster(2)
+    yield client
+    client.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def reference(study, local_client, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "ref.nc"
+    ds = tumblerstudy.run_study(study, out, client=local_client)
+    return ds
+
+
+def test_local_cluster_two_workers(reference, local_client, study, tmp_path):
+    assert len(local_client.scheduler_info()["workers"]) == 2
+    pids = set(local_client.run(os.getpid).values())
+    assert os.getpid() not in pids and len(pids) == 2          # worker *processes*
+    threads = {w["nthreads"] for w in local_client.scheduler_info()["workers"].values()}
+    assert threads == {1}
+    env = local_client.run(lambda: os.environ.get("NUMBA_NUM_THREADS"))
+    assert set(env.values()) == {"1"}
+    assert reference.attrs["points_computed"] == N and reference.attrs["tasks"] == N
+    assert int(reference["status"].max()) == 0
+    # a point computed in this process without dask is bit-identical to the worker's
+    one = reference.isel(eps_x=[2], theta_x=[1], rbar=[0])
+    from tumblerstudy.study.executors import compute_task
+    cols = {p: one[p].values.ravel() for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")}
+    res = compute_task("escape_rate", cols, {"tracers": 10, "periods": 80000, "seeding": "transect",
+                                             "tolerance": 1e-6}, {"kind": "exact"})
+    assert res["results"]["escape_rate"][0] == float(one["escape_rate"].values.ravel()[0])
+    np.testing.assert_array_equal(res["results"]["escape_slope"][0], one["escape_slope"].values.ravel())
+
+
+def test_embedded_cluster_default(study, tmp_path, reference):
+    """run_study with no client starts (and stops) its own LocalCluster."""
+    text = STUDY.replace("periods = 80000", "periods = 200")
+    p = tmp_path / "small.toml"
+    p.write_text(text)
+    ds = tumblerstudy.run_study(p, tmp_path / "e.nc", workers=2)
+    assert ds.attrs["scheduler"].startswith("embedded LocalCluster (2 worker processes")
+    inline = tumblerstudy.run_study(p, tmp_path / "i.nc", client="inline")
+    xr.testing.assert_identical(data_of(ds), data_of(inline))
+
+
+@pytest.fixture(scope="module")
+def external(tmp_path_factory):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
+    d = tmp_path_factory.mktemp("cluster")
+    sfile = d / "scheduler.json"
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", DASK_DISTRIBUTED__WORKER__DAEMON="False")
+    procs = []
+
+    def start(args, log):
+        fh = open(d / log, "w")
+        procs.append(subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=fh, stderr=fh,
+                                      env=env, start_new_session=True))
+        return procs[-1]
+
+    try:
+        start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+               "--scheduler-file", str(sfile)], "scheduler.log")
+        wait_for(sfile.exists, 60, "the scheduler file")
+        wait_for(lambda: "address" in sfile.read_text(), 30, "the scheduler address")
+        addr = json.loads(sfile.read_text())["address"]
+        workers = [start(["worker", addr, "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
+                          "--no-dashboard"], f"worker{i}.log") for i in range(2)]
+        from distributed import Client
+
+        with Client(addr, timeout=30) as c:
+            c.wait_for_workers(2, timeout=60)
+        yield addr, workers
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+def test_external_scheduler_via_cli(external, study, reference, tmp_path):
+    addr, _ = external
+    out = tmp_path / "ext.nc"
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy.cli", "run", str(study), "-o", str(out),
+                        "--scheduler", addr, "--quiet"], capture_output=True, text=True, timeout=150)
+    assert r.returncode == 0, r.stderr
+    with tumblerstudy.open_archive(out) as ds:
+        assert ds.attrs["scheduler"] == f"dask scheduler {addr}"
+        assert ds.attrs["points_computed"] == N
+        xr.testing.assert_identical(data_of(ds.load()), data_of(reference))
+
+
+def test_kill_one_worker_mid_run(external, study, reference, tmp_path):
+    addr, workers = external
+    out = tmp_path / "kill.nc"
+    result = {}
+
+    def go():
+        try:
+            result["ds"] = tumblerstudy.run_study(study, out, scheduler=addr)
+        except BaseException as exc:  # reported by the assertion below
+            result["exc"] = exc
+
+    t = threading.Thread(target=go, daemon=True)
+    t.start()
+    wait_for(lambda: n_parts(out) >= 2 or not t.is_alive(), 120, "the first parts")
+    assert t.is_alive(), "run finished before a worker could be killed"
+    victim = workers[0]
+    os.killpg(victim.pid, signal.SIGKILL)
+    victim.wait(timeout=20)
+    t.join(timeout=150)
+    assert not t.is_alive() and "exc" not in result, result.get("exc")
+    ds = result["ds"]
+    assert n_parts(out) == N and ds.attrs["points_failed"] == 0
+    xr.testing.assert_identical(data_of(ds), data_of(reference))
+
+
+def test_sigkill_whole_run_then_resume(study, reference, local_client, tmp_path):
+    out = tmp_path / "crash.nc"
+    p = subprocess.Popen([sys.executable, "-m", "tumblerstudy.cli", "run", str(study), "-o", str(out),
+                          "--workers", "2", "--quiet"], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        wait_for(lambda: n_parts(out) >= 3 or p.poll() is not None, 120, "3 parts of the run")
+        assert p.poll() is None, "run finished before it could be killed"
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    assert p.returncode == -signal.SIGKILL
+    assert not out.exists()                                   # no archive from a killed run
+    done = n_parts(out)
+    assert 3 <= done < N
+    ds = tumblerstudy.run_study(study, out, client=local_client)
+    assert ds.attrs["points_reused"] == done
+    assert ds.attrs["points_computed"] == N - done            # only what was missing
+    assert ds.attrs["tasks"] == N - done
+    xr.testing.assert_identical(data_of(ds), data_of(reference))
+    with tumblerstudy.open_archive(out) as back:
+        xr.testing.assert_identical(data_of(back.load()), data_of(reference))
+
+
+def test_sigkill_never_truncates_existing_archive(study, reference, tmp_path):
+    """An archive from an earlier run survives a run of a changed study killed mid-way."""
+    out = tmp_path / "keep.nc"
+    reference.to_netcdf(out)
+    before = out.read_bytes()
+    changed = tmp_path / "changed.toml"
+    changed.write_text(STUDY.replace("periods = 80000", "periods = 80001"))
+    p = subprocess.Popen([sys.executable, "-m", "tumblerstudy.cli", "run", str(changed), "-o", str(out),
+                          "--workers", "2", "--quiet"], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        wait_for(lambda: n_parts(out) >= 1 or p.poll() is not None, 120, "a part of the run")
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    assert out.read_bytes() == before
+    assert not [f for f in os.listdir(tmp_path) if ".tmp-" in f]
+
+
+def test_runner_does_not_start_dask_when_everything_is_cached(study, reference, tmp_path, monkeypatch,
+                                                              local_client):
+    out = tmp_path / "c.nc"
+    tumblerstudy.run_study(study, out, client=local_client)
+
+    def no(*a, **k):
+        raise AssertionError("dask started although nothing was left to compute")
+
+    monkeypatch.setattr(runner, "local_cluster", no)
+    ds = tumblerstudy.run_study(study, out)
+    assert ds.attrs["points_computed"] == 0 and ds.attrs["points_reused"] == N
+    np.testing.assert_array_equal(ds["escape_rate"].values, reference["escape_rate"].values)

@@ -1,0 +1,316 @@
+"""Study engine without dask (``client="inline"``): archive layout, planning, parts, resume."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import tumblerstudy
+from tumblerstudy import cli
+from tumblerstudy.scenes import Knob, Output, Variable, register_output, unregister_output
+from tumblerstudy.scenes import escape
+from tumblerstudy.study import executors, runner
+
+STUDY = """
+[study]
+name = "engine"
+description = "engine test"
+[grid]
+eps_z = 0.15
+eps_x = [0.15, 0.165]
+theta_z = "pi"
+theta_x = "pi"
+rbar = [0.7, 0.9]
+[outputs]
+escape_rate = {tracers = 4, periods = 40}
+"""
+
+CALLS = {"analytic": 0}
+
+
+def _analytic_chunk(params, knobs, method):
+    CALLS["analytic"] += 1
+    e, t = params["eps_z"], params["theta_z"]
+    if np.any(t > 6.0):
+        raise ValueError("theta_z too large for this test output")
+    k = np.arange(1, knobs["terms"] + 1)
+    return {"test_layer_time": e * np.pi / t, "test_layer_sq": (e * e)[:, None] * k,
+            "test_only_eps": 2 * e}
+
+
+ANALYTIC = Output(
+    name="test_analytic",
+    description="test-only analytic output",
+    depends_on=("eps_z", "theta_z"),
+    knobs=(Knob("terms", 2, int, min=1, max=10),),
+    kernel=None,
+    variables=(
+        Variable("test_layer_time", "layer time over theta_z", "1", "eps_z pi / theta_z"),
+        Variable("test_layer_sq", "k eps_z^2", "1", "eps_z^2 times k", dims=("term",)),
+        Variable("test_only_eps", "twice eps_z", "1", "depends on eps_z only",
+                 depends_on=("eps_z",)),
+    ),
+    extra_dims=lambda kn: {"term": kn["terms"]},
+    compute_chunk=_analytic_chunk,
+)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _test_output():
+    register_output(ANALYTIC, replace=True)
+    yield
+    unregister_output("test_analytic")
+
+
+def write(tmp_path, text=STUDY, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def no_dask(*a, **k):
+    raise AssertionError("dask must not be started")
+
+
+@pytest.fixture()
+def forbid_dask(monkeypatch):
+    monkeypatch.setattr(runner, "local_cluster", no_dask)
+    monkeypatch.setattr(runner, "connect", no_dask)
+
+
+def test_archive_round_trip(tmp_path, forbid_dask):
+    out = tmp_path / "a.nc"
+    text = STUDY.replace("[outputs]", "[outputs]\ntest_analytic = {terms = 3}")
+    ds = tumblerstudy.run_study(write(tmp_path, text), out, client="inline")
+    with tumblerstudy.open_archive(out) as back:
+        assert not back["escape_rate"].variable._in_memory      # lazy until used
+        xr.testing.assert_identical(back.load(), ds)
+        # coordinates: all five named parameters, sized 1 when single-valued, CF attrs
+        assert dict(back.sizes) == {"eps_z": 1, "eps_x": 2, "theta_z": 1, "theta_x": 1, "rbar": 2,
+                                    "tracer": 4, "term": 3}
+        for p in ("eps_z", "eps_x", "rbar"):
+            assert back[p].attrs["units"] == "1" and back[p].attrs["long_name"]
+        for p in ("theta_z", "theta_x"):
+            assert back[p].attrs["units"] == "radian"
+        assert back["theta_x"].values[0] == math.pi
+        # variables carry only their dims, with metadata from the declarations
+        assert back["escape_rate"].dims == ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
+        assert back["escape_slope"].dims[-1] == "tracer"
+        assert back["test_layer_time"].dims == ("eps_z", "theta_z")
+        assert back["test_layer_sq"].dims == ("eps_z", "theta_z", "term")
+        assert back["test_only_eps"].dims == ("eps_z",)
+        for v in back.data_vars.values():
+            assert {"long_name", "units", "description"} <= set(v.attrs), v.name
+        assert json.loads(back["escape_rate"].attrs["output_knobs"])["tracers"] == 4
+        assert back["test_layer_time"].values.ravel()[0] == pytest.approx(0.15)
+        assert (back["status"].values == 0).all() and back["status"].attrs["flag_meanings"] == "done failed"
+        a = back.attrs
+        assert a["Conventions"] == "CF-1.8" and a["title"] == "engine"
+        assert a["study_text"] == text
+        import hashlib
+        assert a["study_sha256"] == hashlib.sha256(text.encode()).hexdigest()
+        for k in ("tumblerstudy_version", "numpy_version", "numba_version", "xarray_version",
+                  "dask_version", "netCDF4_version", "start_time", "end_time", "host", "method",
+                  "study_fingerprint", "tumblerstudy_commit"):
+            assert k in a, k
+        assert json.loads(a["method"]) == {"kind": "exact"}
+        assert a["points_total"] == 4 and a["points_computed"] == 4 and a["points_reused"] == 0
+    assert cli.main(["info", str(out)]) == 0
+
+
+def test_info_output(tmp_path, capsys, forbid_dask):
+    out = tmp_path / "a.nc"
+    tumblerstudy.run_study(write(tmp_path), out, client="inline")
+    capsys.readouterr()
+    assert cli.main(["info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "study 'engine'" in text and "escape_rate (eps_z, eps_x" in text and "4 done, 0 failed" in text
+    assert cli.main(["info", str(tmp_path / "missing.nc")]) == 2
+
+
+def test_symmetric_escape_rate_is_zero(tmp_path, forbid_dask):
+    ds = tumblerstudy.run_study(write(tmp_path), tmp_path / "a.nc", client="inline")
+    sym = ds.sel(eps_x=0.15)
+    for v in ("escape_rate", "escape_rate_max", "escape_rate_stderr"):
+        assert float(abs(sym[v]).max()) <= 1e-12, v
+    assert float(sym["escape_fraction"].max()) == 0.0
+    asym = ds.sel(eps_x=0.165)
+    assert float(asym["escape_rate"].min()) > 1e-6
+    assert float(asym["escape_fraction"].min()) > 0.0
+
+
+def test_analytic_only_runs_no_kernel_and_no_dask(tmp_path, forbid_dask, monkeypatch):
+    before = escape.KERNEL_CALLS
+    CALLS["analytic"] = 0
+    text = STUDY.replace("escape_rate = {tracers = 4, periods = 40}", "test_analytic = {}")
+    ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", client="dask-would-fail")
+    assert escape.KERNEL_CALLS == before
+    assert CALLS["analytic"] == 1          # one vectorised call for all distinct points
+    assert ds.attrs["tasks"] == 0 and ds.attrs["scheduler"].startswith("none")
+    assert not list((tmp_path / "a.nc.parts").glob("*.npz"))
+
+
+def test_kernel_called_once_per_task_and_no_trajectory(tmp_path, forbid_dask):
+    text = STUDY.replace("[outputs]", "[run]\nchunk_size = 1\n[outputs]")
+    before = escape.KERNEL_CALLS
+    ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", client="inline")
+    assert escape.KERNEL_CALLS - before == 4 == ds.attrs["tasks"]
+    # nothing in the archive grows with the number of periods
+    assert all("period" not in d for d in ds.dims)
+    assert ds.nbytes < 10_000
+
+
+def test_escape_kernel_memory_independent_of_periods():
+    from numba.core.runtime import _nrt_python, rtsys
+
+    P = np.array([[0.15, 0.165, math.pi, math.pi, 0.9]])
+    _nrt_python.memsys_enable_stats()
+    escape.tracer_statistics(P, 3, 2)            # compile / load outside the measurement
+    counts = []
+    for periods in (2, 20000):
+        a0 = rtsys.get_allocation_stats().alloc
+        escape.tracer_statistics(P, 3, periods)
+        counts.append(rtsys.get_allocation_stats().alloc - a0)
+    assert counts[0] == counts[1]              # no per-period allocation inside the kernel
+    assert counts[0] >= 1                      # the counter sees the kernel's seed array
+
+
+def test_escape_streamed_slope_matches_orbit_regression():
+    """The streamed Welford slope equals a plain least-squares fit of a stored orbit."""
+    P = np.array([[0.15, 0.1515, math.pi, math.pi, 0.9]])
+    slope, se, dev = escape.tracer_statistics(P, 3, 200)
+    seeds = np.empty((3, 3))
+    escape.seed_points(0.9, 0.1515, 3, 0, seeds)
+    orb = tumblerstudy.orbit(seeds, tumblerstudy.Protocol(0.15, 0.1515, math.pi, math.pi), 200)
+    for i in range(3):
+        r = tumblerstudy.bulk_radius(orb[i], 0.15, "z")
+        r[0] = np.linalg.norm(seeds[i])
+        n = np.arange(201)
+        b = np.polyfit(n, r - r[0], 1)[0]
+        assert slope[0, i] == pytest.approx(b, rel=1e-6, abs=1e-13)
+        assert dev[0, i] == pytest.approx(np.abs(r - r[0]).max(), rel=1e-9, abs=1e-15)
+
+
+def test_failed_points_are_marked_and_others_complete(tmp_path, forbid_dask):
+    text = STUDY.replace('theta_z = "pi"', 'theta_z = ["pi", 6.5]').replace(
+        "escape_rate = {tracers = 4, periods = 40}", "test_analytic = {}")
+    ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", client="inline")
+    st = ds["status"]
+    assert int(st.sel(theta_z=6.5).min()) == 1 and int(st.sel(theta_z=math.pi).max()) == 0
+    err = ds["error"].sel(theta_z=6.5).values.ravel()[0]
+    assert err == "test_analytic: ValueError: theta_z too large for this test output"
+    assert np.isnan(ds["test_layer_time"].sel(theta_z=6.5)).all()
+    assert np.isfinite(ds["test_layer_time"].sel(theta_z=math.pi)).all()
+    assert ds.attrs["points_failed"] == 1
+    with tumblerstudy.open_archive(tmp_path / "a.nc") as back:
+        assert back["error"].sel(theta_z=6.5).values.ravel()[0] == err
+
+
+def _parts(out):
+    return sorted((out.parent / (out.name + ".parts")).glob("*.npz"))
+
+
+def test_resume_reuses_parts_and_recomputes_damaged(tmp_path, forbid_dask):
+    text = STUDY.replace("[outputs]", "[run]\nchunk_size = 1\n[outputs]")
+    study = write(tmp_path, text)
+    out = tmp_path / "a.nc"
+    ref = tumblerstudy.run_study(study, out, client="inline")
+    parts = _parts(out)
+    assert len(parts) == 4
+    # identical rerun: nothing computed
+    again = tumblerstudy.run_study(study, out, client="inline")
+    assert again.attrs["points_computed"] == 0 and again.attrs["points_reused"] == 4
+    xr.testing.assert_identical(again.drop_attrs(), ref.drop_attrs())
+    # truncate one part, empty another, corrupt a third's metadata fingerprint
+    data = parts[0].read_bytes()
+    parts[0].write_bytes(data[: len(data) // 2])
+    parts[1].write_bytes(b"")
+    z = dict(np.load(parts[2]))
+    meta = json.loads(str(z["__meta__"]))
+    meta["fingerprint"] = "0" * 64
+    z["__meta__"] = np.array(json.dumps(meta))
+    np.savez(parts[2], **z)
+    calls = escape.KERNEL_CALLS
+    fixed = tumblerstudy.run_study(study, out, client="inline")
+    assert fixed.attrs["parts_rejected"] == 3
+    assert fixed.attrs["points_computed"] == 3 and fixed.attrs["points_reused"] == 1
+    assert escape.KERNEL_CALLS - calls == 3
+    xr.testing.assert_identical(fixed.drop_attrs(), ref.drop_attrs())
+    assert len(_parts(out)) == 4
+
+
+def test_grid_extension_reuses_existing_points(tmp_path, forbid_dask):
+    text = STUDY.replace("[outputs]", "[run]\nchunk_size = 2\n[outputs]")
+    out = tmp_path / "a.nc"
+    tumblerstudy.run_study(write(tmp_path, text), out, client="inline")
+    bigger = text.replace("rbar = [0.7, 0.9]", "rbar = [0.7, 0.8, 0.9]")
+    ds = tumblerstudy.run_study(write(tmp_path, bigger, "b.toml"), out, client="inline")
+    assert ds.attrs["points_reused"] == 4 and ds.attrs["points_computed"] == 2
+    # changing a knob changes the fingerprint: nothing reused
+    other = bigger.replace("periods = 40", "periods = 41")
+    ds2 = tumblerstudy.run_study(write(tmp_path, other, "c.toml"), out, client="inline")
+    assert ds2.attrs["points_reused"] == 0 and ds2.attrs["points_computed"] == 6
+
+
+def test_failed_run_leaves_existing_archive(tmp_path, forbid_dask, monkeypatch):
+    out = tmp_path / "a.nc"
+    study = write(tmp_path)
+    tumblerstudy.run_study(study, out, client="inline")
+    before = out.read_bytes()
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full (simulated)")
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", boom)
+    with pytest.raises(RuntimeError):
+        tumblerstudy.run_study(write(tmp_path, STUDY.replace("0.165", "0.16"), "b.toml"), out,
+                               client="inline")
+    assert out.read_bytes() == before
+    assert not [p for p in os.listdir(tmp_path) if ".tmp-" in p]
+
+
+def test_cases_archive_layout(tmp_path, forbid_dask):
+    text = """
+[grid]
+theta_z = "pi"
+theta_x = "pi"
+rbar = 0.9
+[[cases]]
+eps_z = 0.15
+eps_x = 0.1515
+[[cases]]
+eps_z = 0.2
+eps_x = 0.202
+[outputs]
+escape_rate = {tracers = 3, periods = 20}
+test_analytic = {}
+"""
+    ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", client="inline")
+    assert ds["escape_rate"].dims == ("case",)
+    assert ds["test_layer_sq"].dims == ("case", "term")
+    np.testing.assert_array_equal(ds["eps_x"].values, [0.1515, 0.202])
+    assert ds["status"].dims == ("case",)
+
+
+def test_plan_command(tmp_path, capsys):
+    text = STUDY.replace("[outputs]", "[outputs]\ntest_analytic = {}")
+    assert cli.main(["plan", str(write(tmp_path, text)), "--workers", "2"]) == 0
+    o = capsys.readouterr().out
+    assert "grid: 4 points" in o
+    assert "output escape_rate: kernel exact_map; 4 distinct points" in o
+    assert "output test_analytic: analytic, no kernel, no task; 1 distinct points" in o
+    assert "tasks: 1" in o
+
+
+def test_compute_task_isolates_failing_points():
+    cols = {"eps_z": np.array([0.15, 0.15]), "eps_x": np.array([0.15, 0.15]),
+            "theta_z": np.array([math.pi] * 2), "theta_x": np.array([math.pi] * 2),
+            "rbar": np.array([0.9, 0.1])}
+    res = executors.compute_task("escape_rate", cols, {"tracers": 2, "periods": 5, "seeding": "uniform",
+                                                       "tolerance": 1e-6}, {"kind": "exact"})
+    assert list(res["status"]) == [0, 1]
+    assert "needs max(eps_z, eps_x) < rbar" in res["errors"][1]
+    assert np.isfinite(res["results"]["escape_rate"][0]) and np.isnan(res["results"]["escape_rate"][1])
