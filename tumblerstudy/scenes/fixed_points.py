@@ -25,14 +25,16 @@ and is parametrised by ``(x, z)`` with ``y = -sqrt(rbar^2 - x^2 - z^2)``.
    exact maps: ``|P_z X - X|``, ``|P_x X - X|`` and ``|Phi X - X|`` must be
    ``<= verify_tol``.  Roots closer than ``dedupe_tol`` are one point.
 
-   Degeneracy: at ``rbar^2 = c`` the period equation has a double root (the shell is
-   tangent to the period-one curve).  A double root is located only to
-   ``~sqrt(period_tol / T'')`` (about ``3e-7`` with the defaults), so Newton from
-   different seeds stops at slightly different places; they are merged by
-   ``dedupe_tol`` (default ``1e-6``).  Consequently radii with ``|rbar^2 - c|`` below about
-   ``dedupe_tol^2`` are numerically degenerate: the four (case 1) or two-plus-two
-   (case 2) points merge into the one (two) parabolic point(s) of the paper.  This is the
-   resolution of the method, not a tuning; it is reported in the attributes.
+   Degeneracy: at ``rbar^2 = max(c1, c3)`` a period equation has a double root (the
+   shell is tangent to the period-one curve).  Newton converges only linearly there;
+   it is continued past ``period_tol`` while the residual still decreases (to the
+   round-off floor), which locates a double root to ``~sqrt(ulp(T) / T'')``, about
+   ``1e-7``.  Roots closer than ``dedupe_tol`` (default ``1e-6``) are one point, so the
+   four (case 1) or two-plus-two (case 2) points of shells with ``|rbar^2 - max(c)|``
+   below about ``1e-12`` merge into the one (two) parabolic point(s) of the paper, and
+   positions on a tangent shell are accurate only to ``~1e-7`` (exact degeneracy is
+   ill-conditioned; a radius a tiny offset away is well-conditioned again).  This is
+   the resolution of the method, not a tuning, and it is documented in the knobs.
 
 2. **Other period-one points** of Phi on the bulk part of the shell (not fixed by the
    single rotations, the "isolated periodic points" the paper leaves aside in its §4
@@ -47,11 +49,16 @@ and is parametrised by ``(x, z)`` with ``y = -sqrt(rbar^2 - x^2 - z^2)``.
    sphere, so the count is NaN there.
 
 Classification (Appendix C): the central-difference Jacobian ``D Phi`` (``h = 1e-6``,
-:func:`tumblerstudy.model.jacobian`) at each point; the eigenvalue closest to 1 is the
-unit eigenvalue (its distance from 1 is stored), ``det D Phi - 1`` is stored, and the
-other two eigenvalues ``lambda_2, lambda_3`` give ``s = lambda_2 + lambda_3``:
-hyperbolic if ``|s| > 2 + parabolic_tol``, elliptic if ``|s| < 2 - parabolic_tol``,
-parabolic otherwise.
+:func:`tumblerstudy.model.jacobian`) at each point.  Stored checks: ``det D Phi - 1``
+(volume preservation) and the distance from 1 of the eigenvalue closest to 1 (the unit
+eigenvalue along the period-one curve).  The type uses ``s = lambda_2 + lambda_3 =
+tr(D Phi) - 1`` (with ``lambda_1 = 1``): hyperbolic if ``|s| > 2 + parabolic_tol``,
+elliptic if ``|s| < 2 - parabolic_tol``, parabolic otherwise.  The trace is as accurate
+as the FD entries (~1e-10), while the eigenvalues of a nearly parabolic matrix (a
+Jordan-like block) move by ~(FD error)^(1/2..1/3), so near the tangent shell the unit
+eigenvalue check is loose (~1e-5..1e-4) although the trace is not.  With the default
+``parabolic_tol = 1e-6`` points within about ``1e-6`` (case 1, ``s - 2 ~ rbar^2 - c``) or
+``3e-11`` (case 2, ``s - 2 ~ sqrt(rbar^2 - c)``) of the tangent shell count as parabolic.
 
 Analytic comparison: ``n_fixed_points_analytic`` and the analytic positions come from
 :mod:`tumblerstudy.analytic` (Eqs. xyz_soln_case1/2, case1_rb2_ineq,
@@ -107,8 +114,11 @@ def _newton_periods(x, z, rbar, eps_z, eps_x, tz, tx, rho2max, tol, out):
     h = 1e-7
     g1, g2 = _period_residual(x, z, rbar, eps_z, eps_x, tz, tx)
     nrm = max(abs(g1), abs(g2))
+    # Iterate past ``tol`` while the residual still decreases (polish to the round-off
+    # floor): a double root (tangent shell) converges only linearly, and stopping at
+    # ``tol`` would leave seeds from either side ~sqrt(tol/T'') apart.
     for it in range(80):
-        if nrm <= tol:
+        if nrm == 0.0:
             break
         a1, a2 = _period_residual(x + h, z, rbar, eps_z, eps_x, tz, tx)
         b1, b2 = _period_residual(x - h, z, rbar, eps_z, eps_x, tz, tx)
@@ -131,7 +141,7 @@ def _newton_periods(x, z, rbar, eps_z, eps_x, tz, tx, rho2max, tol, out):
             if xn * xn + zn * zn < rho2max:
                 n1, n2 = _period_residual(xn, zn, rbar, eps_z, eps_x, tz, tx)
                 nn = max(abs(n1), abs(n2))
-                if nn < nrm or (nn <= tol):
+                if nn < nrm:
                     x, z, g1, g2, nrm = xn, zn, n1, n2, nn
                     accepted = True
                     break
@@ -305,8 +315,10 @@ def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6)
     for i in range(n):
         lam = np.linalg.eigvals(J[i])
         j = int(np.argmin(np.abs(lam - 1.0)))
-        rest = np.delete(lam, j)
-        s = float(np.real(rest.sum()))
+        # lambda_2 + lambda_3 = tr(D Phi) - lambda_1 with lambda_1 = 1 (Appendix C): the
+        # trace is as accurate as the FD entries, whereas the eigenvalues of a nearly
+        # parabolic (Jordan-like) matrix move by ~ (FD error)^(1/2..1/3).
+        s = float(np.trace(J[i])) - 1.0
         res["s"][i] = s
         res["det_error"][i] = float(np.real(np.linalg.det(J[i]))) - 1.0
         res["unit_error"][i] = float(abs(lam[j] - 1.0))

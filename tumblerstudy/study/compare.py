@@ -23,7 +23,10 @@ What is compared (each only where the archive holds the variables)
     result: "not covered", which counts as disagreement: the analytic results do not
     describe the map there).  Added: ``fixed_points_count_agree``,
     ``fixed_points_all_count_agree`` (1 agree, 0 disagree, -1 not comparable).
-    Positions: ``fixed_points_position_error`` is summarised (max) where counts agree.
+    Positions: ``fixed_points_position_error`` (Hausdorff distance) where counts agree,
+    against ``position_tol``.  Stability types: ``fixed_points_types_agree`` compares the
+    numeric hyperbolic/elliptic/parabolic counts with the paper's types (``xz > 0``
+    hyperbolic, ``xz < 0`` elliptic, tangent shell parabolic) where the counts agree.
 ``escape_rate`` (output ``escape_rate``)
     the paper's §3 result: in the symmetric case every tracer keeps its bulk radius, so
     ``escape_rate <= escape_tol``; the non-symmetric case has no analytic prediction
@@ -194,10 +197,30 @@ def _compare_fixed_points(ds, rows, position_tol):
             pe = ds["fixed_points_position_error"]
             okp = eq & np.isfinite(pe)
             bad = okp & (pe > position_tol)
+            tangent = (ds["fixed_point_kind_analytic"] == 3).any("analytic_fixed_point") \
+                if "fixed_point_kind_analytic" in ds else xr.zeros_like(bad)
             rows += _rows_for(ds, "fixed_point_positions", pe, [
                 (f"positions within {position_tol:g}", okp & ~bad, "agree"),
-                (f"positions off by more than {position_tol:g}", bad, "differ"),
+                (f"positions off by more than {position_tol:g}", bad & ~tangent, "differ"),
+                (f"positions off by more than {position_tol:g} on a tangent shell (double "
+                 "root: the numeric position is resolved only to ~sqrt(round-off))",
+                 bad & tangent, "differ"),
             ])
+    if "fixed_point_kind_analytic" in ds and "n_fixed_points_hyperbolic" in ds:
+        # stability types: numeric FD-Jacobian counts vs the paper's xz-sign rule
+        ka = ds["fixed_point_kind_analytic"]
+        same = comparable & (num == an)
+        for kind, code in (("hyperbolic", 1), ("elliptic", 2), ("parabolic", 3)):
+            same = same & (ds[f"n_fixed_points_{kind}"] == (ka == code).sum("analytic_fixed_point"))
+        tag = xr.where(comparable & (num == an), xr.where(same, 1, 0), -1).astype(np.int8)
+        _set(ds, "fixed_points_types_agree", tag,
+             dict(AGREE_ATTRS, long_name="numeric stability types match the analytic ones",
+                  description="hyperbolic, elliptic and parabolic counts equal where the total "
+                              "counts agree; -1 where not comparable"))
+        rows += _rows_for(ds, "fixed_point_types", tag, [
+            ("types agree (where counts agree)", tag == 1, "agree"),
+            ("types differ (FD-Jacobian vs xz-sign rule)", tag == 0, "differ"),
+        ])
     if "n_fixed_points_other" in ds:
         oth = ds["n_fixed_points_other"]
         rows += _rows_for(ds, "other_fixed_points (lower bound)", oth, [
