@@ -1,0 +1,377 @@
+"""Period-one curves Upsilon of paper §4.1 (Fig. p1_curv_exmpl), from the analytic surfaces.
+
+Surfaces (graphs ``y = Y(x, z)`` over the disk ``x^2 + z^2 < 1``, NaN outside their domain)
+
+* bowl ``Sigma_1`` (Eq. sigma_1): ``x^2 + y^2 + c1 z^2 = c1``, ``y = -sqrt(c1 (1 - z^2) - x^2)``,
+  in the bulk of the z rotation (``y <= -delta_z``), ``c1 = c(eps_z, theta_z)`` (Eq. c_bowls);
+* cap ``Sigma^_1``: ``y delta_z + y^2/2 = delta_z(0, z)^2 (d1^2/2 - d1)`` (Eqs. y0_p1_fl,
+  surf_fl_z), solved for the root in the layer:
+  ``y = eps_z (sqrt(A1^2 - x^2) - sqrt(L^2 - x^2))``, ``A1 = (1 - d1) L(z)``, ``L(z) = sqrt(1 - z^2)``
+  (the same quadratic, written without cancellation; ``z`` is the parameter of the
+  family of sections, as in the paper), defined for ``|x| <= A1``;
+* ``Sigma_2``, ``Sigma^_2``: the same with ``x`` and ``z`` exchanged, ``(eps_x, theta_x)``
+  (Eqs. sigma_2, surf_fl_x).
+
+A surface exists only where the bowl formulas are valid (``eps pi <= theta <= (1+eps) pi``,
+:func:`tumblerstudy.analytic.bowl_valid`).
+
+Intersections
+    For each pair (surface of the z rotation, surface of the x rotation) the curve is the
+    zero set of ``F(x, z) = Y_z(x, z) - Y_x(x, z)``.  Its topology and order come from a
+    marching-squares contour of ``F`` on a ``resolution x resolution`` grid
+    (contourpy, the contouring library matplotlib uses); every vertex is then moved onto
+    the exact zero set by a safeguarded root finder in numpy: bracket a sign change of
+    ``F`` along the normal ``grad F`` within two grid steps and bisect to the last bit.
+    The paper's Upsilon is ``(Sigma_1 ∩ Sigma_2) ∪ (Sigma^_1 ∩ Sigma^_2)``
+    (regions ``"bulk"`` and ``"layer"``).  In the non-symmetric case the layers differ and
+    the mixed intersections ``Sigma_1 ∩ Sigma^_2`` (``"bulk_z_layer_x"``: bulk of the z
+    rotation, layer of the x rotation) and ``Sigma^_1 ∩ Sigma_2`` (``"layer_z_bulk_x"``)
+    are period-one points of both rotations too; the paper does not discuss them, they
+    are reported with their own region label.  Polylines are split where ``xz`` changes
+    sign (the parabolic points) and resampled to ``vertices`` points equally spaced in
+    arc length, each refined again.
+
+Type
+    ``type_rule``: the paper's symmetry rule (§4.1, [smow08, App. E]): normally
+    hyperbolic where ``xz > 0``, normally elliptic where ``xz < 0``.
+    ``type_jacobian``: from the central-difference Jacobian of Phi (Appendix C,
+    ``h = 1e-6``) at each vertex at least ``4 h`` away from both interfaces: one
+    eigenvalue is 1 (along the curve), the other two have ``s = lambda_2 + lambda_3``;
+    hyperbolic if ``|s| > 2 + tol``, elliptic if ``|s| < 2 - tol``; the curve's type is
+    the majority over its vertices.  ``agree`` says whether the two coincide.
+
+Check against the exact map: ``residual`` is ``max |Phi X - X|`` over each polyline.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import analytic
+from ..model import jacobian as _jacobian
+from ..model import exact as _exact
+
+REGIONS = ("bulk", "layer", "bulk_z_layer_x", "layer_z_bulk_x")
+TYPES = ("none", "hyperbolic", "elliptic", "parabolic")
+_PAIRS = (("bowl_z", "bowl_x", "bulk"), ("cap_z", "cap_x", "layer"),
+          ("bowl_z", "cap_x", "bulk_z_layer_x"), ("cap_z", "bowl_x", "layer_z_bulk_x"))
+
+
+@dataclass
+class Curve:
+    """One ordered polyline of period-one points."""
+
+    points: np.ndarray            #: (n, 3) ordered vertices (x, y, z)
+    region: str                   #: one of :data:`REGIONS`
+    type_rule: str                #: "hyperbolic" / "elliptic" by the xz sign rule
+    type_jacobian: str            #: majority type from the Jacobian ("none" if undetermined)
+    trace: np.ndarray             #: (n,) lambda_2 + lambda_3 (NaN where not evaluated)
+    residual: float               #: max |Phi X - X| over the vertices
+
+    @property
+    def agree(self) -> bool:
+        return self.type_rule == self.type_jacobian
+
+    @property
+    def type(self) -> str:
+        return self.type_rule
+
+
+@dataclass
+class PeriodOneCurves:
+    """Result of :func:`period_one_curves`: the protocol and its list of :class:`Curve`."""
+
+    eps_z: float
+    eps_x: float
+    theta_z: float
+    theta_x: float
+    curves: list = field(default_factory=list)
+
+    def select(self, region=None, type=None):
+        return [c for c in self.curves if (region is None or c.region == region)
+                and (type is None or c.type == type)]
+
+    @property
+    def max_residual(self) -> float:
+        return max((c.residual for c in self.curves), default=float("nan"))
+
+
+# --------------------------------------------------------------------------- surfaces
+def _surfaces(ez, ex, tz, tx):
+    """Graph functions ``Y(x, z)`` of the four surfaces (NaN outside their domains)."""
+    c1 = float(analytic.c(ez, tz))
+    c3 = float(analytic.c(ex, tx))
+    a1 = 1.0 - float(analytic.d(ez, tz))      # A1 / L(z)
+    a3 = 1.0 - float(analytic.d(ex, tx))
+    ok_z = bool(analytic.bowl_valid(ez, tz))
+    ok_x = bool(analytic.bowl_valid(ex, tx))
+
+    def wall(x, z):
+        return np.clip(1.0 - x * x - z * z, 0.0, None)
+
+    def bowl_z(x, z):
+        with np.errstate(invalid="ignore"):
+            q = c1 * (1.0 - z) * (1.0 + z) - x * x
+            y = -np.sqrt(q)
+            ok = (q >= 0.0) & (y <= -ez * np.sqrt(wall(x, z))) & ok_z
+        return np.where(ok, y, np.nan)
+
+    def bowl_x(x, z):
+        with np.errstate(invalid="ignore"):
+            q = c3 * (1.0 - x) * (1.0 + x) - z * z
+            y = -np.sqrt(q)
+            ok = (q >= 0.0) & (y <= -ex * np.sqrt(wall(x, z))) & ok_x
+        return np.where(ok, y, np.nan)
+
+    def cap_z(x, z):
+        with np.errstate(invalid="ignore"):
+            A2 = a1 * a1 * (1.0 - z) * (1.0 + z)
+            q = A2 - x * x
+            y = ez * (np.sqrt(q) - np.sqrt(wall(x, z)))
+            ok = (q > 0.0) & (x * x + z * z < 1.0) & ok_z
+        return np.where(ok, y, np.nan)
+
+    def cap_x(x, z):
+        with np.errstate(invalid="ignore"):
+            A2 = a3 * a3 * (1.0 - x) * (1.0 + x)
+            q = A2 - z * z
+            y = ex * (np.sqrt(q) - np.sqrt(wall(x, z)))
+            ok = (q > 0.0) & (x * x + z * z < 1.0) & ok_x
+        return np.where(ok, y, np.nan)
+
+    return {"bowl_z": bowl_z, "bowl_x": bowl_x, "cap_z": cap_z, "cap_x": cap_x}
+
+
+def _refine(F, p, h, iters=80):
+    """Move points ``p`` (``(n, 2)`` as ``(x, z)``) onto ``F = 0`` along ``grad F``.
+
+    Brackets a sign change on ``t in [-2h, 2h]`` (17 samples, the one nearest 0 wins),
+    then bisects.  Returns ``(points, ok)``; ``ok`` is False where no bracket was found.
+    """
+    p = np.asarray(p, float)
+    g = 1e-7
+    gx = (F(p[:, 0] + g, p[:, 1]) - F(p[:, 0] - g, p[:, 1])) / (2 * g)
+    gz = (F(p[:, 0], p[:, 1] + g) - F(p[:, 0], p[:, 1] - g)) / (2 * g)
+    nrm = np.hypot(gx, gz)
+    good = np.isfinite(nrm) & (nrm > 0)
+    nx = np.where(good, gx / np.where(good, nrm, 1.0), 1.0)
+    nz = np.where(good, gz / np.where(good, nrm, 1.0), 0.0)
+    ts = np.linspace(-2 * h, 2 * h, 17)
+    vals = F(p[:, 0, None] + ts * nx[:, None], p[:, 1, None] + ts * nz[:, None])  # (n, 17)
+    sgn = np.sign(vals)
+    change = (sgn[:, :-1] * sgn[:, 1:] <= 0) & np.isfinite(vals[:, :-1]) & np.isfinite(vals[:, 1:])
+    mid = 0.5 * (ts[:-1] + ts[1:])
+    dist = np.where(change, np.abs(mid), np.inf)
+    k = np.argmin(dist, axis=1)
+    ok = np.isfinite(dist[np.arange(len(k)), k])
+    lo = ts[k].copy()
+    hi = ts[k + 1].copy()
+    flo = vals[np.arange(len(k)), k]
+    for _ in range(iters):
+        m = 0.5 * (lo + hi)
+        fm = F(p[:, 0] + m * nx, p[:, 1] + m * nz)
+        left = np.sign(fm) == np.sign(flo)
+        lo = np.where(left, m, lo)
+        flo = np.where(left, fm, flo)
+        hi = np.where(left, hi, m)
+    t = np.where(np.abs(flo) <= np.abs(F(p[:, 0] + hi * nx, p[:, 1] + hi * nz)), lo, hi)
+    out = np.column_stack([p[:, 0] + t * nx, p[:, 1] + t * nz])
+    return out, ok & np.isfinite(F(out[:, 0], out[:, 1]))
+
+
+def _resample(xz, n):
+    seg = np.hypot(*np.diff(xz, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] == 0.0:
+        return xz[:1].repeat(n, axis=0)
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s, xz[:, 0]), np.interp(u, s, xz[:, 1])])
+
+
+def _split_xz(xz):
+    """Split an ordered polyline where ``x z`` changes sign (a vertex with ``xz = 0`` ends
+    one piece and starts the next)."""
+    sg = np.sign(xz[:, 0] * xz[:, 1])
+    pieces, start, cur = [], 0, 0.0
+    for i, si in enumerate(sg):
+        if si == 0.0:
+            if i > start:
+                pieces.append(xz[start:i + 1])
+            start, cur = i, 0.0
+        elif cur != 0.0 and si != cur:
+            pieces.append(xz[start:i])
+            start, cur = i, si
+        else:
+            cur = si
+    pieces.append(xz[start:])
+    return [pc for pc in pieces if len(pc) >= 2]
+
+
+def _classify_trace(s, tol):
+    a = np.abs(s)
+    return np.where(~np.isfinite(s), 0, np.where(a > 2 + tol, 1, np.where(a < 2 - tol, 2, 3)))
+
+
+def period_one_curves(protocol, resolution=401, vertices=100, parabolic_tol=1e-3,
+                      jacobian_h=1e-6, regions=REGIONS):
+    """Period-one curves of ``protocol`` (a :class:`tumblerstudy.Protocol` or 4-tuple).
+
+    Returns :class:`PeriodOneCurves`; see the module docstring for the method.
+    ``regions`` selects which intersections are computed (default all four; the paper's
+    Upsilon is ``("bulk", "layer")``).
+    """
+    from ..model.api import _as_protocol
+
+    import contourpy
+
+    p = _as_protocol(protocol)
+    ez, ex, tz, tx = p.eps_z, p.eps_x, p.theta_z, p.theta_x
+    S = _surfaces(ez, ex, tz, tx)
+    res = PeriodOneCurves(ez, ex, tz, tx)
+    n = int(resolution)
+    g = np.linspace(-1.0, 1.0, n)
+    h = g[1] - g[0]
+    X, Z = np.meshgrid(g, g, indexing="xy")
+    for sa, sb, region in _PAIRS:
+        if region not in regions:
+            continue
+        fa, fb = S[sa], S[sb]
+
+        def F(x, z, fa=fa, fb=fb):
+            return fa(x, z) - fb(x, z)
+
+        vals = F(X, Z)
+        if not np.isfinite(vals).any():
+            continue
+        gen = contourpy.contour_generator(g, g, np.ma.masked_invalid(vals),
+                                          line_type=contourpy.LineType.Separate)
+        for line in gen.lines(0.0):
+            if len(line) < 3:
+                continue
+            xz, ok = _refine(F, line, h)
+            xz = xz[ok]
+            if len(xz) < 3:
+                continue
+            for piece in _split_xz(xz):
+                if len(piece) < 3:
+                    continue
+                rs, ok = _refine(F, _resample(piece, int(vertices)), h)
+                rs = rs[ok]
+                if len(rs) < 2:
+                    continue
+                res.curves.append(_make_curve(rs, fa, region, p, parabolic_tol, jacobian_h))
+    return res
+
+
+def _make_curve(xz, fa, region, p, tol, hj):
+    x, z = xz[:, 0], xz[:, 1]
+    y = fa(x, z)
+    pts = np.column_stack([x, y, z])
+    out = np.empty_like(pts)
+    _exact.iterate_kernel(np.ascontiguousarray(pts), p.eps_z, p.eps_x, p.theta_z, p.theta_x, 1, out)
+    residual = float(np.max(np.abs(out - pts)))
+    # Jacobian only where the stencil stays inside one region of both rotations and the ball
+    w = np.clip(1.0 - x * x - z * z, 0.0, None)
+    clear = ((np.abs(y + p.eps_z * np.sqrt(w)) > 4 * hj) & (np.abs(y + p.eps_x * np.sqrt(w)) > 4 * hj)
+             & (np.sqrt(np.einsum("ij,ij->i", pts, pts)) < 1 - 4 * hj) & (y < -4 * hj))
+    trace = np.full(len(pts), np.nan)
+    if clear.any():
+        J = _jacobian(pts[clear], p, h=hj)
+        ev = np.linalg.eigvals(J)
+        k = np.argmin(np.abs(ev - 1.0), axis=1)
+        mask = np.ones_like(ev, dtype=bool)
+        mask[np.arange(len(k)), k] = False
+        trace[clear] = np.real(ev[mask].reshape(-1, 2).sum(axis=1))
+    kinds = _classify_trace(trace, tol)
+    counts = np.bincount(kinds[kinds > 0], minlength=4)
+    tj = TYPES[int(np.argmax(counts))] if counts.sum() else "none"
+    xzm = np.median(x * z)
+    tr = "hyperbolic" if xzm > 0 else ("elliptic" if xzm < 0 else "parabolic")
+    return Curve(points=pts, region=region, type_rule=tr, type_jacobian=tj, trace=trace,
+                 residual=residual)
+
+
+# --------------------------------------------------------------------------- output
+from .base import Knob, Output, Variable, register_output  # noqa: E402
+
+
+def _compute(params, knobs, method):
+    p = (params["eps_z"], params["eps_x"], params["theta_z"], params["theta_x"])
+    r = period_one_curves(p, resolution=knobs["resolution"], vertices=knobs["vertices"],
+                          parabolic_tol=knobs["parabolic_tol"])
+    mc, nv = knobs["max_curves"], knobs["vertices"]
+    pos = np.full((mc, nv, 3), np.nan)
+    trace = np.full((mc, nv), np.nan)
+    region = np.zeros(mc, np.int8)
+    trule = np.zeros(mc, np.int8)
+    tjac = np.zeros(mc, np.int8)
+    resid = np.full(mc, np.nan)
+    curves = sorted(r.curves, key=lambda c: (REGIONS.index(c.region), c.points[0, 0], c.points[0, 2]))
+    if len(curves) > mc:
+        raise ValueError(f"period_one_curves: {len(curves)} polylines exceed max_curves = {mc}")
+    for i, c in enumerate(curves):
+        m = len(c.points)
+        pos[i, :m] = c.points
+        trace[i, :m] = c.trace
+        region[i] = REGIONS.index(c.region) + 1
+        trule[i] = TYPES.index(c.type_rule)
+        tjac[i] = TYPES.index(c.type_jacobian)
+        resid[i] = c.residual
+    return {"p1_curve_position": pos, "p1_curve_trace": trace, "p1_curve_region": region,
+            "p1_curve_type": trule, "p1_curve_type_jacobian": tjac, "p1_curve_residual": resid,
+            "n_p1_curves": np.array(len(curves), dtype=np.int32)}
+
+
+_TYPE_DOC = "0 none/undetermined, 1 normally hyperbolic, 2 normally elliptic, 3 parabolic"
+_REGION_DOC = ("0 unused slot, 1 bulk (Sigma_1 ∩ Sigma_2), 2 layer (cap ∩ cap), 3 bulk of z and "
+               "layer of x (Sigma_1 ∩ cap_2), 4 layer of z and bulk of x (cap_1 ∩ Sigma_2)")
+
+PERIOD_ONE_CURVES = register_output(Output(
+    name="period_one_curves",
+    description="Period-one curves Upsilon of §4.1 (Fig. p1_curv_exmpl): intersections of the "
+                "bowls and caps, as ordered polylines with their type, checked against Phi.",
+    depends_on=("eps_z", "eps_x", "theta_z", "theta_x"),
+    knobs=(
+        Knob("resolution", 401, int, min=21, max=4001, doc="contour grid points per axis"),
+        Knob("vertices", 100, int, min=3, max=10_000, doc="vertices per polyline (arc-length "
+             "resampled, each refined onto the curve)"),
+        Knob("max_curves", 24, int, min=1, max=1000, doc="length of the curve dimension"),
+        Knob("parabolic_tol", 1e-3, float, min=0.0, max=0.5,
+             doc="| |lambda_2 + lambda_3| - 2 | below this: parabolic"),
+    ),
+    kernel="exact_map",
+    methods=("exact",),
+    variables=(
+        Variable("p1_curve_position", "vertices of the period-one curves", "1",
+                 "ordered (x, y, z) vertices of each polyline; NaN padded",
+                 dims=("curve", "vertex", "coord")),
+        Variable("p1_curve_trace", "lambda_2 + lambda_3 of the FD Jacobian at each vertex", "1",
+                 "sum of the eigenvalues other than the one closest to 1 (Appendix C, h = 1e-6); "
+                 "NaN where the stencil would cross an interface", dims=("curve", "vertex")),
+        Variable("p1_curve_region", "which surfaces intersect", "1", _REGION_DOC, dims=("curve",),
+                 dtype="i1"),
+        Variable("p1_curve_type", "type by the xz sign rule of §4.1", "1", _TYPE_DOC,
+                 dims=("curve",), dtype="i1"),
+        Variable("p1_curve_type_jacobian", "type from the Jacobian eigenvalues", "1", _TYPE_DOC,
+                 dims=("curve",), dtype="i1"),
+        Variable("p1_curve_residual", "max |Phi X - X| on the polyline", "1",
+                 "check of the analytic curves against the exact map", dims=("curve",)),
+        Variable("n_p1_curves", "number of polylines", "1", "curves are split at xz = 0",
+                 dtype="i4"),
+    ),
+    extra_dims=lambda knobs: {"curve": knobs["max_curves"], "vertex": knobs["vertices"],
+                              "coord": 3},
+    extra_coords=lambda knobs: {
+        "curve": (np.arange(knobs["max_curves"]), {"long_name": "polyline slot", "units": "1"}),
+        "vertex": (np.arange(knobs["vertices"]), {"long_name": "vertex index along the polyline",
+                                                  "units": "1"}),
+        "coord": (np.array(["x", "y", "z"]), {"long_name": "Cartesian coordinate"})},
+    cost=lambda knobs, method: float(4 * knobs["resolution"] ** 2 + 40 * knobs["vertices"]),
+    cost_unit="surface evaluations",
+    seconds_per_unit=2e-7,
+    compute=_compute,
+    version="1",
+))
