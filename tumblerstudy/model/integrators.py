@@ -9,7 +9,9 @@ periods applies the inverse map).  Methods:
 ``exact32``
     The same closed forms with float32 state *and* arithmetic (every constant and
     intermediate is float32; ``tests/test_integrators.py`` checks the LLVM IR for
-    ``double``).  Half the memory, SIMD-friendlier; error ~1e-7 per period.
+    ``double``).  Half the memory; error ~1e-7 per period (~1e-4 on the wall, where
+    the map itself is ill-conditioned).  Results are float32 arrays, rounded into the
+    half-ball (see :func:`_into_domain32`).
 ``rk4``
     Classical fourth-order Runge--Kutta on the velocity field (Eq. vel_z and its
     x-axis twin) with fixed step ``dt``; the last step of each rotation is shortened
@@ -436,7 +438,7 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
     runs the flow backwards).  Returns ``(a, y, status, n_trial_steps)``.
 
     Step logic: a trial step of the current region's field (``locate``) or of the
-    pointwise field; a trial ending outside the domain by more than ``_BAD_TOL``, or
+    pointwise field; a region-field trial ending outside the domain by more than ``_BAD_TOL``, or
     whose interface location misses ``g = 0`` by more than that (the field's
     extension past the wall is not smooth), is retried with half the step (``rk4``
     returns to ``dt`` after the next accepted step).  Accepted points are projected
@@ -513,7 +515,9 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
                     # equilibrium of the flow (the exact map keeps it fixed too)
                     return a, y, OK, n
                 tau, a1, y1 = _locate(a, y, hh, L2, eps, region, sgn, method)
-        bad = _outside(a1, y1, L2) > _BAD_TOL
+        # (blind steps are exempt: they are the pointwise-field mode, and the escape
+        # from the corner, which must leave the domain and be projected back)
+        bad = not blind and _outside(a1, y1, L2) > _BAD_TOL
         if crossing and abs(_gfun(a1, y1, L2, eps)) > _BAD_TOL:
             bad = True
         if bad and hh > hfloor:
@@ -521,9 +525,10 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
             if adaptive and h < hfloor:
                 return a, y, STEP_UNDERFLOW, n
             continue
-        a1, y1 = _project(a1, y1, L2)
-        moved = abs(a1 - a) + abs(y1 - y)
-        a, y = a1, y1
+        ap, yp = _project(a1, y1, L2)
+        projected = ap != a1 or yp != y1
+        moved = abs(ap - a) + abs(yp - y)
+        a, y = ap, yp
         t += tau
         h = hnext
         if blind:
@@ -538,6 +543,11 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
                 stall = 0
         else:
             stall = 0
+        if projected and region >= 0:
+            # a point projected onto the wall is bulk (the wall lies below the
+            # interface), one projected onto y = 0 is layer: re-derive the region so
+            # that the field used next is tangent to the boundary it was put on
+            region = 1 if _gfun(a, y, L2, eps) > 0.0 else 0
     return a, y, OK, n
 
 
@@ -795,6 +805,7 @@ class Method:
             f = np.float32
             kern = iterate_kernel32_parallel if parallel else iterate_kernel32
             kern(p32, f(eps_z), f(eps_x), f(theta_z), f(theta_x), int(n), out)
+            _into_domain32(out)
         else:
             out = np.empty_like(pts)
             c, dt, rtol, atol, loc, ms = self.params
@@ -822,6 +833,7 @@ class Method:
             out = np.empty((pts.shape[0], abs(n) + 1, 3), dtype=np.float32)
             orbit_kernel32(pts.astype(np.float32), f(eps_z), f(eps_x), f(theta_z), f(theta_x),
                            int(n), out)
+            _into_domain32(out.reshape(-1, 3))
             return out
         out = np.empty((pts.shape[0], abs(n) + 1, 3))
         status = np.zeros(pts.shape[0], dtype=np.int8)
@@ -834,6 +846,31 @@ class Method:
     def __repr__(self):
         s = ", ".join(f"{k}={v!r}" for k, v in self.settings.items())
         return f"Method({self.name!r}{', ' if s else ''}{s})"
+
+
+def _into_domain32(out):
+    """Round float32 results into the closed half-ball, in place.
+
+    Points on the wall come out of the float32 closed forms with ``|X|`` up to a few
+    float32 ULPs above 1 (and ``y`` may round to ``+0``); such a point would be
+    rejected by :func:`.api.as_points` (tolerance 1e-10) if fed back.  Rows with
+    ``|X| > 1`` (checked in float64) are scaled by ``1/|X|`` and stepped towards 0
+    one float32 ULP at a time until inside; this moves them by ~1e-7, the method's
+    own precision.  The kernels themselves stay pure float32.
+    """
+    np.minimum(out[:, 1], np.float32(0.0), out=out[:, 1])
+    r2 = np.einsum("ij,ij->i", out.astype(np.float64), out.astype(np.float64))
+    over = np.flatnonzero(r2 > 1.0)
+    if over.size:
+        v = out[over].astype(np.float64) / np.sqrt(r2[over])[:, None]
+        v = v.astype(np.float32)
+        for _ in range(8):
+            r = np.einsum("ij,ij->i", v.astype(np.float64), v.astype(np.float64))
+            bad = r > 1.0
+            if not bad.any():
+                break
+            v[bad] = np.nextafter(v[bad], np.float32(0.0))
+        out[over] = v
 
 
 def _raise_failed(m, out, status):
