@@ -24,7 +24,8 @@ Layout (one netCDF4 file per study)
       ``study_fingerprint``, ``method`` (JSON), ``outputs`` (JSON of the knobs),
       ``start_time``/``end_time`` (UTC ISO 8601), ``host``, ``scheduler`` and the run
       counts ``points_total``, ``points_computed``, ``points_reused``,
-      ``points_failed``, ``tasks``, ``parts_rejected``.
+      ``points_failed``, ``tasks``, ``parts_rejected`` and ``task_seconds`` (the
+      summed time the tasks spent computing, on the workers).
 """
 
 from __future__ import annotations

@@ -59,6 +59,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     try:
         values, status, errors, shapes = {}, {}, {}, {}
         reused = computed = 0
+        task_seconds = 0.0
         for op in plan.outputs:
             out = op.output
             extra = out.extra_dims(op.knobs)
@@ -114,6 +115,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
                                 info={"seconds": res["seconds"], "worker": res["worker"]})
                     _fill(values[op.name], status[op.name], errors[op.name], task.index, res)
                     computed += task.size
+                    task_seconds += float(res["seconds"])
                     progress.update(task.size)
             finally:
                 progress.close()
@@ -123,7 +125,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
         attrs.update(start_time=start, end_time=end, scheduler=sched_desc,
                      points_total=int(spec.n_points), points_computed=int(computed),
                      points_reused=int(reused), points_failed=nfail, tasks=len(tasks),
-                     parts_rejected=len(store.rejected))
+                     parts_rejected=len(store.rejected), task_seconds=round(task_seconds, 6))
         ds = assemble(spec, plan.outputs, values, status, errors, attrs)
         write_archive(ds, output)
         log.info("wrote %s: %d grid points, %d computed, %d reused, %d failed", output,

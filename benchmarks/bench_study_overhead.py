@@ -1,0 +1,148 @@
+"""Overhead of the study engine over calling the escape-rate kernel directly.
+
+Run:  python benchmarks/bench_study_overhead.py [--points 240] [--periods 5000] [--workers 2]
+
+Method (like with like):
+
+* The same ``points`` grid points of ``escape_rate`` work (20 tracers, ``periods``
+  periods each) are computed two ways, in the same chunks (the planner's chunk
+  size for this study):
+
+  - **direct**: the output's vectorised chunk function (the numba kernel plus the
+    median/stderr reductions) called in ``n`` plain processes (this process when
+    ``n = 1``, else a ``ProcessPoolExecutor`` of ``n`` processes), chunks handed out
+    in the same way; no dask, no files;
+  - **engine**: ``run_study`` on an embedded ``LocalCluster`` of ``n`` worker
+    processes (one thread each): spec parsing, planning, dask dispatch, result
+    transfer, one durable part file per chunk (fsync), assembly of the labelled
+    dataset and the atomic netCDF write of the archive -- everything but starting
+    the cluster, which is timed and reported separately (it is paid once per run,
+    not per point).
+
+* Both sides are warmed first (worker imports, numba cache load), each timing is
+  the minimum of ``--repeat`` runs (the machine is shared), and parts are deleted
+  before each engine run so every run computes every point.
+
+* Printed: both wall times, the ratio, and ``overhead = engine / direct - 1``, for
+  ``n = 1`` (the issue's "kernel directly in one process" against a one-worker
+  cluster) and for ``n = --workers``.  Target: overhead <= 15 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+
+def study_text(points: int, periods: int) -> str:
+    n_eps = 12
+    n_rbar = max(1, math.ceil(points / n_eps))
+    return f"""
+[study]
+name = "bench-overhead"
+[grid]
+eps_z = 0.15
+eps_x = {{start = 0.15, stop = 0.1665, num = {n_eps}}}
+theta_z = "pi"
+theta_x = "pi"
+rbar = {{start = 0.5, stop = 0.95, num = {n_rbar}}}
+[outputs]
+escape_rate = {{tracers = 20, periods = {periods}}}
+"""
+
+
+def _chunks(spec, workers):
+    from tumblerstudy.study.plan import make_plan
+
+    plan = make_plan(spec, workers)
+    op = plan.outputs[0]
+    return [(op.columns(t.index), op.knobs, op.method) for t in plan.tasks()]
+
+
+def _direct_chunk(args):
+    from tumblerstudy.scenes import get_output
+
+    cols, knobs, method = args
+    return get_output("escape_rate").run_chunk(cols, knobs, method)["escape_rate"]
+
+
+
+
+def direct(chunks, n):
+    if n == 1:
+        t0 = time.perf_counter()
+        res = [_direct_chunk(c) for c in chunks]
+        return time.perf_counter() - t0, res
+    with ProcessPoolExecutor(n) as ex:
+        list(ex.map(_direct_chunk, [chunks[0]] * n))      # warm every process
+        t0 = time.perf_counter()
+        res = list(ex.map(_direct_chunk, chunks))
+        return time.perf_counter() - t0, res
+
+
+def engine(study, out, client):
+    import tumblerstudy
+
+    shutil.rmtree(out + ".parts", ignore_errors=True)
+    t0 = time.perf_counter()
+    ds = tumblerstudy.run_study(study, out, client=client)
+    return time.perf_counter() - t0, ds
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=240)
+    ap.add_argument("--periods", type=int, default=5000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+
+    from tumblerstudy.study.executors import local_cluster
+    from tumblerstudy.study.spec import load_spec
+
+    tmp = tempfile.mkdtemp(prefix="bench-study-")
+    try:
+        study = os.path.join(tmp, "bench.toml")
+        with open(study, "w") as fh:
+            fh.write(study_text(args.points, args.periods))
+        spec = load_spec(study)
+        print(f"{spec.n_points} grid points x 20 tracers x {args.periods} periods "
+              f"({spec.n_points * 20 * args.periods:.3g} tracer-periods)")
+        _direct_chunk(_chunks(spec, 1)[0])                  # JIT cache load in this process
+        for n in sorted({1, args.workers}):
+            chunks = _chunks(spec, n)
+            t_direct, res = min((direct(chunks, n) for _ in range(args.repeat)), key=lambda r: r[0])
+            t0 = time.perf_counter()
+            client, cluster = local_cluster(n)
+            client.run(_direct_chunk, chunks[0])            # warm the workers
+            t_start = time.perf_counter() - t0
+            try:
+                out = os.path.join(tmp, f"bench{n}.nc")
+                t_engine, ds = min((engine(study, out, client) for _ in range(args.repeat)),
+                                   key=lambda r: r[0])
+            finally:
+                client.close()
+                cluster.close()
+            ref = np.concatenate(res)
+            got = ds["escape_rate"].values.ravel()
+            same = np.array_equal(np.sort(ref), np.sort(got))
+            print(f"n={n}: {len(chunks)} tasks; direct {t_direct:.3f} s, run_study {t_engine:.3f} s, "
+                  f"ratio {t_engine / t_direct:.3f}, overhead {100 * (t_engine / t_direct - 1):+.1f} % "
+                  f"(cluster start-up {t_start:.2f} s, not included); identical results: {same}")
+            print(f"      time inside the tasks {ds.attrs['task_seconds']:.3f} s summed over workers "
+                  f"(direct single-process time for comparison: see n=1)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
