@@ -264,13 +264,48 @@ def seed_grid(rho2max, n):
     return np.ascontiguousarray(s)
 
 
-def _dedupe(xz, tol):
-    """Greedy merge of points closer than ``tol`` (keeps the first of each cluster)."""
-    kept = []
-    for p in xz:
-        if all(math.hypot(p[0] - q[0], p[1] - q[1]) > tol for q in kept):
-            kept.append(p)
-    return np.array(kept).reshape(-1, 2)
+def _dedupe(xz, tol, residual=None):
+    """Merge roots into clusters (single linkage at distance ``tol``); one per cluster.
+
+    Single linkage makes the result independent of the seed order: four roots closer
+    than ``tol`` to their neighbours (a nearly tangent shell) become one point, not two.
+    The representative is the member with the smallest ``residual`` (a verified root).
+    """
+    xz = np.asarray(xz, float).reshape(-1, 2)
+    n = len(xz)
+    if n == 0:
+        return xz
+    res = np.zeros(n) if residual is None else np.asarray(residual, float)
+    # compress exact/near-exact duplicates first (most seeds converge to the same roots)
+    key = np.round(xz / (0.01 * tol)).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    best = np.full(len(first), -1)
+    for i in range(n):
+        j = inv[i]
+        if best[j] < 0 or res[i] < res[best[j]]:
+            best[j] = i
+    pts, pres = xz[best], res[best]
+    m = len(pts)
+    parent = np.arange(m)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+    for i, j in zip(*np.nonzero(np.triu(d <= tol, 1))):
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[rj] = ri
+    roots = np.array([find(i) for i in range(m)])
+    keep = []
+    for r in np.unique(roots):
+        members = np.flatnonzero(roots == r)
+        keep.append(members[np.argmin(pres[members])])
+    return pts[np.sort(keep)]
 
 
 def _admissible(eps, theta, kmax):
@@ -361,7 +396,7 @@ def constructed_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds=No
             good = out[out[:, 2] <= o["period_tol"]]
             if good.size == 0:
                 continue
-            xz = _dedupe(good[:, :2], o["dedupe_tol"])
+            xz = _dedupe(good[:, :2], o["dedupe_tol"], good[:, 2])
             pts = _to_points(xz, rbar)
             ver = np.empty((len(pts), 6))
             _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
@@ -401,7 +436,7 @@ def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=No
     _map_roots_kernel(seeds, float(rbar), float(eps_z), float(eps_x), float(theta_z),
                       float(theta_x), rho2, float(o["map_tol"]), out)
     good = out[out[:, 2] <= o["map_tol"]]
-    xz = _dedupe(good[:, :2], o["dedupe_tol"])
+    xz = _dedupe(good[:, :2], o["dedupe_tol"], good[:, 2])
     pts = _to_points(xz, rbar)
     ver = np.empty((len(pts), 6))
     _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
