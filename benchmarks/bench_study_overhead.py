@@ -19,9 +19,11 @@ Method (like with like):
     the cluster, which is timed and reported separately (it is paid once per run,
     not per point).
 
-* Both sides are warmed first (worker imports, numba cache load), each timing is
-  the minimum of ``--repeat`` runs (the machine is shared), and parts are deleted
-  before each engine run so every run computes every point.
+* Both sides are warmed first (worker imports, numba cache load); direct and
+  engine runs alternate ``--repeat`` times and each side's minimum is kept (the
+  machine may be shared: the load average is printed, and a loaded machine
+  inflates both sides unevenly); parts are deleted before each engine run so
+  every run computes every point.
 
 * Printed: both wall times, the ratio, and ``overhead = engine / direct - 1``, for
   ``n = 1`` (the issue's "kernel directly in one process" against a one-worker
@@ -76,16 +78,14 @@ def _direct_chunk(args):
 
 
 
-def direct(chunks, n):
-    if n == 1:
-        t0 = time.perf_counter()
+def direct(chunks, pool):
+    """Wall time of the chunks through the plain kernel: in this process, or a warm pool."""
+    t0 = time.perf_counter()
+    if pool is None:
         res = [_direct_chunk(c) for c in chunks]
-        return time.perf_counter() - t0, res
-    with ProcessPoolExecutor(n) as ex:
-        list(ex.map(_direct_chunk, [chunks[0]] * n))      # warm every process
-        t0 = time.perf_counter()
-        res = list(ex.map(_direct_chunk, chunks))
-        return time.perf_counter() - t0, res
+    else:
+        res = list(pool.map(_direct_chunk, chunks))
+    return time.perf_counter() - t0, res
 
 
 def engine(study, out, client):
@@ -119,26 +119,33 @@ def main(argv=None):
         _direct_chunk(_chunks(spec, 1)[0])                  # JIT cache load in this process
         for n in sorted({1, args.workers}):
             chunks = _chunks(spec, n)
-            t_direct, res = min((direct(chunks, n) for _ in range(args.repeat)), key=lambda r: r[0])
+            pool = ProcessPoolExecutor(n) if n > 1 else None
+            if pool is not None:
+                list(pool.map(_direct_chunk, [chunks[0]] * n))   # warm every process
             t0 = time.perf_counter()
             client, cluster = local_cluster(n)
-            client.run(_direct_chunk, chunks[0])            # warm the workers
+            client.run(_direct_chunk, chunks[0])                 # warm the workers
             t_start = time.perf_counter() - t0
+            out = os.path.join(tmp, f"bench{n}.nc")
+            t_direct = t_engine = float("inf")
             try:
-                out = os.path.join(tmp, f"bench{n}.nc")
-                t_engine, ds = min((engine(study, out, client) for _ in range(args.repeat)),
-                                   key=lambda r: r[0])
+                for _ in range(args.repeat):    # alternate, so both see the same machine load
+                    td, res = direct(chunks, pool)
+                    te, ds = engine(study, out, client)
+                    t_direct, t_engine = min(t_direct, td), min(t_engine, te)
             finally:
                 client.close()
                 cluster.close()
+                if pool is not None:
+                    pool.shutdown()
             ref = np.concatenate(res)
             got = ds["escape_rate"].values.ravel()
             same = np.array_equal(np.sort(ref), np.sort(got))
             print(f"n={n}: {len(chunks)} tasks; direct {t_direct:.3f} s, run_study {t_engine:.3f} s, "
                   f"ratio {t_engine / t_direct:.3f}, overhead {100 * (t_engine / t_direct - 1):+.1f} % "
                   f"(cluster start-up {t_start:.2f} s, not included); identical results: {same}")
-            print(f"      time inside the tasks {ds.attrs['task_seconds']:.3f} s summed over workers "
-                  f"(direct single-process time for comparison: see n=1)")
+            print(f"      last run: time inside the tasks {ds.attrs['task_seconds']:.3f} s summed over "
+                  f"{n} worker(s); load average {os.getloadavg()[0]:.2f}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

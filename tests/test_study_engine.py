@@ -179,16 +179,20 @@ def test_escape_kernel_memory_independent_of_periods():
 
 
 def test_escape_streamed_slope_matches_orbit_regression():
-    """The streamed Welford slope equals a plain least-squares fit of a stored orbit."""
+    """The streamed Welford slope equals a plain least-squares fit of a stored orbit.
+
+    Few periods only: the map is chaotic, and orbit() may take another code path.
+    """
     P = np.array([[0.15, 0.1515, math.pi, math.pi, 0.9]])
-    slope, se, dev = escape.tracer_statistics(P, 3, 200)
+    slope, se, dev = escape.tracer_statistics(P, 3, 30)
     seeds = np.empty((3, 3))
     escape.seed_points(0.9, 0.1515, 3, 0, seeds)
-    orb = tumblerstudy.orbit(seeds, tumblerstudy.Protocol(0.15, 0.1515, math.pi, math.pi), 200)
+    orb = tumblerstudy.orbit(seeds, tumblerstudy.Protocol(0.15, 0.1515, math.pi, math.pi), 30)
     for i in range(3):
         r = tumblerstudy.bulk_radius(orb[i], 0.15, "z")
         r[0] = np.linalg.norm(seeds[i])
-        n = np.arange(201)
+        n = np.arange(31)
+        assert np.abs(r - r[0]).max() > 1e-6           # the radius does move: a real check
         b = np.polyfit(n, r - r[0], 1)[0]
         assert slope[0, i] == pytest.approx(b, rel=1e-6, abs=1e-13)
         assert dev[0, i] == pytest.approx(np.abs(r - r[0]).max(), rel=1e-9, abs=1e-15)
@@ -314,3 +318,35 @@ def test_compute_task_isolates_failing_points():
     assert list(res["status"]) == [0, 1]
     assert "needs max(eps_z, eps_x) < rbar" in res["errors"][1]
     assert np.isfinite(res["results"]["escape_rate"][0]) and np.isnan(res["results"]["escape_rate"][1])
+
+
+class _Tty:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar(monkeypatch):
+    from tumblerstudy.study import progress
+
+    monkeypatch.setattr(progress, "SHOW_AFTER", 0.0)
+    tty = _Tty(True)
+    bar = progress.Progress(10, enabled=True, stream=tty)
+    bar.update(4)
+    bar.update(6)
+    bar.close()
+    assert "10/10 points" in tty.text and "pt/s" in tty.text and "ETA" in tty.text
+    assert tty.text.endswith("\n")
+    for stream, enabled in ((_Tty(False), True), (_Tty(True), False)):   # not a TTY / --quiet
+        bar = progress.Progress(10, enabled=enabled, stream=stream)
+        bar.update(10)
+        bar.close()
+        assert stream.text == ""
