@@ -350,3 +350,19 @@ def test_progress_bar(monkeypatch):
         bar.update(10)
         bar.close()
         assert stream.text == ""
+
+
+def test_escape_rate_paper_order_of_magnitude():
+    """Fig. escape_rates (theta = pi, rbar = 0.9): slopes ~1e-3 for eps_x/eps_z = 1.1, smaller for 1.01."""
+    from tumblerstudy.scenes import get_output
+
+    out = get_output("escape_rate")
+    knobs = out.validate_knobs({"tracers": 20, "periods": 500})
+    cols = {"eps_z": np.array([0.15, 0.15]), "eps_x": np.array([0.1515, 0.165]),
+            "theta_z": np.array([math.pi] * 2), "theta_x": np.array([math.pi] * 2),
+            "rbar": np.array([0.9, 0.9])}
+    r = out.run_chunk(cols, knobs, {"kind": "exact"})
+    weak, strong = r["escape_rate"]
+    assert 1e-4 <= strong <= 1e-2 and r["escape_rate_max"][1] <= 1e-2
+    assert 1e-6 <= weak < strong
+    assert r["escape_rate_stderr"][1] < strong
