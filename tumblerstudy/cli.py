@@ -21,6 +21,7 @@ import sys
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("tumblerstudy.demo:main", "a guided tour: run a small study and show its results"),
     "compare": ("tumblerstudy.study.compare:main", "compare numerics with the paper's analytic results"),
+    "figure": ("tumblerstudy.figures:main", "draw one of the paper's figures (or --all) as PNG"),
 }
 
 

@@ -1,0 +1,136 @@
+"""The paper's figures, drawn from archives (or from small default studies run here).
+
+Every figure is a function ``NAME(archive=None, **options) -> (figure, data)``: a
+matplotlib :class:`~matplotlib.figure.Figure` (not registered with pyplot) and a dict of
+the data series it plotted, so they can be checked against the archive.  ``archive`` is a
+path or an ``xarray.Dataset``; without it the figure runs its small default study
+(through :func:`tumblerstudy.run_study`, in this process) first.
+
+Command line: ``tumblerstudy figure NAME [--archive A] [-o FILE.png]`` and
+``tumblerstudy figure --all -o DIR`` (the gallery).
+
+=====================  ==================  =======================================
+name                   paper               archive output needed
+=====================  ==================  =======================================
+``radial_change``      Fig. radial_change  none (model: ``tumblerstudy.trajectory``)
+``period_one_curves``  Fig. p1_curv_exmpl  ``period_one_curves``
+``poincare_sections``  Fig. psecs_wns      ``poincare`` (grid ``eps_x`` x ``rbar``)
+``escape_rates``       Fig. escape_rates   ``poincare`` (+ ``escape_rate``)
+``saddle_node``        Fig. psecs_dsnbf    ``poincare`` (grid ``rbar``)
+``bowl_depths``        Fig. bowl_depths    ``bowl_depth`` (grid ``eps_z`` x ``theta_z``)
+=====================  ==================  =======================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from ._common import DPI, FigureError, save
+
+FIGURES = {
+    "radial_change": ("radial", "radial_change", "Fig. radial_change: 3D path and r vs angle"),
+    "period_one_curves": ("period_one", "period_one_curves", "Fig. p1_curv_exmpl: period-one curves"),
+    "poincare_sections": ("sections", "poincare_sections",
+                          "Fig. psecs_wns: 3x3 Poincare sections"),
+    "escape_rates": ("escape", "escape_rates", "Fig. escape_rates: radius vs period"),
+    "saddle_node": ("sections", "saddle_node",
+                    "Fig. psecs_dsnbf: sections from below as rbar -> sqrt(c1)+"),
+    "bowl_depths": ("bowls", "bowl_depths", "Fig. bowl_depths: contours of c and sqrt(c)-eps"),
+}
+
+__all__ = ["FIGURES", "FigureError", "figure", "main", "DPI", *FIGURES]
+
+
+def _function(name):
+    import importlib
+
+    try:
+        mod, fn, _ = FIGURES[name]
+    except KeyError:
+        raise FigureError(f"unknown figure {name!r} (available: {', '.join(FIGURES)})") from None
+    return getattr(importlib.import_module(f"{__name__}.{mod}"), fn)
+
+
+def figure(name, archive=None, output=None, **options):
+    """Draw figure ``name``; write it to ``output`` (PNG) if given; returns ``(fig, data)``."""
+    fig, data = _function(name)(archive, **options)
+    if output is not None:
+        save(fig, output)
+    return fig, data
+
+
+def radial_change(archive=None, **options):
+    """Fig. radial_change (model only); see :func:`tumblerstudy.figures.radial.radial_change`."""
+    return _function("radial_change")(archive, **options)
+
+
+def period_one_curves(archive=None, **options):
+    """Fig. p1_curv_exmpl; see :func:`tumblerstudy.figures.period_one.period_one_curves`."""
+    return _function("period_one_curves")(archive, **options)
+
+
+def poincare_sections(archive=None, **options):
+    """Fig. psecs_wns; see :func:`tumblerstudy.figures.sections.poincare_sections`."""
+    return _function("poincare_sections")(archive, **options)
+
+
+def escape_rates(archive=None, **options):
+    """Fig. escape_rates; see :func:`tumblerstudy.figures.escape.escape_rates`."""
+    return _function("escape_rates")(archive, **options)
+
+
+def saddle_node(archive=None, **options):
+    """Fig. psecs_dsnbf; see :func:`tumblerstudy.figures.sections.saddle_node`."""
+    return _function("saddle_node")(archive, **options)
+
+
+def bowl_depths(archive=None, **options):
+    """Fig. bowl_depths; see :func:`tumblerstudy.figures.bowls.bowl_depths`."""
+    return _function("bowl_depths")(archive, **options)
+
+
+def main(argv=None) -> int:
+    """``tumblerstudy figure``: exit 0 on success, 2 on bad input (one line on stderr)."""
+    ap = argparse.ArgumentParser(
+        prog="tumblerstudy figure",
+        description="Draw the paper's figures from an archive (or a small default study) as PNG.",
+        epilog="figures: " + "; ".join(f"{k} ({v[2]})" for k, v in FIGURES.items()))
+    ap.add_argument("name", nargs="?", choices=list(FIGURES), metavar="NAME",
+                    help="figure name: " + ", ".join(FIGURES))
+    ap.add_argument("--archive", "-a", help="netCDF archive written by 'tumblerstudy run'")
+    ap.add_argument("-o", "--output", help="PNG file (default NAME.png); with --all a directory")
+    ap.add_argument("--all", action="store_true", help="draw every figure (defaults) into -o DIR")
+    args = ap.parse_args(argv)
+    from ._common import use_agg
+
+    use_agg()
+    if args.all:
+        if args.name or args.archive:
+            print("tumblerstudy figure: --all takes no NAME and no --archive", file=sys.stderr)
+            return 2
+        out = args.output or "gallery"
+        for name in FIGURES:
+            t0 = time.perf_counter()
+            path = os.path.join(out, f"{name}.png")
+            try:
+                figure(name, output=path)
+            except FigureError as exc:
+                print(f"tumblerstudy figure: {name}: {exc}", file=sys.stderr)
+                return 2
+            print(f"wrote {path} ({time.perf_counter() - t0:.1f} s)")
+        return 0
+    if not args.name:
+        ap.print_usage(sys.stderr)
+        print("tumblerstudy figure: give NAME or --all", file=sys.stderr)
+        return 2
+    out = args.output or f"{args.name}.png"
+    try:
+        figure(args.name, archive=args.archive, output=out)
+    except FigureError as exc:
+        print(f"tumblerstudy figure: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0

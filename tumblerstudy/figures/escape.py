@@ -1,0 +1,85 @@
+"""Fig. escape_rates (paper §4.3): bulk radius against the period count, three panels.
+
+20 tracers on the transect ``z = -x`` of the shell ``rbar = 0.9``; ``eps_z = 0.15`` and
+``eps_x = 0.15, 0.1515, 0.165`` (100 %, 101 %, 110 %), ``theta_z = theta_x = pi``.  The
+radius is the bulk-radius action ``poincare_bulk_radius`` of the ``poincare`` output
+(``|X|`` in the bulk); the dashed line is ``r_min = max(eps_x, eps_z)``.  Where the
+archive also holds ``escape_rate`` (same tracers), its median rate is printed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import load, need, new_figure, pi_label, protocol_of
+from .sections import _squeeze_point, _tracer_colors
+
+FIGSIZE = (11.0, 4.0)
+
+_TEMPLATE = """
+[study]
+name = "escape_rates"
+description = "Fig. escape_rates: bulk radius against the period count on the shell rbar = 0.9"
+
+[grid]
+eps_z = 0.15
+eps_x = [0.15, 0.1515, 0.165]
+theta_z = "pi"
+theta_x = "pi"
+rbar = 0.9
+
+[outputs]
+poincare = {{tracers = {tracers}, periods = {periods}}}
+escape_rate = {{tracers = {tracers}, periods = {periods}}}
+"""
+
+DEFAULT = dict(tracers=20, periods=500)
+
+
+def escape_study(tracers=20, periods=500):
+    return _TEMPLATE.format(tracers=tracers, periods=periods)
+
+
+def escape_rates(archive=None, *, periods=None, tracers=None):
+    """Draw Fig. escape_rates; returns ``(figure, data)``; ``data[eps_x]`` is the
+    ``(tracer, period)`` radius array plotted, ``data["period"]`` the abscissa."""
+    kw = dict(DEFAULT)
+    kw.update({k: v for k, v in (("periods", periods), ("tracers", tracers)) if v is not None})
+    ds, computed = load(archive, escape_study(**kw), "escape_rates")
+    need(ds, ("poincare_bulk_radius",), "escape_rates", "poincare")
+    if "rbar" in ds.dims and ds.sizes["rbar"] > 1:
+        ds = ds.sel(rbar=0.9, method="nearest")
+    exs = np.atleast_1d(ds.eps_x.values)[:3]
+    fig = new_figure(FIGSIZE)
+    n = ds.period.values
+    data = {"period": n}
+    colors = _tracer_colors(ds.sizes["tracer"])
+    axes = fig.subplots(1, len(exs), sharey=True)
+    axes = np.atleast_1d(axes)
+    for j, ex in enumerate(exs):
+        pt = _squeeze_point(ds, eps_x=ex)
+        ez, ex_, tz, tx = protocol_of(pt)
+        r = pt.poincare_bulk_radius.values
+        data[float(ex)] = r
+        ax = axes[j]
+        for t in range(r.shape[0]):
+            ax.plot(n, r[t], ".", ms=1.2, color=colors[t])
+        ax.axhline(max(ez, ex_), ls="--", lw=2, color="k")
+        ax.set_xlabel("flow periods n")
+        ax.set_xlim(n[0], n[-1])
+        ax.set_ylim(0, 1)
+        title = (rf"({'i' * (j + 1) if j < 3 else j + 1}) $\epsilon_x={ex_:g}$ "
+                 rf"({100 * ex_ / ez:.0f}% of $\epsilon_z$)")
+        if "escape_rate" in pt:
+            title += f"\nmedian |dr/dn| = {float(pt.escape_rate):.2e} per period"
+        ax.set_title(title, fontsize=9)
+    axes[0].set_ylabel(r"bulk radius $r=\sqrt{x^2+y^2+z^2}$")
+    pt0 = _squeeze_point(ds, eps_x=exs[0])
+    ez, _, tz, tx = protocol_of(pt0)
+    rb = float(pt0.rbar)
+    extra = " - computed here (default)" if computed else ""
+    fig.suptitle(rf"Fig. escape_rates: $\bar R={rb:g}$, $\epsilon_z={ez:g}$, "
+                 rf"$\theta_z=\theta_x={pi_label(tz)}$, {ds.sizes['tracer']} tracers on z = -x"
+                 + extra + r"; dashed: $r_{min}=\max(\epsilon_x,\epsilon_z)$", fontsize=9)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.80, bottom=0.13, wspace=0.08)
+    return fig, data
