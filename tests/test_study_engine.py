@@ -366,3 +366,19 @@ def test_escape_rate_paper_order_of_magnitude():
     assert 1e-4 <= strong <= 1e-2 and r["escape_rate_max"][1] <= 1e-2
     assert 1e-6 <= weak < strong
     assert r["escape_rate_stderr"][1] < strong
+
+
+def test_escape_rate_honours_integrator_methods(tmp_path, forbid_dask):
+    base = STUDY.replace("periods = 40", "periods = 20")
+    exact = tumblerstudy.run_study(write(tmp_path, base), tmp_path / "e.nc", client="inline")
+    rk4 = base + '[method]\nkind = "rk4"\ndt = 0.001\n'
+    ds = tumblerstudy.run_study(write(tmp_path, rk4, "r.toml"), tmp_path / "r.nc", client="inline")
+    assert json.loads(ds.attrs["method"]) == {"kind": "rk4", "dt": 0.001, "interface": "locate"}
+    assert json.loads(ds["escape_rate"].attrs["output_knobs"])["tracers"] == 4
+    diff = abs(ds["escape_slope"] - exact["escape_slope"]).max()
+    assert 0 < float(diff) < 1e-6          # a different integrator, close to the exact map
+    # an unfit step fails every point with the integrator's reason; the run completes
+    bad = base + '[method]\nkind = "rk4"\ndt = 0.5\n'
+    ds = tumblerstudy.run_study(write(tmp_path, bad, "b.toml"), tmp_path / "b.nc", client="inline")
+    assert int(ds["status"].min()) == 1
+    assert "StiffnessError: rk4: dt=0.5 is too large" in ds["error"].values.ravel()[0]

@@ -40,6 +40,13 @@ Variables
     ``n/2 -+ sqrt(n)/2``) combined in quadrature with the median per-tracer
     regression standard error;
     ``escape_slope``: the signed slope of each tracer (``tracer`` dimension).
+
+Methods
+    ``[method] kind = "exact"`` runs :func:`escape_kernel` (the exact map inlined).
+    Any other kind of the integrator registry (``exact32``, ``rk4``, ``dopri5``)
+    runs its twin built on :func:`tumblerstudy.model.integrators.generic_period_map`
+    with the method's settings; a point whose settings are unfit (e.g. rk4's ``dt``
+    too large for the layer) or whose integration fails is stored as failed.
 """
 
 from __future__ import annotations
@@ -89,6 +96,26 @@ def seed_points(rbar, emax, n, mode, out):
 
 
 @numba.njit(**_JIT)
+def bulk_action(x, y, z, ez):
+    """Radius in the bulk of the coming z rotation: ``|X|`` in the bulk, else from ``D``."""
+    A, D, L2, s, T, lay = streamline_state(x, y, z, ez)
+    if lay:
+        return math.sqrt(max(0.0, 1.0 - (1.0 - ez * ez) * D))
+    return math.sqrt(x * x + y * y + z * z)
+
+
+@numba.njit(**_JIT)
+def _finish(k, cnd, m2n, m2d):
+    """Slope and its regression standard error from the Welford sums."""
+    b = cnd / m2n
+    ss = m2d - b * cnd
+    if ss < 0.0:
+        ss = 0.0
+    se = math.sqrt(ss / (k - 2.0) / m2n) if k > 2.0 else np.nan
+    return b, se
+
+
+@numba.njit(**_JIT)
 def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
     """For each row ``(eps_z, eps_x, theta_z, theta_x, rbar)`` of ``P``: per-tracer statistics.
 
@@ -103,7 +130,6 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
         tx = P[j, 3]
         rb = P[j, 4]
         seed_points(rb, max(ez, ex), n_tracers, mode, seeds)
-        e2 = ez * ez
         for i in range(n_tracers):
             x = seeds[i, 0]
             y = seeds[i, 1]
@@ -119,12 +145,7 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
             dmax = 0.0
             for n in range(1, n_periods + 1):
                 x, y, z = period_map(x, y, z, ez, ex, tz, tx)
-                A, D, L2, s, T, lay = streamline_state(x, y, z, ez)
-                if lay:
-                    r = math.sqrt(max(0.0, 1.0 - (1.0 - e2) * D))
-                else:
-                    r = math.sqrt(x * x + y * y + z * z)
-                d = r - r0
+                d = bulk_action(x, y, z, ez) - r0
                 k += 1.0
                 dn = n - mn
                 mn += dn / k
@@ -136,13 +157,73 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
                 ad = abs(d)
                 if ad > dmax:
                     dmax = ad
-            b = cnd / m2n
-            ss = m2d - b * cnd
-            if ss < 0.0:
-                ss = 0.0
-            slope[j, i] = b
-            stderr[j, i] = math.sqrt(ss / (k - 2.0) / m2n) if k > 2.0 else np.nan
+            slope[j, i], stderr[j, i] = _finish(k, cnd, m2n, m2d)
             maxdev[j, i] = dmax
+
+
+_GENERIC = None
+
+
+def _generic_kernel():
+    """Twin of :func:`escape_kernel` for the integrator registry's methods (compiled on first use).
+
+    Kept apart so that the exact kernel's cache does not depend on the integrators.
+    A tracer whose integration fails (step limit, underflow) gets NaN statistics.
+    """
+    global _GENERIC
+    if _GENERIC is not None:
+        return _GENERIC
+    from ..model.integrators import OK, generic_period_map
+
+    @numba.njit(**_JIT)
+    def escape_kernel_method(P, n_tracers, n_periods, mode, mparams, slope, stderr, maxdev):
+        seeds = np.empty((n_tracers, 3))
+        for j in range(P.shape[0]):
+            ez = P[j, 0]
+            ex = P[j, 1]
+            tz = P[j, 2]
+            tx = P[j, 3]
+            seed_points(P[j, 4], max(ez, ex), n_tracers, mode, seeds)
+            for i in range(n_tracers):
+                x = seeds[i, 0]
+                y = seeds[i, 1]
+                z = seeds[i, 2]
+                r0 = math.sqrt(x * x + y * y + z * z)
+                k = 1.0
+                mn = 0.0
+                md = 0.0
+                cnd = 0.0
+                m2n = 0.0
+                m2d = 0.0
+                dmax = 0.0
+                ok = True
+                for n in range(1, n_periods + 1):
+                    x, y, z, st = generic_period_map(x, y, z, ez, ex, tz, tx, mparams)
+                    if st != OK:
+                        ok = False
+                        break
+                    d = bulk_action(x, y, z, ez) - r0
+                    k += 1.0
+                    dn = n - mn
+                    mn += dn / k
+                    dd = d - md
+                    md += dd / k
+                    cnd += dn * (d - md)
+                    m2n += dn * (n - mn)
+                    m2d += dd * (d - md)
+                    ad = abs(d)
+                    if ad > dmax:
+                        dmax = ad
+                if ok:
+                    slope[j, i], stderr[j, i] = _finish(k, cnd, m2n, m2d)
+                    maxdev[j, i] = dmax
+                else:
+                    slope[j, i] = np.nan
+                    stderr[j, i] = np.nan
+                    maxdev[j, i] = np.nan
+
+    _GENERIC = escape_kernel_method
+    return _GENERIC
 
 
 def median_stderr(a):
@@ -165,8 +246,12 @@ def _check_points(P):
         raise ValueError("escape_rate: parameters must be finite")
 
 
-def tracer_statistics(P, tracers, periods, seeding="transect"):
-    """Run the kernel on rows of ``P`` (``(m, 5)``); returns ``(slope, stderr, maxdev)``, each ``(m, tracers)``."""
+def tracer_statistics(P, tracers, periods, seeding="transect", method=None):
+    """Run the kernel on rows of ``P`` (``(m, 5)``); returns ``(slope, stderr, maxdev)``, each ``(m, tracers)``.
+
+    ``method``: ``None``/``{"kind": "exact"}`` for the exact map, else a ``[method]``
+    dict (kind and settings) of the integrator registry.
+    """
     global KERNEL_CALLS
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     _check_points(P)
@@ -174,15 +259,37 @@ def tracer_statistics(P, tracers, periods, seeding="transect"):
     slope = np.empty((m, tracers))
     se = np.empty((m, tracers))
     dev = np.empty((m, tracers))
+    mode = SEEDINGS.index(seeding)
+    kind = (method or {}).get("kind", "exact")
     KERNEL_CALLS += 1
-    escape_kernel(P, int(tracers), int(periods), SEEDINGS.index(seeding), slope, se, dev)
+    if kind == "exact":
+        escape_kernel(P, int(tracers), int(periods), mode, slope, se, dev)
+    else:
+        from ..model.integrators import get_method
+
+        meth = get_method(kind, **{k: v for k, v in method.items() if k != "kind"})
+        for row in P:
+            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
+        _generic_kernel()(P, int(tracers), int(periods), mode, meth.params, slope, se, dev)
+        bad = np.flatnonzero(np.isnan(slope).any(axis=1))
+        if bad.size:
+            raise RuntimeError(f"{kind}: integration failed for {np.isnan(slope[bad[0]]).sum()} "
+                               f"tracer(s) (step limit or step-size underflow)")
     return slope, se, dev
+
+
+def _methods():
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
 
 
 def _compute_chunk(params, knobs, method):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    slope, se, dev = tracer_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"])
+    slope, se, dev = tracer_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], method)
     a = np.abs(slope)
     spread = median_stderr(a)
     fit = np.median(se, axis=1)
@@ -208,7 +315,8 @@ ESCAPE_RATE = register_output(Output(
              doc="radius change counted as escape in escape_fraction"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=_methods(),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("escape_rate", "median escape rate of the bulk radius", "1",
                  "median over tracers of |d r / d n|, the least-squares slope of the bulk-radius "
