@@ -382,3 +382,21 @@ def test_escape_rate_honours_integrator_methods(tmp_path, forbid_dask):
     ds = tumblerstudy.run_study(write(tmp_path, bad, "b.toml"), tmp_path / "b.nc", client="inline")
     assert int(ds["status"].min()) == 1
     assert "StiffnessError: rk4: dt=0.5 is too large" in ds["error"].values.ravel()[0]
+
+
+def test_two_runs_cannot_write_one_archive(tmp_path, forbid_dask, capsys):
+    from tumblerstudy.study.store import PartStore
+
+    out = tmp_path / "a.nc"
+    holder = PartStore(out, "other run")
+    holder.lock()
+    try:
+        study = write(tmp_path)
+        assert cli.main(["run", str(study), "-o", str(out), "--quiet"]) == 2
+        line = capsys.readouterr().err.strip()
+        assert line.startswith(f"{study}: output: another run is writing this archive")
+        assert not out.exists()
+    finally:
+        holder.unlock()
+    tumblerstudy.run_study(study, out, client="inline")
+    assert out.exists()
