@@ -24,7 +24,8 @@ Layout (one netCDF4 file per study)
       ``study_fingerprint``, ``method`` (JSON), ``outputs`` (JSON of the knobs),
       ``start_time``/``end_time`` (UTC ISO 8601), ``host``, ``scheduler`` and the run
       counts ``points_total``, ``points_computed``, ``points_reused``,
-      ``points_failed``, ``tasks``, ``parts_rejected`` and ``task_seconds`` (the
+      ``points_failed`` (these count computations of an output at one of its distinct
+      points, summed over outputs), ``tasks``, ``parts_rejected`` and ``task_seconds`` (the
       summed time the tasks spent computing, on the workers).
 """
 
@@ -40,7 +41,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..scenes.base import PARAM_ATTRS
+from ..scenes.base import PARAM_ATTRS, PARAMS
 from .spec import canonical
 
 
@@ -157,7 +158,8 @@ def describe_archive(path) -> str:
         lines = [f"{os.path.basename(os.fspath(path))}: study {a.get('title', '?')!r}"]
         if a.get("description"):
             lines.append(f"  {a['description']}")
-        dims = ", ".join(f"{d}={n}" for d, n in ds.sizes.items())
+        order = {p: i for i, p in enumerate(("case",) + PARAMS)}
+        dims = ", ".join(f"{d}={ds.sizes[d]}" for d in sorted(ds.sizes, key=lambda d: order.get(d, 99)))
         lines.append(f"dims: {dims}")
         lines.append("coordinates:")
         for c in ds.coords:
