@@ -358,3 +358,31 @@ def test_inverse_ode_map_undoes_forward():
     fwd = m.iterate(pts, 0.1, 0.15, PI, 0.8 * PI, 2)
     back = m.iterate(fwd, 0.1, 0.15, PI, 0.8 * PI, -2)
     np.testing.assert_allclose(back, pts, atol=1e-7)
+
+
+# ---------------------------------------------------------------------------
+# the trade-off measurement (tiny run: structure, not numbers)
+def test_tradeoff_tiny_run_writes_archive_and_plot(tmp_path):
+    import xarray as xr
+
+    from tumblerstudy import tradeoff
+
+    rows = [r for r in tradeoff.ladder(True) if r[2] in ("float64", "float32", "dt=0.01",
+                                                          "rtol=1e-06")]
+    ds = tradeoff.measure(quick=True, log=lambda s: None, rows=rows,
+                          size_overrides=dict(tracers=12, drift_tracers=2, drift_periods=40,
+                                              escape_tracers=3, escape_periods=20, repeats=1,
+                                              time_target=0.005))
+    assert set(ds.dims) >= {"method", "setting", "protocol"}
+    ex = ds.sel({"method": "exact", "setting": 0})
+    assert float(ex.err1_max.max()) == 0.0 and float(ex.err100_max.max()) == 0.0
+    r4 = ds.sel({"method": "rk4", "setting": 0}).sel(protocol="nonsymmetric")
+    assert 0 < float(r4.err1_median) < 1e-5
+    assert float(ds.sel({"method": "dopri5", "setting": 0}).time_per_tracer_period) > 0
+    out = tmp_path / "t.nc"
+    ds.to_netcdf(out, engine="netcdf4")
+    back = xr.open_dataset(out)
+    assert str(back.setting_label.sel({"method": "rk4", "setting": 0}).values) == "dt=0.01"
+    tradeoff.pareto_plot(ds, tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000
+    assert "| rk4 | dt=0.01 |" in tradeoff.table(ds)

@@ -19,6 +19,8 @@ import sys
 
 #: Subcommands implemented elsewhere: name -> ("module:function", help).
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
+    "tradeoff": ("tumblerstudy.tradeoff:main", "measure speed against accuracy of the integrators "
+                 "(exact, exact32, rk4, dopri5)"),
     "demo": ("tumblerstudy.demo:main", "a guided tour: run a small study and show its results"),
     "compare": ("tumblerstudy.study.compare:main", "compare numerics with the paper's analytic results"),
     "figure": ("tumblerstudy.figures:main", "draw one of the paper's figures (or --all) as PNG"),

@@ -392,7 +392,7 @@ def _locate(a, y, h, L2, eps, region, sgn, method):
             break
         den = plo - phi_
         tm = tlo + w * plo / den if den > 0.0 else 0.5 * (tlo + thi)
-        if not (tlo + 0.01 * w < tm < thi - 0.01 * w):
+        if not (tlo < tm < thi):
             tm = 0.5 * (tlo + thi)
         am, ym, _, _ = _trial(a, y, tm, L2, eps, region, sgn, method)
         pm = s * _gfun(am, ym, L2, eps)
