@@ -49,7 +49,9 @@ and is parametrised by ``(x, z)`` with ``y = -sqrt(rbar^2 - x^2 - z^2)``.
    sphere, so the count is NaN there.
 
 Classification (Appendix C): the central-difference Jacobian ``D Phi`` (``h = 1e-6``,
-:func:`tumblerstudy.model.jacobian`) at each point.  Stored checks: ``det D Phi - 1``
+:func:`tumblerstudy.model.jacobian`) at each point, at ``h`` and ``h/2`` combined by one
+Richardson step (``(4 J(h/2) - J(h))/3``; the O(h^2) error of ``J(h)`` alone reached
+``2e-6`` in the trace near the stagnation streamline).  Stored checks: ``det D Phi - 1``
 (volume preservation) and the distance from 1 of the eigenvalue closest to 1 (the unit
 eigenvalue along the period-one curve).  The type uses ``s = lambda_2 + lambda_3 =
 tr(D Phi) - 1`` (with ``lambda_1 = 1``): hyperbolic if ``|s| > 2 + parabolic_tol``,
@@ -246,6 +248,17 @@ def _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, out):
         out[i, 5] = streamline_state(z, y, x, eps_x)[4]
 
 
+#: More distinct roots than this for one (k, m) (or for the Phi search) mean the fixed
+#: set is not a set of isolated points (e.g. theta = (1 + eps) pi on the wall rbar = 1,
+#: where every point has the period (1 + eps) pi).
+MAX_ISOLATED = 16
+MAX_ISOLATED_OTHER = 64
+
+
+class ContinuumError(ValueError):
+    """The fixed set on the shell is a continuum (a curve or the whole shell)."""
+
+
 # --------------------------------------------------------------------------- helpers
 
 def bulk_disk_radius2(rbar, eps_z, eps_x):
@@ -346,7 +359,10 @@ def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         prot = Protocol(eps_z, eps_x, theta_z, theta_x)
-    J = jacobian(pts, prot, h=h).reshape(n, 3, 3)
+    # Appendix C's central differences at h and h/2 with one Richardson step: removes the
+    # O(h^2) truncation error, which reaches ~1e-6 in the trace near the stagnation
+    # streamline with h = 1e-6 alone.
+    J = (4.0 * jacobian(pts, prot, h=0.5 * h) - jacobian(pts, prot, h=h)).reshape(n, 3, 3) / 3.0
     for i in range(n):
         lam = np.linalg.eigvals(J[i])
         j = int(np.argmin(np.abs(lam - 1.0)))
@@ -382,7 +398,7 @@ def constructed_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds=No
         if v is not None:
             o[key] = v
     if theta_z == 0.0 or theta_x == 0.0:
-        raise ValueError("a zero rotation angle fixes a continuum of points")
+        raise ContinuumError("a zero rotation angle fixes a continuum of points")
     rho2 = bulk_disk_radius2(rbar, eps_z, eps_x)
     if rho2 <= 0.0:
         return []
@@ -397,6 +413,9 @@ def constructed_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds=No
             if good.size == 0:
                 continue
             xz = _dedupe(good[:, :2], o["dedupe_tol"], good[:, 2])
+            if len(xz) > MAX_ISOLATED:
+                raise ContinuumError(f"{len(xz)} distinct roots of T_z = theta_z/{k}, "
+                                     f"T_x = theta_x/{m}: the fixed set is a continuum")
             pts = _to_points(xz, rbar)
             ver = np.empty((len(pts), 6))
             _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
@@ -437,6 +456,8 @@ def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=No
                       float(theta_x), rho2, float(o["map_tol"]), out)
     good = out[out[:, 2] <= o["map_tol"]]
     xz = _dedupe(good[:, :2], o["dedupe_tol"], good[:, 2])
+    if len(xz) > MAX_ISOLATED_OTHER:
+        raise ContinuumError(f"{len(xz)} distinct roots of Phi(X) = X: a continuum")
     pts = _to_points(xz, rbar)
     ver = np.empty((len(pts), 6))
     _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, ver)
@@ -513,13 +534,15 @@ def _compute(params, knobs, method):
     if not (0.0 < rbar <= 1.0):
         raise ValueError(f"fixed_points needs 0 < rbar <= 1, got {rbar:g}")
     degenerate = tz == 0.0 or tx == 0.0
-    if degenerate:
-        found = []
-    else:
-        found = constructed_fixed_points(ez, ex, tz, tx, rbar, n_seeds=knobs["n_seeds"],
-                                         kmax=knobs["kmax"], period_tol=knobs["period_tol"],
-                                         verify_tol=knobs["verify_tol"],
-                                         dedupe_tol=knobs["dedupe_tol"])
+    found = []
+    if not degenerate:
+        try:
+            found = constructed_fixed_points(ez, ex, tz, tx, rbar, n_seeds=knobs["n_seeds"],
+                                             kmax=knobs["kmax"], period_tol=knobs["period_tol"],
+                                             verify_tol=knobs["verify_tol"],
+                                             dedupe_tol=knobs["dedupe_tol"])
+        except ContinuumError:
+            degenerate = True
     main = [d for d in found if d["k"] == 1 and d["m"] == 1]
     res = [d for d in found if not (d["k"] == 1 and d["m"] == 1)]
     P = np.array([[d["x"], d["y"], d["z"]] for d in main]).reshape(-1, 3)
@@ -544,11 +567,17 @@ def _compute(params, knobs, method):
         max([d["residual_map"] for d in found], default=nan))
     out["fixed_points_position_error"] = np.float64(_hausdorff(P, pos_an))
     # isolated period-one points of Phi (symmetric case only)
+    other = None
     if ez == ex and not degenerate and knobs["search_other"]:
-        other, again = other_fixed_points(ez, ex, tz, tx, rbar,
-                                          n_seeds_other=knobs["n_seeds_other"],
-                                          map_tol=knobs["map_tol"], verify_tol=knobs["verify_tol"],
-                                          dedupe_tol=knobs["dedupe_tol"])
+        try:
+            other, again = other_fixed_points(ez, ex, tz, tx, rbar,
+                                              n_seeds_other=knobs["n_seeds_other"],
+                                              map_tol=knobs["map_tol"],
+                                              verify_tol=knobs["verify_tol"],
+                                              dedupe_tol=knobs["dedupe_tol"])
+        except ContinuumError:
+            other = None
+    if other is not None:
         O = np.array([[d["x"], d["y"], d["z"]] for d in other]).reshape(-1, 3)
         clo = classify(O, ez, ex, tz, tx, h=knobs["jacobian_h"],
                        parabolic_tol=knobs["parabolic_tol"])
@@ -578,8 +607,8 @@ def _variables():
     vs = [
         V("n_fixed_points", "number of constructed-type period-one points on the bulk shell", "1",
           "numeric count of bulk points of the shell |X| = rbar with T_z = theta_z and "
-          "T_x = theta_x (fixed by both rotations, paper section 4.1); float, NaN where a zero "
-          "angle makes the fixed set a continuum"),
+          "T_x = theta_x (fixed by both rotations, paper section 4.1); float, NaN where the "
+          "fixed set is a continuum (a zero angle; theta = (1+eps) pi on the wall rbar = 1)"),
         V("n_fixed_points_analytic", "analytic number of period-one points on the bulk shell", "1",
           "from Eqs. case1_rb2_ineq / case2_inequality_final (tumblerstudy.analytic."
           "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
@@ -689,5 +718,5 @@ FIXED_POINTS = register_output(Output(
     cost_unit="seed-pairs",
     seconds_per_unit=1e-5,
     compute=_compute,
-    version="1",
+    version="2",
 ))

@@ -183,14 +183,17 @@ def _compare_fixed_points(ds, rows, position_tol):
         _set(ds, vname, agree, dict(AGREE_ATTRS, long_name=f"{what} equals n_fixed_points_analytic",
                                     description="-1 where either is NaN (non-symmetric case: "
                                                 "no analytic result; zero angle: continuum)"))
+        extra = "" if label == "fixed_points" else \
+            " (resonant points T = theta/k fixed by both rotations are not in the count)"
         cats = [
             ("agree, symmetric, bowls valid (proven)", eq & proven, "agree"),
             ("agree, bowls invalid", eq & ~proven & sym, "agree"),
-            ("DISAGREE, symmetric, bowls valid (proven)", comparable & ~eq & proven, "differ"),
-            ("disagree, bowls invalid (formula outside its domain)",
+            ("DISAGREE, symmetric, bowls valid (proven)" + extra, comparable & ~eq & proven,
+             "differ"),
+            ("disagree, bowls invalid (formula outside its domain)" + extra,
              comparable & ~eq & ~proven & sym, "differ"),
             ("non-symmetric: the paper has no result", ~sym & np.isfinite(num), "uncovered"),
-            ("numeric undefined (zero angle: continuum)", ~np.isfinite(num), "info"),
+            ("numeric undefined (the fixed set is a continuum)", ~np.isfinite(num), "info"),
         ]
         rows += _rows_for(ds, label, agree, cats)
         if label == "fixed_points" and "fixed_points_position_error" in ds:
