@@ -27,7 +27,10 @@ Method (like with like):
 
 * Printed: both wall times, the ratio, and ``overhead = engine / direct - 1``, for
   ``n = 1`` (the issue's "kernel directly in one process" against a one-worker
-  cluster) and for ``n = --workers``.  Target: overhead <= 15 %.
+  cluster) and for ``n = --workers``.  Target: overhead <= 15 %.  Also printed,
+  because it is robust to other processes slowing the kernels down: the engine's
+  wall time minus the compute time of its busiest worker (from the part files'
+  task records) -- the time the run spent on anything but the kernels.
 """
 
 from __future__ import annotations
@@ -94,7 +97,21 @@ def engine(study, out, client):
     shutil.rmtree(out + ".parts", ignore_errors=True)
     t0 = time.perf_counter()
     ds = tumblerstudy.run_study(study, out, client=client)
-    return time.perf_counter() - t0, ds
+    wall = time.perf_counter() - t0
+    return wall, ds, wall - busiest_worker(out)
+
+
+def busiest_worker(out):
+    """Compute seconds of the busiest worker, from the part files' task records."""
+    import glob
+    import json
+
+    per = {}
+    for f in glob.glob(os.path.join(out + ".parts", "*.npz")):
+        with np.load(f) as z:
+            info = json.loads(str(z["__meta__"]))["info"]
+        per[info["worker"]] = per.get(info["worker"], 0.0) + info["seconds"]
+    return max(per.values())
 
 
 def main(argv=None):
@@ -127,12 +144,12 @@ def main(argv=None):
             client.run(_direct_chunk, chunks[0])                 # warm the workers
             t_start = time.perf_counter() - t0
             out = os.path.join(tmp, f"bench{n}.nc")
-            t_direct = t_engine = float("inf")
+            t_direct = t_engine = idle = float("inf")
             try:
                 for _ in range(args.repeat):    # alternate, so both see the same machine load
                     td, res = direct(chunks, pool)
-                    te, ds = engine(study, out, client)
-                    t_direct, t_engine = min(t_direct, td), min(t_engine, te)
+                    te, ds, ti = engine(study, out, client)
+                    t_direct, t_engine, idle = min(t_direct, td), min(t_engine, te), min(idle, ti)
             finally:
                 client.close()
                 cluster.close()
@@ -144,8 +161,9 @@ def main(argv=None):
             print(f"n={n}: {len(chunks)} tasks; direct {t_direct:.3f} s, run_study {t_engine:.3f} s, "
                   f"ratio {t_engine / t_direct:.3f}, overhead {100 * (t_engine / t_direct - 1):+.1f} % "
                   f"(cluster start-up {t_start:.2f} s, not included); identical results: {same}")
-            print(f"      last run: time inside the tasks {ds.attrs['task_seconds']:.3f} s summed over "
-                  f"{n} worker(s); load average {os.getloadavg()[0]:.2f}")
+            print(f"      engine time outside the busiest worker's kernels (dispatch, waiting, parts, "
+                  f"assembly, archive): {idle:.3f} s = {100 * idle / t_direct:.1f} % of direct; "
+                  f"load average {os.getloadavg()[0]:.2f}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
