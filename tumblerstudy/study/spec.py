@@ -107,8 +107,11 @@ def _scalar(value, err):
     raise err(f"got {value!r}; expected a number or an expression such as \"5*pi/12\"")
 
 
-def parse_values(value, err) -> np.ndarray:
-    """One ``[grid]`` entry -> sorted 1-D float array (number, list, {start, stop, num}, string)."""
+def parse_values(value, err, max_num=DEFAULT_MAX_POINTS) -> np.ndarray:
+    """One ``[grid]`` entry -> sorted 1-D float array (number, list, {start, stop, num}, string).
+
+    A range with ``num > max_num`` is refused before anything is allocated.
+    """
     if isinstance(value, list):
         if not value:
             raise err("empty list (give at least one value)")
@@ -127,6 +130,9 @@ def parse_values(value, err) -> np.ndarray:
         num = value["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise err(f"num = {num!r}; num must be an integer >= 1")
+        if num > max_num:
+            raise err(f"num = {num} exceeds the maximum of {max_num} points "
+                      "(run.max_points or --max-points)")
         start = _scalar(value["start"], lambda m: err(f"start: {m}"))
         stop = _scalar(value["stop"], lambda m: err(f"stop: {m}"))
         if num == 1 and start != stop:
@@ -272,7 +278,7 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
     for k in grid:
         if k not in PARAMS:
             raise StudyError(label, f"grid.{k}", f"unknown key (allowed: {', '.join(PARAMS)})")
-    axes = {p: parse_values(grid[p], E(f"grid.{p}")) for p in PARAMS if p in grid}
+    axes = {p: parse_values(grid[p], E(f"grid.{p}"), mp) for p in PARAMS if p in grid}
     for p, v in axes.items():
         check_param(p, v, E(f"grid.{p}"))
     if "cases" in doc:
@@ -293,7 +299,7 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
     if npts > mp:
         raise StudyError(label, "cases", f"{npts} cases exceed the maximum of {mp} "
                          "(run.max_points or --max-points)")
-    _check_rbar(points, axes_out, label)
+    _check_rbar(points, axes_out is not None or "rbar" in grid, label)
 
     # [method]
     msettings = _method(dict(doc.get("method", {})), label)
@@ -414,7 +420,7 @@ def _cases(cases, shared, label, E):
     return points, None
 
 
-def _check_rbar(points, axes, label):
+def _check_rbar(points, in_grid, label):
     if "rbar" not in points:
         return
     eps = [points[p] for p in ("eps_z", "eps_x") if p in points]
@@ -425,7 +431,7 @@ def _check_rbar(points, axes, label):
     if bad.size:
         j = bad[0]
         at = ", ".join(f"{p}={points[p][j]:.6g}" for p in ("eps_z", "eps_x") if p in points)
-        key = "grid.rbar" if axes is not None else f"cases[{j}].rbar"
+        key = "grid.rbar" if in_grid else f"cases[{j}].rbar"
         raise StudyError(label, key, f"{float(points['rbar'][j])!r} is below max(eps_z, eps_x) at {at} "
                          "(allowed range [max(eps_z, eps_x), 1])")
 
