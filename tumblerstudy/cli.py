@@ -21,7 +21,7 @@ import sys
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
     "tradeoff": ("tumblerstudy.tradeoff:main", "measure speed against accuracy of the integrators "
                  "(exact, exact32, rk4, dopri5)"),
-    "demo": ("tumblerstudy.demo:main", "a guided tour: run a small study and show its results"),
+    "demo": ("tumblerstudy.demo:main", "smoke test: the symmetric-case invariant and a bowl depth, no study file"),
     "compare": ("tumblerstudy.study.compare:main", "compare numerics with the paper's analytic results"),
     "figure": ("tumblerstudy.figures:main", "draw one of the paper's figures (or --all) as PNG"),
 }
