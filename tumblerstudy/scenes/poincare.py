@@ -76,7 +76,7 @@ def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad):
 
     ``mode`` 0/1: transect/uniform seeds on the shell rbar; 2: ``seeds_in``.
     ``store``: sorted period numbers; ``out[j, i, k]`` the position of tracer ``i`` of
-    row ``j`` after ``store[k]`` periods, ``rad[j, i, k]`` its z bulk-radius action.
+    row ``j`` after ``store[k]`` periods (``rad`` is filled by a second pass).
     """
     seeds = np.empty((n_tracers, 3))
     nk = store.shape[0]
@@ -104,16 +104,29 @@ def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad):
                     out[j, i, k, 0] = x
                     out[j, i, k, 1] = y
                     out[j, i, k, 2] = z
-                    A, D, L2, s, T, lay = streamline_state(x, y, z, ez)
-                    if lay:
-                        rad[j, i, k] = math.sqrt(max(0.0, 1.0 - (1.0 - e2) * D))
-                    else:
-                        rad[j, i, k] = math.sqrt(x * x + y * y + z * z)
                     k += 1
                 if n >= last:
                     break
                 x, y, z = period_map(x, y, z, ez, ex, tz, tx)
                 n += 1
+
+
+@numba.njit(**_JIT)
+def _bulk_radius_kernel(eps_z, pos, rad):
+    """``rad[j, i, k]``: z bulk-radius action of ``pos[j, i, k]`` (a separate pass, so the
+    iteration loop is the same code as :func:`tumblerstudy.orbit`'s)."""
+    for j in range(pos.shape[0]):
+        e2 = eps_z[j] * eps_z[j]
+        for i in range(pos.shape[1]):
+            for k in range(pos.shape[2]):
+                x = pos[j, i, k, 0]
+                y = pos[j, i, k, 1]
+                z = pos[j, i, k, 2]
+                A, D, L2, s, T, lay = streamline_state(x, y, z, eps_z[j])
+                if lay:
+                    rad[j, i, k] = math.sqrt(max(0.0, 1.0 - (1.0 - e2) * D))
+                else:
+                    rad[j, i, k] = math.sqrt(x * x + y * y + z * z)
 
 
 def poincare_points(P, knobs):
@@ -138,6 +151,7 @@ def poincare_points(P, knobs):
     out = np.empty((m, nt, store.size, 3))
     rad = np.empty((m, nt, store.size))
     poincare_kernel(P, seeds, nt, mode, store, out, rad)
+    _bulk_radius_kernel(P[:, 0].copy(), out, rad)
     return out, rad
 
 
