@@ -138,3 +138,21 @@ period_one_curves = {resolution = 201, vertices = 40}
 def test_no_surface_outside_the_valid_angles():
     r = period_one_curves((0.15, 0.15, 0.1, PI))            # theta_z < eps pi: no bowl of P_z
     assert r.curves == []
+
+
+def test_non_symmetric_case_layer_and_mixed_pieces():
+    """Case (c): the layer curves follow the xz rule for >= 90 % of their vertices; the mixed
+    bowl/cap pieces (not in the paper) exist, are fixed by Phi, and have the reversed type."""
+    r = period_one_curves(CASES["c"])
+    for c in r.select("layer"):
+        ok = np.isfinite(c.trace)
+        xz = c.points[ok, 0] * c.points[ok, 2]
+        assert np.mean((np.abs(c.trace[ok]) > 2) == (xz > 0)) >= 0.9
+    mixed = [c for c in r.curves if c.region not in ("bulk", "layer")]
+    assert mixed and all(c.region == "layer_z_bulk_x" for c in mixed)   # eps_z > eps_x
+    p = ts.Protocol(*CASES["c"])
+    for c in mixed:
+        assert c.residual <= 1e-10
+        assert ts.in_layer(c.points, p.eps_z, "z").all()
+        assert not ts.in_layer(c.points, p.eps_x, "x").any()
+        assert c.type_jacobian != c.type_rule and c.type == c.type_jacobian

@@ -3,7 +3,8 @@
 Green: normally hyperbolic, blue: normally elliptic (the paper's colours); solid: the
 paper's Upsilon (bowls ∩ bowls in the bulk, caps ∩ caps in the layer); dotted: the
 mixed intersections (bowl of one rotation ∩ cap of the other) that exist only in the
-non-symmetric case and that the paper does not discuss.  Drawn from the archive output
+non-symmetric case and that the paper does not discuss (coloured by their Jacobian type:
+the xz sign rule is reversed on them).  Drawn from the archive output
 ``period_one_curves`` (default: the three cases of the figure, computed here).
 """
 
@@ -77,7 +78,10 @@ def period_one_curves(archive=None, *, max_panels=3, elev=22, azim=-55):
         hemisphere(ax, 1.0, n=17, color="0.8", lw=0.3, alpha=0.5)
         drawn = []
         P = pt["p1_curve_position"].values
-        typ = pt["p1_curve_type"].values
+        # colour: the xz rule on Upsilon (agrees with the Jacobian there), the Jacobian's
+        # type on the mixed intersections (where the rule does not hold)
+        typ = np.where(pt["p1_curve_region"].values > 2, pt["p1_curve_type_jacobian"].values,
+                       pt["p1_curve_type"].values)
         reg = pt["p1_curve_region"].values
         for i in range(P.shape[0]):
             if reg[i] == 0:

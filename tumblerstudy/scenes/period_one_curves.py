@@ -39,6 +39,16 @@ Type
     eigenvalue is 1 (along the curve), the other two have ``s = lambda_2 + lambda_3``;
     hyperbolic if ``|s| > 2 + tol``, elliptic if ``|s| < 2 - tol``; the curve's type is
     the majority over its vertices.  ``agree`` says whether the two coincide.
+    :attr:`Curve.type` is the rule's type on the paper's Upsilon and the Jacobian's on the
+    mixed intersections.
+
+    What the check finds (tests/test_period_one_curves.py): on the paper's three examples
+    of Fig. p1_curv_exmpl the rule and the Jacobian agree on every bulk and layer curve;
+    in the symmetric cases vertex by vertex away from ``xz = 0``, in the non-symmetric
+    case (c) on the bulk curves vertex by vertex and on the layer curves for all but
+    3-4 % of the vertices (the change of type is shifted slightly off ``xz = 0``).  On the
+    mixed intersections of case (c) the rule is reversed: the Jacobian finds them
+    normally elliptic where ``xz > 0`` and hyperbolic where ``xz < 0``.
 
 Check against the exact map: ``residual`` is ``max |Phi X - X|`` over each polyline.
 """
@@ -77,7 +87,8 @@ class Curve:
 
     @property
     def type(self) -> str:
-        return self.type_rule
+        """The paper's rule on Upsilon (bulk, layer); the Jacobian's type on mixed pieces."""
+        return self.type_rule if self.region in ("bulk", "layer") else self.type_jacobian
 
 
 @dataclass
