@@ -43,12 +43,13 @@ def radial_change(archive=None, *, point=POINT, theta=THETA, eps_z=0.15, eps_x=(
     fig = new_figure(FIGSIZE)
     data = {}
     r0 = float(np.linalg.norm(point))
+    gs = fig.add_gridspec(2, len(cols), height_ratios=[1.5, 1.0])
     for j, ex in enumerate(cols):
         p = ts.Protocol(eps_z, ex, theta, theta)
         tr = ts.trajectory(point, p, n_periods, samples_per_rotation)
         data[ex] = tr
         pos = tr.position.values
-        ax = fig.add_subplot(2, len(cols), j + 1, projection="3d")
+        ax = fig.add_subplot(gs[0, j], projection="3d")
         setup_3d(ax, lim=0.8, elev=15, azim=-50)
         hemisphere(ax, r0, n=17, color="0.7", lw=0.3)
         for axis, col in (("z", "tab:blue"), ("x", "tab:red")):
@@ -62,14 +63,15 @@ def radial_change(archive=None, *, point=POINT, theta=THETA, eps_z=0.15, eps_x=(
         ax.set_title(rf"({'abc'[j]}) {kind}: $\epsilon_z={eps_z:g}$, $\epsilon_x={ex:g}$", fontsize=9)
         if j == 0:
             ax.legend(fontsize=7, loc="upper left")
-        ax2 = fig.add_subplot(2, len(cols), len(cols) + j + 1)
+        ax2 = fig.add_subplot(gs[1, j])
         deg = np.degrees(tr.angle.values)
         _shade(ax2, deg, tr.in_layer.values)
-        ax2.plot(deg, tr.radius.values, color="k", lw=1.2)
         ax2.axhline(r0, ls="--", color="0.4", lw=1)
         for axis, col in (("z", "tab:blue"), ("x", "tab:red")):
             sel = tr.axis.values == axis
-            ax2.plot(deg[sel], np.full(sel.sum(), np.nan), color=col)
+            # include the first sample of the next rotation so the curve is continuous
+            sel = sel | np.r_[False, sel[:-1]]
+            ax2.plot(deg, np.where(sel, tr.radius.values, np.nan), color=col, lw=1.4)
         ax2.set_xlabel(r"total rotation angle $\theta$ (degrees)")
         ax2.set_ylabel(r"$r=\sqrt{x^2+y^2+z^2}$")
         ax2.set_xlim(deg[0], deg[-1])
@@ -80,5 +82,5 @@ def radial_change(archive=None, *, point=POINT, theta=THETA, eps_z=0.15, eps_x=(
                  rf"$\theta_z=\theta_x={pi_label(theta)}$" + "\n"
                  r"(layer depths not given in the paper's caption; $\epsilon$ values ours)",
                  fontsize=10)
-    fig.subplots_adjust(left=0.08, right=0.97, top=0.88, bottom=0.08, hspace=0.25, wspace=0.25)
+    fig.subplots_adjust(left=0.08, right=0.97, top=0.90, bottom=0.08, hspace=0.12, wspace=0.25)
     return fig, data
