@@ -118,7 +118,8 @@ def test_radial_change_plots_the_trajectory():
     p = ts.Protocol(0.15, 0.2, 5 * math.pi / 12, 5 * math.pi / 12)
     want = ts.trajectory((-0.25, -0.5, -0.1), p, 1, 400)
     np.testing.assert_array_equal(data[0.2].position.values, want.position.values)
-    np.testing.assert_array_equal(data[0.2].position.values[-1], ts.iterate((-0.25, -0.5, -0.1), p, 1))
+    np.testing.assert_allclose(data[0.2].position.values[-1], ts.iterate((-0.25, -0.5, -0.1), p, 1),
+                               rtol=0, atol=1e-14)
     with pytest.raises(FigureError):
         figures.radial_change("some.nc")
 

@@ -29,8 +29,9 @@ def test_rotation_ends_equal_the_map(protocol):
         x = ts.rotate(x, protocol.eps_x, protocol.theta_x, "x")
         want.append(x)
     np.testing.assert_array_equal(ends, np.array(want))
-    np.testing.assert_array_equal(ends[1::2], ts.orbit(X0, protocol, 4)[1:])
-    np.testing.assert_array_equal(pos[-1], ts.iterate(X0, protocol, 4))
+    # the period map's kernels: the same map (4 periods keep round-off from being amplified)
+    np.testing.assert_allclose(ends[1::2], ts.orbit(X0, protocol, 4)[1:], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(pos[-1], ts.iterate(X0, protocol, 4), rtol=0, atol=1e-13)
 
 
 def test_region_and_axis_match_the_region_test():

@@ -4,8 +4,10 @@ The exact map (:mod:`.exact`) jumps from the start to the end of a rotation by
 advancing the streamline phase ``s -> (s + theta) mod T``.  Here the same phase is
 advanced in ``samples_per_rotation`` equal steps of rotation angle, and each
 intermediate position is rebuilt with :func:`.exact.position`, so the path is exact
-(no integration error) and its last sample of each rotation is *bitwise* the point
-the map produces (same arithmetic as :func:`.exact.advance`).
+(no integration error).  The end point of each rotation is computed by
+:func:`.exact.advance` itself, so it is bitwise what :func:`tumblerstudy.rotate` gives
+(and what :func:`tumblerstudy.iterate` gives, up to the last bits its vectorised
+kernels may differ by).
 
 Region of a sample: flowing layer iff its phase lies strictly inside
 ``(0, eps*pi)`` (the layer arc of the streamline, Appendix A.4), the same partition
@@ -46,13 +48,8 @@ def _rotation_path(a, y, b, eps, theta, n, out_a, out_y, out_lay, k0):
         out_a[k0 + k] = pa
         out_y[k0 + k] = py
         out_lay[k0 + k] = (s > 0.0) and (s < epi)
-    if theta == 0.0 or L2 <= 0.0:
-        return exact.advance(a, y, b, eps, theta)
-    s = s0 + theta
-    s = s - T * math.floor(s / T)
-    if s >= T:
-        s = 0.0
-    return exact.position(A, D, eps, s)
+    # the end point by the map's own single-axis kernel: bitwise what rotate() gives
+    return exact.advance(a, y, b, eps, theta)
 
 
 @numba.njit(**_JIT)
@@ -101,8 +98,7 @@ def trajectory(point, protocol, n_periods=1, samples_per_rotation=200):
     * ``period`` (int): the period the sample belongs to (0-based);
       ``rotation_end`` (bool): True where a rotation has just ended, i.e. the first
       sample of every rotation after the first, and the last sample.  Positions
-      there equal :func:`tumblerstudy.iterate` / :func:`tumblerstudy.rotate`
-      bit for bit.
+      there equal :func:`tumblerstudy.rotate` bit for bit.
 
     Each rotation of angle ``theta`` is sampled at ``theta * k / samples_per_rotation``,
     ``k = 0 .. samples_per_rotation - 1``; the next rotation starts where it ends.
