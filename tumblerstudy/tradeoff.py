@@ -39,8 +39,8 @@ measures, side by side, in one run:
 The dataset has dimensions ``method`` x ``setting`` (settings differ by method: the
 2-D coordinates ``setting_label``, ``dt``, ``rtol`` say which; unused cells are NaN)
 and is written to a netCDF archive, with a log-log Pareto plot (error against time)
-next to it (same name, ``.png``).  ``--quick`` (about a minute on two cores) uses
-fewer tracers and a shorter ladder; the full run uses 10^4 tracers.
+next to it (same name, ``.png``).  ``--quick`` (about a minute on two cores) uses 300
+tracers; the full run uses 10^4 tracers (about 20 minutes on one core).
 """
 
 from __future__ import annotations
@@ -67,9 +67,9 @@ METHODS = ("exact", "exact32", "rk4", "rk4-step", "dopri5")
 def ladder(quick):
     """``[(method label, registry name, setting label, settings)]``."""
     rows = [("exact", "exact", "float64", {}), ("exact32", "exact32", "float32", {})]
-    dts = [1e-2, 3e-3, 1e-3] if quick else [1e-2, 3e-3, 1e-3, 3e-4]
+    dts = [1e-2, 3e-3, 1e-3]  # dt = 1e-3 already reaches ~1e-11 at ~0.2 ms per tracer-period
     rows += [("rk4", "rk4", f"dt={dt:g}", {"dt": dt, "interface": "locate"}) for dt in dts]
-    dts = [1e-2, 1e-3] if quick else [1e-2, 1e-3, 3e-4]
+    dts = [1e-2, 1e-3]
     rows += [("rk4-step", "rk4", f"dt={dt:g}", {"dt": dt, "interface": "step"}) for dt in dts]
     rows += [("dopri5", "dopri5", f"rtol={rt:g}", {"rtol": rt, "atol": rt * 1e-2})
              for rt in (1e-4, 1e-6, 1e-8, 1e-10)]
@@ -125,18 +125,22 @@ def escape_seeds(case, n):
 
 
 def time_per_tracer_period(m, pts, prot, repeats, target):
-    """Median over ``repeats`` of the wall time per tracer-period (serial kernels)."""
+    """Medians over ``repeats`` of the wall and of the thread CPU time per tracer-period
+    (serial kernels; the CPU time is robust to other processes sharing the cores)."""
     m.iterate_status(pts[:2], *prot, 1)  # compile / warm
     t0 = time.perf_counter()
     m.iterate_status(pts, *prot, 1)
     t1 = max(time.perf_counter() - t0, 1e-6)
     n = max(1, int(round(target / t1)))
-    ts = []
+    ts, cs = [], []
     for _ in range(repeats):
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         m.iterate_status(pts, *prot, n)
         ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)) / (pts.shape[0] * n)
+        cs.append(time.thread_time() - c0)
+    k = pts.shape[0] * n
+    return float(np.median(ts)) / k, float(np.median(cs)) / k
 
 
 def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, size_overrides=None,
@@ -207,6 +211,7 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
     v = {name: nan(P) for name in ("err1_median", "err1_max", "err100_median", "err100_max",
                                    "growth100")}
     v.update({name: nan() for name in ("drift_median", "drift_max", "time_per_tracer_period",
+                                       "cpu_time_per_tracer_period",
                                        "failed_fraction", "dt", "rtol")})
     v["escape_rate"] = nan(len(escape_cases))
     v["escape_rate_error"] = nan(len(escape_cases))
@@ -256,8 +261,9 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
             shift = [np.linalg.lstsq(A[q], r[q], rcond=1e-6)[0] for q in range(len(X))]
             v["fp_residual_max"][i, j, k] = np.abs(r).max()
             v["fp_shift_max"][i, j, k] = np.max(np.linalg.norm(shift, axis=1))
-        v["time_per_tracer_period"][i, j] = time_per_tracer_period(
-            m, time_pts, PROTOCOLS["nonsymmetric"], sz["repeats"], sz["time_target"])
+        v["time_per_tracer_period"][i, j], v["cpu_time_per_tracer_period"][i, j] = \
+            time_per_tracer_period(m, time_pts, PROTOCOLS["nonsymmetric"], sz["repeats"],
+                                   sz["time_target"])
         v["failed_fraction"][i, j] = nfail / ntot
         log(f"  {mlabel:9s} {slabel:11s} err1 {v['err1_median'][i, j, 1]:8.1e} "
             f"err100 {v['err100_median'][i, j, 1]:8.1e} drift {v['drift_median'][i, j]:8.1e} "
@@ -305,6 +311,9 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
         "time_per_tracer_period": (dims, v["time_per_tracer_period"], {
             "long_name": "wall time per tracer-period", "units": "s",
             "description": "median of repeats, one thread, nonsymmetric protocol"}),
+        "cpu_time_per_tracer_period": (dims, v["cpu_time_per_tracer_period"], {
+            "long_name": "thread CPU time per tracer-period", "units": "s",
+            "description": "median of repeats of time.thread_time (robust to shared cores)"}),
         "failed_fraction": (dims, v["failed_fraction"], {
             "long_name": "share of non-converged tracer runs", "units": "1"}),
     }
@@ -395,7 +404,7 @@ def table(ds):
     """Plain-text (Markdown) table of the main numbers."""
     head = ("| method | setting | err 1 period median / max | err 100 periods median | growth100 | "
             "drift/period (sym.) | escape-rate error (max over cases) | fixed-point shift (max) | "
-            "time/tracer-period |")
+            "wall (CPU) time/tracer-period |")
     lines = [head, "|" + "---|" * 9]
     for mth in ds.method.values:
         for s in ds.setting.values:
@@ -408,7 +417,8 @@ def table(ds):
                 f"| {mth} | {lab} | {float(nt.err1_median):.1e} / {float(nt.err1_max):.1e} | "
                 f"{float(nt.err100_median):.1e} | {float(nt.growth100):.2g} | "
                 f"{float(c.drift_median):.1e} | {float(c.escape_rate_error.max()):.1e} | "
-                f"{float(c.fp_shift_max.max()):.1e} | {float(c.time_per_tracer_period) * 1e6:.3g} us |")
+                f"{float(c.fp_shift_max.max()):.1e} | {float(c.time_per_tracer_period) * 1e6:.3g} "
+                f"({float(c.cpu_time_per_tracer_period) * 1e6:.3g}) us |")
     return "\n".join(lines)
 
 

@@ -843,6 +843,9 @@ class Method:
         _raise_failed(self, out, status)
         return out
 
+    def __hash__(self):
+        return hash((self.name, tuple(sorted(self.settings.items()))))
+
     def __repr__(self):
         s = ", ".join(f"{k}={v!r}" for k, v in self.settings.items())
         return f"Method({self.name!r}{', ' if s else ''}{s})"
