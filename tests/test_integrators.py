@@ -386,3 +386,25 @@ def test_tradeoff_tiny_run_writes_archive_and_plot(tmp_path):
     tradeoff.pareto_plot(ds, tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 1000
     assert "| rk4 | dt=0.01 |" in tradeoff.table(ds)
+
+
+# ---------------------------------------------------------------------------
+# the mpmath reference (tests/naive_mp.py) against the exact kernels
+@pytest.mark.parametrize("eps, theta", [(0.15, PI), (0.05, 7.3), (0.4, 0.15 * PI)])
+def test_exact_agrees_with_independent_mpmath_reference(eps, theta):
+    from naive_mp import mp_advance, mp_period_map
+
+    cats = seam_points(eps, np.random.default_rng(13), n_random=40, n_seam=8)
+    # well-conditioned seams: a few ULPs; wall, corner, stagnation and poles are
+    # non-Lipschitz points of the map (see benchmarks/TRADEOFF.md): ~sqrt(ulp)
+    tol = {"random": 1e-13, "interface": 1e-13, "free_surface": 1e-13}
+    for cat, P in cats.items():
+        for x, y, z in P:
+            c = exact.advance(x, y, z, eps, theta)
+            r = mp_advance(x, y, z, eps, theta)
+            err = max(abs(c[0] - float(r[0])), abs(c[1] - float(r[1])))
+            assert err < tol.get(cat, 1e-6), (cat, (x, y, z), err)
+    for x, y, z in cats["random"][:10]:
+        c = exact.period_map(x, y, z, 0.1, 0.2, 1.3 * PI, 0.7 * PI)
+        r = mp_period_map(x, y, z, 0.1, 0.2, 1.3 * PI, 0.7 * PI)
+        assert max(abs(a - float(b)) for a, b in zip(c, r)) < 1e-13
