@@ -36,7 +36,8 @@ def test_dims_and_stored_periods(archive):
     assert v.dims[-3:] == ("tracer", "period", "coord")
     assert list(archive.period.values) == [0, 10, 20, 30, 40, 50, 60]
     assert archive.sizes["tracer"] == 6
-    assert list(archive.coord.values) == ["x", "y", "z"]
+    assert list(archive.coord.values) == [0, 1, 2]
+    assert archive.coord.attrs["flag_meanings"] == "x y z"
     assert v.attrs["units"] == "1" and "long_name" in v.attrs
 
 

@@ -307,6 +307,7 @@ def _make_curve(xz, fa, region, p, tol, hj):
 
 # --------------------------------------------------------------------------- output
 from .base import Knob, Output, Variable, register_output  # noqa: E402
+from .poincare import COORD_ATTRS  # noqa: E402  (the same coord dimension)
 
 
 def _compute(params, knobs, method):
@@ -379,7 +380,7 @@ PERIOD_ONE_CURVES = register_output(Output(
         "curve": (np.arange(knobs["max_curves"]), {"long_name": "polyline slot", "units": "1"}),
         "vertex": (np.arange(knobs["vertices"]), {"long_name": "vertex index along the polyline",
                                                   "units": "1"}),
-        "coord": (np.array(["x", "y", "z"]), {"long_name": "Cartesian coordinate"})},
+        "coord": (np.arange(3), COORD_ATTRS)},
     cost=lambda knobs, method: float(4 * knobs["resolution"] ** 2 + 40 * knobs["vertices"]),
     cost_unit="surface evaluations",
     seconds_per_unit=2e-7,

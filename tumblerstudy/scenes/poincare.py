@@ -37,6 +37,10 @@ from .escape import seed_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 SEEDINGS = ("transect", "uniform", "points")
+#: The ``coord`` dimension is numbered (0 x, 1 y, 2 z): string coordinates are awkward in
+#: netCDF and in the engine's summaries (``tumblerstudy info``).
+COORD_ATTRS = {"long_name": "Cartesian coordinate index", "units": "1",
+               "flag_values": np.array([0, 1, 2], dtype=np.int64), "flag_meanings": "x y z"}
 
 
 class PointsKnob(Knob):
@@ -171,7 +175,7 @@ def _extra_coords(knobs):
         "tracer": (np.arange(n_tracers(knobs)), {"long_name": "tracer index", "units": "1"}),
         "period": (stored_periods(knobs), {"long_name": "number of flow periods applied",
                                            "units": "1"}),
-        "coord": (np.array(["x", "y", "z"]), {"long_name": "Cartesian coordinate"}),
+        "coord": (np.arange(3), COORD_ATTRS),
     }
 
 
