@@ -225,3 +225,20 @@ def test_output_point():
     assert r["n_fixed_points"] == 0
     for v in out.variables:
         assert v.long_name and v.units and v.description
+
+
+def test_classification_near_the_layer_interface():
+    # near the upper end of the window the points approach the interface, where Phi is
+    # not differentiable: with h = 1e-6 alone the FD Jacobian fails the volume check
+    # (|det - 1| up to 5 here); the reduced step recovers the xz-sign types
+    t = PI / 4
+    c = c_paper(EPS, t)
+    upper = (EPS ** 2 * (1 + c) - 2 * c) / (2 * EPS ** 2 - (1 + c))  # Eq. case1_rb2_ineq
+    R = math.sqrt(upper - 1e-3 * (upper - c))
+    P = as_array(k1(fp.constructed_fixed_points(EPS, EPS, t, t, R)))
+    assert len(P) == 4
+    cl = fp.classify(P, EPS, EPS, t, t)
+    assert np.all(cl["h"] < 1e-7)
+    assert np.max(np.abs(cl["det_error"])) < 1e-6
+    np.testing.assert_array_equal(
+        cl["kind"], np.where(P[:, 0] * P[:, 2] > 0, fp.KIND_HYPERBOLIC, fp.KIND_ELLIPTIC))

@@ -51,7 +51,12 @@ and is parametrised by ``(x, z)`` with ``y = -sqrt(rbar^2 - x^2 - z^2)``.
 Classification (Appendix C): the central-difference Jacobian ``D Phi`` (``h = 1e-6``,
 :func:`tumblerstudy.model.jacobian`) at each point, at ``h`` and ``h/2`` combined by one
 Richardson step (``(4 J(h/2) - J(h))/3``; the O(h^2) error of ``J(h)`` alone reached
-``2e-6`` in the trace near the stagnation streamline).  Stored checks: ``det D Phi - 1``
+``2e-6`` in the trace near the stagnation streamline).  ``Phi`` is not differentiable
+where ``X`` or ``P_z X`` lies on a layer interface (the velocity jumps there); near the
+upper end of the rbar window the points approach the interface, so the step is reduced
+to keep the stencil's images on one side (``h <= margin/(8 max|J|)``, not below
+``1e-9``), and a point whose Jacobian still fails the volume check ``|det - 1| <= 1e-6``
+is "unresolved" (``n_fixed_points_unresolved``).  Stored checks: ``det D Phi - 1``
 (volume preservation) and the distance from 1 of the eigenvalue closest to 1 (the unit
 eigenvalue along the period-one curve).  The type uses ``s = lambda_2 + lambda_3 =
 tr(D Phi) - 1`` (with ``lambda_1 = 1``): hyperbolic if ``|s| > 2 + parabolic_tol``,
@@ -83,9 +88,9 @@ from ..model.exact import advance, period_map, streamline_state
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PI = math.pi
 
-KIND_NONE, KIND_HYPERBOLIC, KIND_ELLIPTIC, KIND_PARABOLIC = 0, 1, 2, 3
+KIND_NONE, KIND_HYPERBOLIC, KIND_ELLIPTIC, KIND_PARABOLIC, KIND_UNRESOLVED = 0, 1, 2, 3, 4
 KIND_NAMES = {KIND_HYPERBOLIC: "hyperbolic", KIND_ELLIPTIC: "elliptic",
-              KIND_PARABOLIC: "parabolic"}
+              KIND_PARABOLIC: "parabolic", KIND_UNRESOLVED: "unresolved"}
 
 DEFAULTS = dict(n_seeds=24, n_seeds_other=40, kmax=4, period_tol=1e-13, map_tol=1e-12,
                 verify_tol=1e-10, dedupe_tol=1e-6, parabolic_tol=1e-6, jacobian_h=1e-6,
@@ -339,30 +344,69 @@ def _to_points(xz, rbar):
     return pts
 
 
-def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6):
+def _interface_margin(pts, eps_z, eps_x, theta_z):
+    """Smallest vertical distance from the layer interfaces of the point and of ``P_z X``.
+
+    ``Phi`` is continuous but not differentiable where ``X`` or the intermediate point
+    ``P_z X`` lies on an interface (the velocity jumps there), so a central difference
+    is valid only while the stencil's images stay on one side.
+    """
+    ys = [pts]
+    mid = np.empty_like(pts)
+    from ..model.exact import single_axis_kernel
+    single_axis_kernel(np.ascontiguousarray(pts), eps_z, theta_z, 0, mid)
+    ys.append(mid)
+    m = np.full(len(pts), np.inf)
+    for q in ys:
+        w = np.sqrt(np.clip(1.0 - q[:, 0] ** 2 - q[:, 2] ** 2, 0.0, None))
+        for e in (eps_z, eps_x):
+            m = np.minimum(m, np.abs(q[:, 1] + e * w))
+    return m
+
+
+def _richardson(pts, prot, h):
+    from ..model import jacobian
+
+    n = len(pts)
+    return (4.0 * jacobian(pts, prot, h=0.5 * h) - jacobian(pts, prot, h=h)).reshape(n, 3, 3) / 3.0
+
+
+def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6, det_tol=1e-6,
+             h_min=1e-9):
     """FD-Jacobian (Appendix C) classification of fixed points.
 
-    Returns a dict of arrays: ``kind`` (1 hyperbolic, 2 elliptic, 3 parabolic),
-    ``s`` (sum of the two non-unit eigenvalues), ``det_error`` (``det - 1``),
-    ``unit_error`` (distance of the eigenvalue closest to 1 from 1).
+    Central differences at ``h`` and ``h/2`` combined by one Richardson step.  The step is
+    reduced below ``h`` where the point (or ``P_z X``) is so close to a layer interface
+    that the images of the stencil would cross it: ``h <= margin / (8 max|J|)``, not
+    below ``h_min``.  A point whose Jacobian fails Appendix C's volume check
+    ``|det - 1| <= det_tol`` (or needs ``h < h_min``) is ``unresolved`` (kind 4).
+
+    Returns a dict of arrays: ``kind`` (1 hyperbolic, 2 elliptic, 3 parabolic,
+    4 unresolved), ``s`` (``tr(D Phi) - 1 = lambda_2 + lambda_3``), ``det_error``
+    (``det - 1``), ``unit_error`` (distance of the eigenvalue closest to 1 from 1),
+    ``h`` (the step used).
     """
-    from ..model import jacobian
     from ..protocol import Protocol
 
-    pts = np.asarray(points, float).reshape(-1, 3)
+    pts = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
     n = pts.shape[0]
     res = dict(kind=np.zeros(n, int), s=np.full(n, np.nan), det_error=np.full(n, np.nan),
-               unit_error=np.full(n, np.nan))
+               unit_error=np.full(n, np.nan), h=np.full(n, np.nan))
     if n == 0:
         return res
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         prot = Protocol(eps_z, eps_x, theta_z, theta_x)
-    # Appendix C's central differences at h and h/2 with one Richardson step: removes the
-    # O(h^2) truncation error, which reaches ~1e-6 in the trace near the stagnation
-    # streamline with h = 1e-6 alone.
-    J = (4.0 * jacobian(pts, prot, h=0.5 * h) - jacobian(pts, prot, h=h)).reshape(n, 3, 3) / 3.0
+    # Richardson removes the O(h^2) truncation error, which reaches ~1e-6 in the trace
+    # near the stagnation streamline with h = 1e-6 alone.
+    J = _richardson(pts, prot, h)
+    margin = _interface_margin(pts, eps_z, eps_x, theta_z)
+    jmax = np.abs(J).reshape(n, -1).max(axis=1)
+    hs = np.minimum(h, margin / (8.0 * np.maximum(jmax, 1.0)))
+    for i in np.flatnonzero(hs < h):
+        if hs[i] >= h_min:
+            J[i] = _richardson(pts[i:i + 1], prot, hs[i])[0]
     for i in range(n):
         lam = np.linalg.eigvals(J[i])
         j = int(np.argmin(np.abs(lam - 1.0)))
@@ -371,9 +415,12 @@ def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6)
         # parabolic (Jordan-like) matrix move by ~ (FD error)^(1/2..1/3).
         s = float(np.trace(J[i])) - 1.0
         res["s"][i] = s
+        res["h"][i] = hs[i]
         res["det_error"][i] = float(np.real(np.linalg.det(J[i]))) - 1.0
         res["unit_error"][i] = float(abs(lam[j] - 1.0))
-        if abs(s) > 2.0 + parabolic_tol:
+        if hs[i] < h_min or not abs(res["det_error"][i]) <= det_tol:
+            res["kind"][i] = KIND_UNRESOLVED
+        elif abs(s) > 2.0 + parabolic_tol:
             res["kind"][i] = KIND_HYPERBOLIC
         elif abs(s) < 2.0 - parabolic_tol:
             res["kind"][i] = KIND_ELLIPTIC
@@ -553,6 +600,8 @@ def _compute(params, knobs, method):
     out["n_fixed_points_hyperbolic"] = cnt((kinds == KIND_HYPERBOLIC).sum())
     out["n_fixed_points_elliptic"] = cnt((kinds == KIND_ELLIPTIC).sum())
     out["n_fixed_points_parabolic"] = cnt((kinds == KIND_PARABOLIC).sum())
+    out["n_fixed_points_unresolved"] = cnt((kinds == KIND_UNRESOLVED).sum())
+    out["fixed_point_jacobian_h"] = _pad(cl["h"], nmax)
     out["n_fixed_points_resonant"] = cnt(len(res))
     out["fixed_point_x"] = _pad(P[:, 0], nmax)
     out["fixed_point_y"] = _pad(P[:, 1], nmax)
@@ -596,7 +645,8 @@ def _compute(params, knobs, method):
     return out
 
 
-_KIND_DOC = "0 no point, 1 hyperbolic, 2 elliptic, 3 parabolic"
+_KIND_DOC = ("0 no point, 1 hyperbolic, 2 elliptic, 3 parabolic, 4 unresolved (the FD Jacobian "
+             "fails the volume check |det - 1| <= 1e-6)")
 
 
 def _variables():
@@ -621,6 +671,9 @@ def _variables():
           "|lambda_2 + lambda_3| < 2 - parabolic_tol"),
         V("n_fixed_points_parabolic", "number of parabolic constructed-type points", "1",
           "||lambda_2 + lambda_3| - 2| <= parabolic_tol"),
+        V("n_fixed_points_unresolved", "number of constructed-type points left unclassified", "1",
+          "the FD Jacobian fails Appendix C's volume check |det - 1| <= 1e-6 even with the step "
+          "reduced for the distance to the layer interface (the map is not differentiable there)"),
         V("n_fixed_points_resonant", "number of resonant points fixed by both rotations", "1",
           "bulk shell points with T_z = theta_z/k, T_x = theta_x/m, (k, m) != (1, 1), "
           "k, m <= kmax: also fixed by Phi, not constructed in the paper"),
@@ -648,6 +701,8 @@ def _variables():
         V("fixed_point_unit_eigenvalue_error", "distance of the eigenvalue closest to 1 from 1",
           "1", "unit eigenvalue check (Appendix C: lambda_1 = 1 along the curve)", dims=fp),
         V("fixed_point_residual", "|Phi X - X| at the numeric point", "1", "max norm", dims=fp),
+        V("fixed_point_jacobian_h", "finite-difference step used for D Phi", "1",
+          "jacobian_h, reduced near a layer interface (see classify)", dims=fp),
         V("fixed_point_period_residual", "max(|T_z - theta_z|, |T_x - theta_x|)", "radian",
           "exact streamline periods at the numeric point", dims=fp),
     ]
@@ -718,5 +773,5 @@ FIXED_POINTS = register_output(Output(
     cost_unit="seed-pairs",
     seconds_per_unit=1e-5,
     compute=_compute,
-    version="2",
+    version="3",
 ))
