@@ -220,9 +220,13 @@ def _compare_fixed_points(ds, rows, position_tol):
              dict(AGREE_ATTRS, long_name="numeric stability types match the analytic ones",
                   description="hyperbolic, elliptic and parabolic counts equal where the total "
                               "counts agree; -1 where not comparable"))
+        unres = ds["n_fixed_points_unresolved"] > 0 if "n_fixed_points_unresolved" in ds \
+            else xr.zeros_like(tag, dtype=bool)
         rows += _rows_for(ds, "fixed_point_types", tag, [
             ("types agree (where counts agree)", tag == 1, "agree"),
-            ("types differ (FD-Jacobian vs xz-sign rule)", tag == 0, "differ"),
+            ("types differ (FD-Jacobian vs xz-sign rule)", (tag == 0) & ~unres, "differ"),
+            ("types unresolved (FD Jacobian fails the volume check near an interface)",
+             (tag == 0) & unres, "differ"),
         ])
     if "n_fixed_points_other" in ds:
         oth = ds["n_fixed_points_other"]
