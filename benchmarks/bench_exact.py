@@ -6,7 +6,10 @@ Both run in this process on one thread (numba's serial kernel; numpy is element-
 and single threaded).  The baseline is the same exact map (streamline label, phase,
 modulo the period, rebuild) written with whole-array numpy operations, as a user
 without numba would write it.  It is checked against the kernel before timing.
-Prints the median of the repeats and the ratio kernel / baseline (target >= 2).
+Prints the median of the repeats and the ratio kernel / baseline (target >= 2), and
+beside them the same kernel with the C library's atan2/sin/cos
+(``exact.iterate_kernel_libm``, the implementation before the inline polynomials of
+``model/fastmath.py``), to show what the polynomials buy.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
+from tumblerstudy.model import exact  # noqa: E402
 
 
 def _advance_np(a, y, b, eps, theta):
@@ -96,13 +100,23 @@ def main(argv=None):
     small = pts[:2000]
     np.testing.assert_allclose(iterate_numpy(small, p, 3), ts.iterate(small, p, 3), atol=1e-10)
     ts.iterate(pts[:10], p, 1)  # compile / load cache outside the timing
+    out = np.empty_like(pts)
+
+    def libm():
+        exact.iterate_kernel_libm(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, args.periods, out)
+
+    exact.iterate_kernel_libm(pts[:10], p.eps_z, p.eps_x, p.theta_z, p.theta_x, 1, out[:10])
     work = args.tracers * args.periods
     t_nb = _median_time(lambda: ts.iterate(pts, p, args.periods), args.repeats)
+    t_lm = _median_time(libm, args.repeats)
     t_np = _median_time(lambda: iterate_numpy(pts, p, args.periods), args.repeats)
     print(f"{args.tracers} tracers x {args.periods} periods, median of {args.repeats}, one thread")
     print(f"  numba iterate : {work / t_nb:12.4g} tracer-periods/s  ({t_nb:.3f} s)")
+    print(f"  numba, libm   : {work / t_lm:12.4g} tracer-periods/s  ({t_lm:.3f} s)"
+          "  [iterate_kernel_libm: C-library atan2/sin/cos, reference]")
     print(f"  numpy baseline: {work / t_np:12.4g} tracer-periods/s  ({t_np:.3f} s)")
-    print(f"  ratio numba/numpy: {t_np / t_nb:.2f}x  (target >= 2)")
+    print(f"  ratio numba/numpy: {t_np / t_nb:.2f}x  (target >= 2);  libm kernel/numpy: "
+          f"{t_np / t_lm:.2f}x")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,22 @@ the rotation backwards (the inverse map).  Positions are rebuilt as
 Rotation about x is the same map with x and z exchanged (paper section 2.2): the
 kernels below take the flow coordinate ``a`` (x for z-rotation, z for x-rotation),
 the depth ``y`` and the transverse coordinate ``b`` (held fixed).
+
+Arithmetic and speed
+--------------------
+Every angle above is bounded (``phi, alpha`` in ``[-pi/2, pi/2]``; the ``atan2``
+arguments have a known-sign second argument), so the public path uses the inline
+polynomial ``atan2_xpos`` and ``sincos`` of :mod:`.fastmath` (<= 1 ulp) instead of
+the C library's.  :func:`advance` is written branch-free (layer and bulk formulas both
+evaluated, then selected), and the array kernels run the period loop over blocks of
+:data:`BLOCK` tracers whose inner loop LLVM vectorises (AVX2 lanes of 4): about 3x the
+throughput of the same map with C-library calls (``benchmarks/bench_exact.py``).  All
+paths (scalar :func:`period_map`, :func:`iterate_kernel`, :func:`orbit_kernel`, the
+parallel kernel, :func:`streamline_state` + :func:`position`) perform the same IEEE
+operations and agree bit for bit.  The previous implementation, with ``math.atan2``,
+``math.sin``, ``math.cos``, is kept as ``*_libm`` (reference for tests and the
+benchmark); the two differ by the last-ulp differences of those functions, which the
+map amplifies only where it is itself ill-conditioned (``tests/test_fastmath.py``).
 """
 
 from __future__ import annotations
@@ -48,6 +64,8 @@ import math
 import numba
 import numpy as np
 
+from .fastmath import atan2_xpos, select, sincos
+
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PI = math.pi
 #: ``1 - |X|^2`` below this counts as 0 (the wall).  Rounding |X|^2 of a point on the
@@ -55,11 +73,329 @@ PI = math.pi
 #: y = 0) a streamline at wall distance W has layer depth ~ eps sqrt(W): without the
 #: snap, a wall point would come back ~1e-9 off the wall there.
 WALL_SNAP = 1e-15
+#: numba-IR inlining for the branch-free building blocks of the lane loops (LLVM does
+#: not inline bodies this big by itself, and a call in the loop stops vectorisation).
+_INLINE = dict(_JIT, inline="always")
 
 
 @numba.njit(**_JIT)
 def streamline_state(a, y, b, eps):
     """Return ``(A, D, L2, s, T, in_layer)`` of the point ``(a, y)`` in the section ``b``.
+
+    ``A`` is the streamline label (``|x1|``, Eq. x1_from_sbr/x1_from_fl), ``D = L^2 - A^2``,
+    ``s`` the phase (time since the streamline last entered the layer) and ``T``
+    its period (Eq. period).  The point is in the layer iff ``y > -delta(a)``
+    (Eq. vel_z); interface points count as bulk, as in the paper.  Same arithmetic
+    as :func:`advance` (inline ``atan2`` of :mod:`.fastmath`); the C-library twin is
+    :func:`streamline_state_libm`.
+    """
+    L2 = 1.0 - b * b
+    if L2 <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, eps * PI, False
+    da = L2 - a * a
+    if da < 0.0:
+        da = 0.0
+    dlt = eps * math.sqrt(da)
+    u = y + dlt
+    e2 = eps * eps
+    if u > 0.0:
+        in_layer = True
+        D = (-y) * (u + dlt) / e2
+        w = u / eps
+        A2 = a * a + w * w
+    else:
+        in_layer = False
+        w = -y
+        W = 1.0 - (a * a + y * y + b * b)
+        if W < WALL_SNAP:
+            W = 0.0
+        D = W / (1.0 - e2)
+        A2 = a * a + (-y - dlt) * (-y + dlt) / (1.0 - e2)
+    if D < 0.0:
+        D = 0.0
+    if D > L2:
+        D = L2
+    if A2 < 0.0:
+        A2 = 0.0
+    if A2 > L2:
+        A2 = L2
+    A = math.sqrt(A2)
+    alpha_e = atan2_xpos(A, eps * math.sqrt(D))
+    T = eps * PI + 2.0 * alpha_e
+    ang = atan2_xpos(a, w)  # w > 0 in the layer, -y >= 0 in the bulk
+    if in_layer:
+        s = eps * (ang + 0.5 * PI)
+        if s > eps * PI:
+            s = eps * PI
+    else:
+        s = eps * PI + (alpha_e - ang)
+        if s < eps * PI:
+            s = eps * PI
+        if s > T:
+            s = T
+    return A, D, L2, s, T, in_layer
+
+
+@numba.njit(**_JIT)
+def position(A, D, eps, s):
+    """Point ``(a, y)`` at phase ``s`` (``0 <= s <= T``) on the streamline ``(A, D)``.
+
+    Same arithmetic as :func:`advance`; the C-library twin is :func:`position_libm`.
+    """
+    epi = eps * PI
+    if s < epi:
+        phi = s / eps - 0.5 * PI
+        sn, cs = sincos(phi)
+        a = A * sn
+        c = A * cs
+        den = c + math.sqrt(D + c * c)
+        y = 0.0
+        if den > 0.0:
+            y = -eps * D / den
+        return a, y
+    alpha = atan2_xpos(A, eps * math.sqrt(D)) - (s - epi)
+    sn, cs = sincos(alpha)
+    rho = math.sqrt(A * A + eps * eps * D)
+    return rho * sn, -rho * cs
+
+
+@numba.njit(**_INLINE)
+def _advance_bf(a, y, b, eps, theta):
+    """Branch-free :func:`advance`: both the layer and the bulk formulas are evaluated
+    and selected (:func:`.fastmath.select`), so that a loop over tracers of it
+    vectorises.  The operations (and so the results, bit for bit) are those of
+    :func:`streamline_state` followed by :func:`position`.
+    """
+    epi = eps * PI
+    e2 = eps * eps
+    L2 = 1.0 - b * b
+    a2 = a * a
+    da = L2 - a2
+    da = select(da < 0.0, 0.0, da)
+    dlt = eps * math.sqrt(da)
+    u = y + dlt
+    lay = u > 0.0
+    # streamline label and wall distance, layer and bulk forms
+    w_l = u / eps
+    D_l = (-y) * (u + dlt) / e2
+    A2_l = a2 + w_l * w_l
+    W = 1.0 - (a2 + y * y + b * b)
+    W = select(W < WALL_SNAP, 0.0, W)
+    D_b = W / (1.0 - e2)
+    A2_b = a2 + (-y - dlt) * (-y + dlt) / (1.0 - e2)
+    D = select(lay, D_l, D_b)
+    A2 = select(lay, A2_l, A2_b)
+    D = select(D < 0.0, 0.0, D)
+    D = select(D > L2, L2, D)
+    A2 = select(A2 < 0.0, 0.0, A2)
+    A2 = select(A2 > L2, L2, A2)
+    A = math.sqrt(A2)
+    alpha_e = atan2_xpos(A, eps * math.sqrt(D))
+    T = epi + 2.0 * alpha_e
+    # phase
+    ang = atan2_xpos(a, select(lay, w_l, -y))
+    s_l = eps * (ang + 0.5 * PI)
+    s_l = select(s_l > epi, epi, s_l)
+    s_b = epi + (alpha_e - ang)
+    s_b = select(s_b < epi, epi, s_b)
+    s_b = select(s_b > T, T, s_b)
+    s = select(lay, s_l, s_b)
+    # advance along the streamline
+    s = s + theta
+    s = s - T * np.floor(s / T)
+    s = select(s >= T, 0.0, s)  # floor rounding at an exact multiple
+    # rebuild the position (layer: phi, bulk: alpha; both in [-pi/2, pi/2])
+    inl = s < epi
+    sn, cs = sincos(select(inl, s / eps - 0.5 * PI, alpha_e - (s - epi)))
+    c = A * cs
+    rt = math.sqrt(select(inl, D + c * c, A * A + e2 * D))
+    den = c + rt
+    pos = den > 0.0
+    y_l = select(pos, -eps * D / select(pos, den, 1.0), 0.0)
+    a_new = select(inl, A, rt) * sn
+    y_new = select(inl, y_l, -rt * cs)
+    # degenerate section (|b| = 1) and theta == 0 (returned exactly)
+    deg = L2 <= 0.0
+    keep = theta == 0.0
+    a_new = select(keep, a, select(deg, 0.0, a_new))
+    y_new = select(keep, y, select(deg, 0.0, y_new))
+    return a_new, y_new
+
+
+@numba.njit(**_JIT)
+def advance(a, y, b, eps, theta):
+    """Advance ``(a, y)`` in section ``b`` by a rotation of angle ``theta`` (any sign).
+
+    ``theta == 0`` returns the point unchanged (exactly, not up to the round-off of
+    the round trip through streamline coordinates).  Inline polynomial ``atan2`` and
+    ``sincos`` (:mod:`.fastmath`); the C-library twin is :func:`advance_libm`.
+    """
+    return _advance_bf(a, y, b, eps, theta)
+
+
+@numba.njit(**_JIT)
+def period_map(x, y, z, eps_z, eps_x, theta_z, theta_x):
+    """One period Phi: rotate about z by theta_z, then about x by theta_x."""
+    x, y = advance(x, y, z, eps_z, theta_z)
+    z, y = advance(z, y, x, eps_x, theta_x)
+    return x, y, z
+
+
+@numba.njit(**_JIT)
+def inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x):
+    """Phi^{-1}: undo the x rotation, then the z rotation."""
+    z, y = advance(z, y, x, eps_x, -theta_x)
+    x, y = advance(x, y, z, eps_z, -theta_z)
+    return x, y, z
+
+
+#: Tracers per block of the lane kernels: the block's coordinates stay in L1 while
+#: the period loop runs over it.
+BLOCK = 256
+
+
+@numba.njit(**_JIT)
+def _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, forward):
+    """One period (``forward``) or one inverse period for the ``m`` tracers of a block.
+
+    The loop body is branch-free (the direction is a select on a loop-invariant flag)
+    and LLVM vectorises it.  ``_advance_bf`` is inlined at two sites only: compile
+    time grows quickly with the number of inlined copies.
+    """
+    e1 = select(forward, eps_z, eps_x)
+    e2 = select(forward, eps_x, eps_z)
+    t1 = select(forward, theta_z, -theta_x)
+    t2 = select(forward, theta_x, -theta_z)
+    for j in range(m):
+        x = bx[j]
+        y = by[j]
+        z = bz[j]
+        # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
+        a, y = _advance_bf(select(forward, x, z), y, select(forward, z, x), e1, t1)
+        x = select(forward, a, x)
+        z = select(forward, z, a)
+        # second rotation: the other axis
+        a, y = _advance_bf(select(forward, z, x), y, select(forward, x, z), e2, t2)
+        z = select(forward, a, z)
+        x = select(forward, x, a)
+        bx[j] = x
+        by[j] = y
+        bz[j] = z
+
+
+@numba.njit(**_JIT)
+def _iterate_block(pts, start, m, eps_z, eps_x, theta_z, theta_x, n_periods, out, bx, by, bz):
+    for j in range(m):
+        bx[j] = pts[start + j, 0]
+        by[j] = pts[start + j, 1]
+        bz[j] = pts[start + j, 2]
+    for _ in range(abs(n_periods)):
+        _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, n_periods >= 0)
+    for j in range(m):
+        out[start + j, 0] = bx[j]
+        out[start + j, 1] = by[j]
+        out[start + j, 2] = bz[j]
+
+
+@numba.njit(**_JIT)
+def iterate_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    """``out[i] = Phi^n(pts[i])``; negative ``n_periods`` applies ``Phi^{-1}``.
+
+    Tracers are processed in blocks of :data:`BLOCK` with the period loop outside a
+    branch-free loop over the block, which LLVM vectorises (same results, bit for bit,
+    as :func:`period_map` applied point by point).
+    """
+    n = pts.shape[0]
+    bx = np.empty(BLOCK)
+    by = np.empty(BLOCK)
+    bz = np.empty(BLOCK)
+    for start in range(0, n, BLOCK):
+        m = min(BLOCK, n - start)
+        _iterate_block(pts, start, m, eps_z, eps_x, theta_z, theta_x, n_periods, out, bx, by, bz)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def iterate_kernel_parallel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    """Thread-parallel twin of :func:`iterate_kernel` (use only outside dask workers)."""
+    n = pts.shape[0]
+    nb = (n + BLOCK - 1) // BLOCK
+    for k in numba.prange(nb):
+        bx = np.empty(BLOCK)
+        by = np.empty(BLOCK)
+        bz = np.empty(BLOCK)
+        start = k * BLOCK
+        m = min(BLOCK, n - start)
+        _iterate_block(pts, start, m, eps_z, eps_x, theta_z, theta_x, n_periods, out, bx, by, bz)
+
+
+@numba.njit(**_JIT)
+def orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+    """``out[i, k] = Phi^{±k}(pts[i])`` for ``k = 0..|n_periods|`` (blocked like
+    :func:`iterate_kernel`, same results bit for bit)."""
+    n = pts.shape[0]
+    bx = np.empty(BLOCK)
+    by = np.empty(BLOCK)
+    bz = np.empty(BLOCK)
+    for start in range(0, n, BLOCK):
+        m = min(BLOCK, n - start)
+        for j in range(m):
+            bx[j] = pts[start + j, 0]
+            by[j] = pts[start + j, 1]
+            bz[j] = pts[start + j, 2]
+            out[start + j, 0, 0] = bx[j]
+            out[start + j, 0, 1] = by[j]
+            out[start + j, 0, 2] = bz[j]
+        for k in range(1, abs(n_periods) + 1):
+            _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, n_periods > 0)
+            for j in range(m):
+                out[start + j, k, 0] = bx[j]
+                out[start + j, k, 1] = by[j]
+                out[start + j, k, 2] = bz[j]
+
+
+@numba.njit(**_JIT)
+def single_axis_kernel(pts, eps, theta, axis, out):
+    """Advance every point by one rotation about ``axis`` (0: z, 1: x) of angle ``theta``."""
+    for i in range(pts.shape[0]):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        z = pts[i, 2]
+        if axis == 0:
+            x, y = advance(x, y, z, eps, theta)
+        else:
+            z, y = advance(z, y, x, eps, theta)
+        out[i, 0] = x
+        out[i, 1] = y
+        out[i, 2] = z
+
+
+@numba.njit(**_JIT)
+def streamline_kernel(pts, eps, axis, out):
+    """Per point: ``out[i] = (A, D, L2, s, T, in_layer)`` for the streamline of ``axis``."""
+    for i in range(pts.shape[0]):
+        if axis == 0:
+            a = pts[i, 0]
+            b = pts[i, 2]
+        else:
+            a = pts[i, 2]
+            b = pts[i, 0]
+        A, D, L2, s, T, lay = streamline_state(a, pts[i, 1], b, eps)
+        out[i, 0] = A
+        out[i, 1] = D
+        out[i, 2] = L2
+        out[i, 3] = s
+        out[i, 4] = T
+        out[i, 5] = 1.0 if lay else 0.0
+
+
+# --- reference: the same map with the C library's atan2/sin/cos ---------------------
+# Kept for tests (tests/test_fastmath.py compares the two) and for the benchmark.
+
+@numba.njit(**_JIT)
+def streamline_state_libm(a, y, b, eps):
+    """Reference twin of :func:`streamline_state` with the C library's ``atan2``.
+
+    Returns ``(A, D, L2, s, T, in_layer)`` of the point ``(a, y)`` in the section ``b``.
 
     ``A`` is the streamline label (``|x1|``, Eq. x1_from_sbr/x1_from_fl), ``D = L^2 - A^2``,
     ``s`` the phase (time since the streamline last entered the layer) and ``T``
@@ -114,7 +450,7 @@ def streamline_state(a, y, b, eps):
 
 
 @numba.njit(**_JIT)
-def position(A, D, eps, s):
+def position_libm(A, D, eps, s):
     """Point ``(a, y)`` at phase ``s`` (``0 <= s <= T``) on the streamline ``(A, D)``."""
     epi = eps * PI
     if s < epi:
@@ -132,7 +468,7 @@ def position(A, D, eps, s):
 
 
 @numba.njit(**_JIT)
-def advance(a, y, b, eps, theta):
+def advance_libm(a, y, b, eps, theta):
     """Advance ``(a, y)`` in section ``b`` by a rotation of angle ``theta`` (any sign).
 
     ``theta == 0`` returns the point unchanged (exactly, not up to the round-off of
@@ -140,34 +476,34 @@ def advance(a, y, b, eps, theta):
     """
     if theta == 0.0:
         return a, y
-    A, D, L2, s, T, in_layer = streamline_state(a, y, b, eps)
+    A, D, L2, s, T, in_layer = streamline_state_libm(a, y, b, eps)
     if L2 <= 0.0:
         return 0.0, 0.0
     s = s + theta
     s = s - T * math.floor(s / T)
     if s >= T:  # floor rounding at an exact multiple
         s = 0.0
-    return position(A, D, eps, s)
+    return position_libm(A, D, eps, s)
 
 
 @numba.njit(**_JIT)
-def period_map(x, y, z, eps_z, eps_x, theta_z, theta_x):
+def period_map_libm(x, y, z, eps_z, eps_x, theta_z, theta_x):
     """One period Phi: rotate about z by theta_z, then about x by theta_x."""
-    x, y = advance(x, y, z, eps_z, theta_z)
-    z, y = advance(z, y, x, eps_x, theta_x)
+    x, y = advance_libm(x, y, z, eps_z, theta_z)
+    z, y = advance_libm(z, y, x, eps_x, theta_x)
     return x, y, z
 
 
 @numba.njit(**_JIT)
-def inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x):
+def inverse_period_map_libm(x, y, z, eps_z, eps_x, theta_z, theta_x):
     """Phi^{-1}: undo the x rotation, then the z rotation."""
-    z, y = advance(z, y, x, eps_x, -theta_x)
-    x, y = advance(x, y, z, eps_z, -theta_z)
+    z, y = advance_libm(z, y, x, eps_x, -theta_x)
+    x, y = advance_libm(x, y, z, eps_z, -theta_z)
     return x, y, z
 
 
 @numba.njit(**_JIT)
-def iterate_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
+def iterate_kernel_libm(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
     """``out[i] = Phi^n(pts[i])``; negative ``n_periods`` applies ``Phi^{-1}``."""
     for i in range(pts.shape[0]):
         x = pts[i, 0]
@@ -175,83 +511,10 @@ def iterate_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
         z = pts[i, 2]
         if n_periods >= 0:
             for _ in range(n_periods):
-                x, y, z = period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
+                x, y, z = period_map_libm(x, y, z, eps_z, eps_x, theta_z, theta_x)
         else:
             for _ in range(-n_periods):
-                x, y, z = inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
+                x, y, z = inverse_period_map_libm(x, y, z, eps_z, eps_x, theta_z, theta_x)
         out[i, 0] = x
         out[i, 1] = y
         out[i, 2] = z
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def iterate_kernel_parallel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
-    """Thread-parallel twin of :func:`iterate_kernel` (use only outside dask workers)."""
-    for i in numba.prange(pts.shape[0]):
-        x = pts[i, 0]
-        y = pts[i, 1]
-        z = pts[i, 2]
-        if n_periods >= 0:
-            for _ in range(n_periods):
-                x, y, z = period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
-        else:
-            for _ in range(-n_periods):
-                x, y, z = inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
-        out[i, 0] = x
-        out[i, 1] = y
-        out[i, 2] = z
-
-
-@numba.njit(**_JIT)
-def orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
-    """``out[i, k] = Phi^{±k}(pts[i])`` for ``k = 0..|n_periods|``."""
-    for i in range(pts.shape[0]):
-        x = pts[i, 0]
-        y = pts[i, 1]
-        z = pts[i, 2]
-        out[i, 0, 0] = x
-        out[i, 0, 1] = y
-        out[i, 0, 2] = z
-        for k in range(1, abs(n_periods) + 1):
-            if n_periods > 0:
-                x, y, z = period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
-            else:
-                x, y, z = inverse_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x)
-            out[i, k, 0] = x
-            out[i, k, 1] = y
-            out[i, k, 2] = z
-
-
-@numba.njit(**_JIT)
-def single_axis_kernel(pts, eps, theta, axis, out):
-    """Advance every point by one rotation about ``axis`` (0: z, 1: x) of angle ``theta``."""
-    for i in range(pts.shape[0]):
-        x = pts[i, 0]
-        y = pts[i, 1]
-        z = pts[i, 2]
-        if axis == 0:
-            x, y = advance(x, y, z, eps, theta)
-        else:
-            z, y = advance(z, y, x, eps, theta)
-        out[i, 0] = x
-        out[i, 1] = y
-        out[i, 2] = z
-
-
-@numba.njit(**_JIT)
-def streamline_kernel(pts, eps, axis, out):
-    """Per point: ``out[i] = (A, D, L2, s, T, in_layer)`` for the streamline of ``axis``."""
-    for i in range(pts.shape[0]):
-        if axis == 0:
-            a = pts[i, 0]
-            b = pts[i, 2]
-        else:
-            a = pts[i, 2]
-            b = pts[i, 0]
-        A, D, L2, s, T, lay = streamline_state(a, pts[i, 1], b, eps)
-        out[i, 0] = A
-        out[i, 1] = D
-        out[i, 2] = L2
-        out[i, 3] = s
-        out[i, 4] = T
-        out[i, 5] = 1.0 if lay else 0.0
