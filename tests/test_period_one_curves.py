@@ -156,3 +156,19 @@ def test_non_symmetric_case_layer_and_mixed_pieces():
         assert ts.in_layer(c.points, p.eps_z, "z").all()
         assert not ts.in_layer(c.points, p.eps_x, "x").any()
         assert c.type_jacobian != c.type_rule and c.type == c.type_jacobian
+
+
+def test_curves_reach_the_interface():
+    """Symmetric case, equal angles: the bulk curves x = +-z end where the bowl meets the
+    interface, z^2 = (c1 - eps^2)/(1 + c1 - 2 eps^2), and the cap curves start there too."""
+    r = period_one_curves(CASES["a"])
+    c1 = float(analytic.c(0.15, PI))
+    z_end = math.sqrt((c1 - 0.15 ** 2) / (1 + c1 - 2 * 0.15 ** 2))
+    for region in ("bulk", "layer"):
+        ends = np.concatenate([c.points[[0, -1]] for c in r.select(region)])
+        far = ends[np.hypot(ends[:, 0], ends[:, 2]) > 0.1]
+        assert len(far) == 4
+        np.testing.assert_allclose(np.abs(far[:, 2]), z_end, atol=1e-3)
+    no_ext = period_one_curves(CASES["a"], extend_ends=False)
+    ends = np.concatenate([c.points[[0, -1]] for c in no_ext.select("bulk")])
+    assert np.abs(ends[:, 2]).max() < z_end - 1e-3            # the contour alone stops short

@@ -29,7 +29,10 @@ Intersections
     are period-one points of both rotations too; the paper does not discuss them, they
     are reported with their own region label.  Polylines are split where ``xz`` changes
     sign (the parabolic points) and resampled to ``vertices`` points equally spaced in
-    arc length, each refined again.
+    arc length, each refined again.  Ends that stop one cell short of the edge of the
+    surfaces' domain (interface, wall, end of a cap) are first continued to it by
+    predictor-corrector steps (tangent step, correction by the same root finder,
+    bisection of the last step).
 
 Type
     ``type_rule``: the paper's symmetry rule (§4.1, [smow08, App. E]): normally
@@ -156,16 +159,43 @@ def _surfaces(ez, ex, tz, tx):
     return {"bowl_z": bowl_z, "bowl_x": bowl_x, "cap_z": cap_z, "cap_x": cap_x}
 
 
-def _refine(F, p, h, iters=80):
+def _refine(F, p, h, iters=60):
     """Move points ``p`` (``(n, 2)`` as ``(x, z)``) onto ``F = 0`` along ``grad F``.
 
     Brackets a sign change on ``t in [-2h, 2h]`` (17 samples, the one nearest 0 wins),
-    then bisects.  Returns ``(points, ok)``; ``ok`` is False where no bracket was found.
+    then bisects.  Points without a bracket (next to the edge of ``F``'s domain, where the
+    samples on one side are undefined) are retried with brackets 16 and 256 times
+    smaller.  Returns ``(points, ok)``; ``ok`` is False where no bracket was found.
     """
     p = np.asarray(p, float)
-    g = 1e-7
+    out = p.copy()
+    # points already on the zero set to round-off (e.g. curve ends refined before, which
+    # sit on the domain edge where no two-sided bracket exists) are kept as they are
+    f0 = np.abs(F(p[:, 0], p[:, 1]))
+    ok = f0 <= 1e-15
+    todo = np.flatnonzero(~ok)
+    for scale in (1.0, 1.0 / 16, 1.0 / 256):
+        if todo.size == 0:
+            break
+        q, good = _refine_once(F, p[todo], h * scale, iters)
+        out[todo[good]] = q[good]
+        ok[todo[good]] = True
+        todo = todo[~good]
+    return out, ok
+
+
+def _refine_once(F, p, h, iters):
+    g = 1e-7 if h > 1e-6 else 0.1 * h
     gx = (F(p[:, 0] + g, p[:, 1]) - F(p[:, 0] - g, p[:, 1])) / (2 * g)
     gz = (F(p[:, 0], p[:, 1] + g) - F(p[:, 0], p[:, 1] - g)) / (2 * g)
+    # one-sided differences where a central one pokes out of the domain
+    f0 = F(p[:, 0], p[:, 1])
+    gx = np.where(np.isfinite(gx), gx, np.where(np.isfinite(F(p[:, 0] + g, p[:, 1])),
+                                                (F(p[:, 0] + g, p[:, 1]) - f0) / g,
+                                                (f0 - F(p[:, 0] - g, p[:, 1])) / g))
+    gz = np.where(np.isfinite(gz), gz, np.where(np.isfinite(F(p[:, 0], p[:, 1] + g)),
+                                                (F(p[:, 0], p[:, 1] + g) - f0) / g,
+                                                (f0 - F(p[:, 0], p[:, 1] - g)) / g))
     nrm = np.hypot(gx, gz)
     good = np.isfinite(nrm) & (nrm > 0)
     nx = np.where(good, gx / np.where(good, nrm, 1.0), 1.0)
@@ -177,10 +207,11 @@ def _refine(F, p, h, iters=80):
     mid = 0.5 * (ts[:-1] + ts[1:])
     dist = np.where(change, np.abs(mid), np.inf)
     k = np.argmin(dist, axis=1)
-    ok = np.isfinite(dist[np.arange(len(k)), k])
+    rows = np.arange(len(k))
+    ok = np.isfinite(dist[rows, k])
     lo = ts[k].copy()
     hi = ts[k + 1].copy()
-    flo = vals[np.arange(len(k)), k]
+    flo = vals[rows, k]
     for _ in range(iters):
         m = 0.5 * (lo + hi)
         fm = F(p[:, 0] + m * nx, p[:, 1] + m * nz)
@@ -188,7 +219,8 @@ def _refine(F, p, h, iters=80):
         lo = np.where(left, m, lo)
         flo = np.where(left, fm, flo)
         hi = np.where(left, hi, m)
-    t = np.where(np.abs(flo) <= np.abs(F(p[:, 0] + hi * nx, p[:, 1] + hi * nz)), lo, hi)
+    fhi = F(p[:, 0] + hi * nx, p[:, 1] + hi * nz)
+    t = np.where(~np.isfinite(fhi) | (np.abs(flo) <= np.abs(fhi)), lo, hi)
     out = np.column_stack([p[:, 0] + t * nx, p[:, 1] + t * nz])
     return out, ok & np.isfinite(F(out[:, 0], out[:, 1]))
 
@@ -226,12 +258,87 @@ def _classify_trace(s, tol):
     return np.where(~np.isfinite(s), 0, np.where(a > 2 + tol, 1, np.where(a < 2 - tol, 2, 3)))
 
 
+def _drop_overlaps(lines, tol):
+    """Remove vertices lying within ``tol`` of a longer line (fragmented contours along a
+    domain edge cover the same curve twice); returns the contiguous runs left that are
+    at least ``4 tol`` long (shorter scraps of a fragmented contour are dropped)."""
+    kept, out = np.zeros((0, 2)), []
+    for xz in sorted(lines, key=len, reverse=True):
+        if len(kept):
+            d = np.min(np.hypot(xz[:, None, 0] - kept[None, :, 0], xz[:, None, 1] - kept[None, :, 1]),
+                       axis=1)
+            free = d > tol
+        else:
+            free = np.ones(len(xz), bool)
+        edges = np.flatnonzero(np.diff(np.r_[0, free.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            run = xz[a:b]
+            if b - a >= 3 and np.hypot(*np.diff(run, axis=0).T).sum() >= 4 * tol:
+                out.append(run)
+        kept = np.vstack([kept, xz[free]])
+    return out
+
+
+def _near_edge(F, p, h):
+    """True where ``F`` is undefined somewhere within ``1.5 h`` of ``p`` (a domain edge)."""
+    ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    qx = p[0] + 1.5 * h * np.cos(ang)
+    qz = p[1] + 1.5 * h * np.sin(ang)
+    return not np.isfinite(F(qx, qz)).all()
+
+
+def _extend_ends(F, xz, h, steps=6, bisect=16):
+    """Continue an ordered zero line of ``F`` beyond its ends up to the edge of ``F``'s domain.
+
+    The marching-squares contour stops one grid cell short of a domain edge (the
+    interface, the wall, the end of a cap).  At an end near an edge, predictor steps of
+    ``h/2`` along the tangent, each corrected onto ``F = 0`` by :func:`_refine`, are taken
+    until the correction fails; the last step is then bisected (``bisect`` halvings).
+    Close to the edge the one-sided correction itself fails first, so the curve ends
+    about ``1e-4`` short of the edge (instead of a grid cell, ``h``).  Ends away from an edge (e.g. at
+    the saddle where branches cross) are left alone.
+    """
+    out = [xz]
+    for end in (0, 1):
+        line = out[0] if end == 1 else out[0][::-1]
+        p = line[-1]
+        back = line[:-1][np.hypot(*(line[:-1] - p).T) > 1e-3 * h]
+        if back.size == 0 or not _near_edge(F, p, h):
+            continue
+        q = back[-1]
+        added = []
+        for _ in range(steps):
+            t = (p - q) / np.hypot(*(p - q))
+            nxt, ok = _refine_once(F, (p + 0.5 * h * t)[None], 0.25 * h, 60)
+            if not ok[0] or np.hypot(*(nxt[0] - p)) > h:
+                lo, hi = 0.0, 0.5 * h
+                best = None
+                for _ in range(bisect):
+                    mid = 0.5 * (lo + hi)
+                    cand, ok = _refine_once(F, (p + mid * t)[None], 0.25 * mid + 1e-15, 45)
+                    if ok[0] and np.hypot(*(cand[0] - p)) <= 2 * mid + 1e-15:
+                        lo, best = mid, cand[0]
+                    else:
+                        hi = mid
+                if best is not None:
+                    added.append(best)
+                break
+            q, p = p, nxt[0]
+            added.append(p)
+        if added:
+            line = np.vstack([line, np.array(added)])
+        out[0] = line if end == 1 else line[::-1]
+    return out[0]
+
+
 def period_one_curves(protocol, resolution=401, vertices=100, parabolic_tol=1e-3,
-                      jacobian_h=1e-6, regions=REGIONS):
+                      jacobian_h=1e-6, regions=REGIONS, extend_ends=True):
     """Period-one curves of ``protocol`` (a :class:`tumblerstudy.Protocol` or 4-tuple).
 
     Returns :class:`PeriodOneCurves`; see the module docstring for the method.
-    ``regions`` selects which intersections are computed (default all four; the paper's
+    ``extend_ends`` continues the bulk and layer curves from the contour's last cell to
+    the edge of the surfaces' domain (interface, wall) by predictor-corrector steps
+    (to within about ``1e-4`` of the edge).  ``regions`` selects which intersections are computed (default all four; the paper's
     Upsilon is ``("bulk", "layer")``).
     """
     from ..model.api import _as_protocol
@@ -259,6 +366,7 @@ def period_one_curves(protocol, resolution=401, vertices=100, parabolic_tol=1e-3
             continue
         gen = contourpy.contour_generator(g, g, np.ma.masked_invalid(vals),
                                           line_type=contourpy.LineType.Separate)
+        lines = []
         for line in gen.lines(0.0):
             if len(line) < 3:
                 continue
@@ -266,6 +374,14 @@ def period_one_curves(protocol, resolution=401, vertices=100, parabolic_tol=1e-3
             xz = xz[ok]
             if len(xz) < 3:
                 continue
+            if extend_ends and region in ("bulk", "layer"):
+                # (the mixed pieces run along the edge of their thin domain, where the
+                # contour is fragmented; continuing fragments would make them overlap)
+                xz = _extend_ends(F, xz, h)
+            lines.append(xz)
+        if region not in ("bulk", "layer"):
+            lines = _drop_overlaps(lines, 0.5 * h)
+        for xz in lines:
             for piece in _split_xz(xz):
                 if len(piece) < 3:
                     continue
