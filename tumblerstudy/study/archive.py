@@ -164,7 +164,12 @@ def describe_archive(path) -> str:
         lines.append("coordinates:")
         for c in ds.coords:
             v = ds[c].values
-            rng = f"{v.min():.6g} .. {v.max():.6g}" if v.size > 1 else f"{v.ravel()[0]:.6g}"
+            if v.dtype.kind not in "iuf":
+                rng = f"{v.size} values"
+            elif v.size > 1:
+                rng = f"{v.min():.6g} .. {v.max():.6g}"
+            else:
+                rng = f"{v.ravel()[0]:.6g}"
             lines.append(f"  {c:<10} [{ds[c].attrs.get('units', '')}] {rng}")
         lines.append("variables:")
         for name, v in ds.data_vars.items():
