@@ -22,6 +22,11 @@ Variables (dims ``tracer``, ``period``, ``coord``)
     ``poincare_bulk_radius``: the bulk-radius action of the z-streamline through the
     point (``|X|`` in the bulk, else ``sqrt(1 - (1 - eps_z^2) D)``), the quantity
     plotted in Fig. escape_rates and used by ``escape_rate``.
+
+Knobs: ``tracers`` (20), ``periods`` (500), ``every`` (1), ``first`` (0), ``seeding``
+(``"transect"``), ``points`` (``[]``).  The ``tracer`` dimension is shared with
+``escape_rate`` (same seeds, so the two outputs describe the same tracers): a study with
+both must give them the same ``tracers``, or the archive cannot be assembled.
 """
 
 from __future__ import annotations
