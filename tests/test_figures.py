@@ -148,3 +148,23 @@ def test_shipped_figure_studies_are_the_defaults():
         assert a.outputs == b.outputs and a.params == b.params
         for k in a.points:
             np.testing.assert_array_equal(a.points[k], b.points[k])
+
+
+def test_cases_archive_is_refused_with_one_line(tmp_path, capsys):
+    from tumblerstudy.cli import main
+
+    text = """
+[[cases]]
+eps_z = 0.15
+eps_x = 0.15
+theta_z = "pi"
+theta_x = "pi"
+rbar = 0.9
+[outputs]
+poincare = {tracers = 2, periods = 3}
+"""
+    path = _archive(tmp_path, text, "cases")
+    for name in ("poincare_sections", "saddle_node", "escape_rates"):
+        assert main(["figure", name, "--archive", path, "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("product grid" in e for e in err)

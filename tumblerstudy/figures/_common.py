@@ -64,11 +64,16 @@ def load(archive, default_study: str, name: str):
     return ds, True
 
 
-def need(ds, variables, figure, output):
+def need(ds, variables, figure, output, grid=()):
+    """Raise :class:`FigureError` unless ``ds`` has ``variables`` (and the grid dims ``grid``)."""
     missing = [v for v in variables if v not in ds]
     if missing:
         raise FigureError(f"figure {figure} needs the output {output!r} in the archive "
                           f"(missing variable {missing[0]})")
+    lacking = [d for d in grid if d not in ds.dims]
+    if lacking:
+        raise FigureError(f"figure {figure} needs a product grid over {', '.join(grid)} "
+                          f"(the archive has no dimension {lacking[0]!r})")
 
 
 def protocol_of(point) -> tuple:

@@ -50,7 +50,7 @@ def bowl_depths(archive=None, *, n=241):
     from .. import analytic
 
     ds, computed = load(archive, DEFAULT_STUDY, "bowl_depths")
-    need(ds, ("bowl_depth_z",), "bowl_depths", "bowl_depth")
+    need(ds, ("bowl_depth_z",), "bowl_depths", "bowl_depth", grid=("eps_z", "theta_z"))
     num = ds.bowl_depth_z
     for d in ("eps_x", "theta_x"):
         if d in num.dims:

@@ -46,7 +46,7 @@ def escape_rates(archive=None, *, periods=None, tracers=None):
     kw = dict(DEFAULT)
     kw.update({k: v for k, v in (("periods", periods), ("tracers", tracers)) if v is not None})
     ds, computed = load(archive, escape_study(**kw), "escape_rates")
-    need(ds, ("poincare_bulk_radius",), "escape_rates", "poincare")
+    need(ds, ("poincare_bulk_radius",), "escape_rates", "poincare", grid=("eps_x",))
     if "rbar" in ds.dims and ds.sizes["rbar"] > 1:
         ds = ds.sel(rbar=0.9, method="nearest")
     exs = np.atleast_1d(ds.eps_x.values)[:3]

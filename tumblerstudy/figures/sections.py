@@ -126,7 +126,7 @@ def poincare_sections(archive=None, *, periods=None, tracers=None, elev=-20, azi
     kw = dict(WNS_DEFAULT)
     kw.update({k: v for k, v in (("periods", periods), ("tracers", tracers)) if v is not None})
     ds, computed = load(archive, wns_study(**kw), "poincare_sections")
-    need(ds, ("poincare_position",), "poincare_sections", "poincare")
+    need(ds, ("poincare_position",), "poincare_sections", "poincare", grid=("eps_x", "rbar"))
     rbars = np.atleast_1d(ds.rbar.values)[:3]
     exs = np.atleast_1d(ds.eps_x.values)[:3]
     fig = new_figure(FIGSIZE_WNS)
@@ -173,7 +173,7 @@ def saddle_node(archive=None, *, periods=None, tracers=None, markersize=0.5):
     kw = dict(DSNBF_DEFAULT)
     kw.update({k: v for k, v in (("periods", periods), ("tracers", tracers)) if v is not None})
     ds, computed = load(archive, dsnbf_study(**kw), "saddle_node")
-    need(ds, ("poincare_position",), "saddle_node", "poincare")
+    need(ds, ("poincare_position",), "saddle_node", "poincare", grid=("rbar",))
     rbars = sorted(np.atleast_1d(ds.rbar.values), reverse=True)[:4]
     fig = new_figure(FIGSIZE_DSNBF)
     pt0 = _squeeze_point(ds, rbar=rbars[0])
