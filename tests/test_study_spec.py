@@ -114,6 +114,8 @@ BAD = [
     (_grid(eps_x="true"), "grid.eps_x", "got True"),
     (_grid(rbar="{start = 0.5, stop = 0.9}"), "grid.rbar", "missing 'num'"),
     (_grid().replace(OUT, "[outputs]\n"), "outputs", "no outputs requested"),
+    (_grid() + "poincare = {tracers = 5, periods = 10}\n", "outputs.poincare",
+     "dimension 'tracer' has size 5 here but 3 in outputs.escape_rate"),
 ]
 
 

@@ -331,6 +331,17 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
             raise StudyError(label, "method.kind", f"output {oname} supports only "
                              f"{', '.join(repr(m) for m in out.methods)}, got {kind!r}")
 
+    # outputs share one archive: an extra dimension (e.g. ``tracer``) must have one size
+    sizes = {}
+    for oname, knobs in outputs.items():
+        for dim, size in get_output(oname).extra_dims(knobs).items():
+            if dim in sizes and sizes[dim][1] != size:
+                other, osize = sizes[dim]
+                raise StudyError(label, f"outputs.{oname}",
+                                 f"dimension {dim!r} has size {size} here but {osize} in "
+                                 f"outputs.{other}; outputs in one study must agree on it")
+            sizes.setdefault(dim, (oname, size))
+
     return StudySpec(label=label, text=text, name=name.strip(), description=desc, params=params,
                      points=points, axes=axes_out, outputs=outputs, method=msettings,
                      max_points=mp, chunk_size=cs,
