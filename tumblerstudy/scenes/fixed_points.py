@@ -771,7 +771,7 @@ FIXED_POINTS = register_output(Output(
     extra_coords=_coords,
     cost=_cost,
     cost_unit="seed-pairs",
-    seconds_per_unit=1e-5,
+    seconds_per_unit=1.5e-5,  # measured: ~0.25 s per point with the defaults (2400-case sweep)
     compute=_compute,
     version="3",
 ))

@@ -26,7 +26,8 @@ What is compared (each only where the archive holds the variables)
     Positions: ``fixed_points_position_error`` (Hausdorff distance) where counts agree,
     against ``position_tol``.  Stability types: ``fixed_points_types_agree`` compares the
     numeric hyperbolic/elliptic/parabolic counts with the paper's types (``xz > 0``
-    hyperbolic, ``xz < 0`` elliptic, tangent shell parabolic) where the counts agree.
+    hyperbolic, ``xz < 0`` elliptic, tangent shell parabolic) where the counts agree;
+    points whose FD Jacobian fails the volume check are reported as unresolved.
 ``escape_rate`` (output ``escape_rate``)
     the paper's §3 result: in the symmetric case every tracer keeps its bulk radius, so
     ``escape_rate <= escape_tol``; the non-symmetric case has no analytic prediction
