@@ -257,7 +257,10 @@ def _verify_kernel(pts, eps_z, eps_x, theta_z, theta_x, out):
 #: set is not a set of isolated points (e.g. theta = (1 + eps) pi on the wall rbar = 1,
 #: where every point has the period (1 + eps) pi).
 MAX_ISOLATED = 16
-MAX_ISOLATED_OTHER = 64
+#: For the Phi search, a continuum shows as distinct roots from most seeds; many
+#: resonant isolated points (large theta, small eps) can exceed 64, so the limit is
+#: half the seeds.
+MAX_ISOLATED_OTHER_FRACTION = 0.5
 
 
 class ContinuumError(ValueError):
@@ -503,7 +506,7 @@ def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=No
                       float(theta_x), rho2, float(o["map_tol"]), out)
     good = out[out[:, 2] <= o["map_tol"]]
     xz = _dedupe(good[:, :2], o["dedupe_tol"], good[:, 2])
-    if len(xz) > MAX_ISOLATED_OTHER:
+    if len(xz) > max(MAX_ISOLATED, MAX_ISOLATED_OTHER_FRACTION * len(seeds)):
         raise ContinuumError(f"{len(xz)} distinct roots of Phi(X) = X: a continuum")
     pts = _to_points(xz, rbar)
     ver = np.empty((len(pts), 6))
@@ -773,5 +776,5 @@ FIXED_POINTS = register_output(Output(
     cost_unit="seed-pairs",
     seconds_per_unit=1.5e-5,  # measured: ~0.25 s per point with the defaults (2400-case sweep)
     compute=_compute,
-    version="3",
+    version="4",
 ))
