@@ -353,7 +353,7 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
 
 
 def pareto_plot(ds, path):
-    """Log-log error against time per tracer-period, one marker per setting."""
+    """Log-log error against (thread CPU) time per tracer-period, one marker per setting."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -363,11 +363,14 @@ def pareto_plot(ds, path):
     marks = dict(zip(ds.method.values, "o*s^D"))
     panels = [("err1_median", "nonsymmetric", "median position error after 1 period"),
               ("drift_median", None, "median bulk-radius drift per period (symmetric)")]
+    # thread CPU time: the wall time of a shared machine varies with the other load
+    tvar = "cpu_time_per_tracer_period" if "cpu_time_per_tracer_period" in ds else \
+        "time_per_tracer_period"
     for ax, (var, prot, title) in zip(axes, panels):
         da = ds[var].sel(protocol=prot) if prot else ds[var]
         xs, ys = [], []
         for mth in ds.method.values:
-            t = ds.time_per_tracer_period.sel({"method": mth}).values
+            t = ds[tvar].sel({"method": mth}).values
             e = da.sel({"method": mth}).values
             lab = ds.setting_label.sel({"method": mth}).values
             ok = np.isfinite(t) & np.isfinite(e)
@@ -389,7 +392,8 @@ def pareto_plot(ds, path):
         if front:
             fx, fy = zip(*front)
             ax.step(fx, fy, where="post", color="k", lw=0.8, alpha=0.5, label="Pareto front")
-        ax.set_xlabel("wall time per tracer-period [s] (one thread)")
+        ax.set_xlabel(("CPU" if tvar.startswith("cpu") else "wall") +
+                      " time per tracer-period [s] (one thread)")
         ax.set_ylabel(title)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
