@@ -20,11 +20,11 @@ measures, side by side, in one run:
     slope of ``R_n - R_0`` over ``n = 0..drift_periods`` (1000 periods) -- the
     method's spurious radial drift per period.
 ``escape_rate`` / ``escape_rate_error``
-    the ``escape_rate`` output's statistic (median over tracers of the slope of the
-    bulk radius per period, its seeds from :func:`tumblerstudy.scenes.escape.seed_points`)
-    recomputed with each method at the ``escape_case`` grid points, and its absolute
-    deviation from the exact value.  (The ``escape_rate`` output itself runs only the
-    exact map; this is what it would report with each method.)
+    the ``escape_rate`` output (its own kernel,
+    :func:`tumblerstudy.scenes.escape.tracer_statistics`, which honours the method)
+    run with each method at the ``escape_case`` grid points, and its absolute
+    deviation from the exact value; ``escape_rate_noise`` is the statistical error of
+    the exact value (errors below it are not resolved).
 ``fp_residual_max`` / ``fp_shift_max``
     at the period-one points of the ``fixed_points`` output (constructed type, exact
     map) at the ``fp_case`` grid points: ``|Phi_m(X*) - X*|`` and the shift of the
@@ -124,6 +124,15 @@ def escape_seeds(case, n):
     return s
 
 
+def _escape_output_rate(case, sz, method):
+    """``escape_rate`` as the output computes it (its kernel, with ``method``)."""
+    from .scenes.escape import tracer_statistics
+
+    sl = tracer_statistics(np.array([case], dtype=float), sz["escape_tracers"],
+                           sz["escape_periods"], method=method)[0][0]
+    return float(np.median(np.abs(sl)))
+
+
 def time_per_tracer_period(m, pts, prot, repeats, target):
     """Medians over ``repeats`` of the wall and of the thread CPU time per tracer-period
     (serial kernels; the CPU time is robust to other processes sharing the cores)."""
@@ -183,19 +192,17 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
         amp[k] = float(np.median(np.linalg.norm(exact.iterate(q, *p, 100) - ref100[k], axis=1)[ok]
                                  / dq[ok]))
     seeds = [escape_seeds(c, sz["escape_tracers"]) for c in escape_cases]
-    from .scenes.escape import median_stderr
+    from .scenes.escape import median_stderr, tracer_statistics
 
-    esc_sl = [np.abs(_slopes(_bulk_radius_orbit(exact, s, c[:4], sz["escape_periods"])))
-              for s, c in zip(seeds, escape_cases)]
-    esc_ref = [np.median(a) for a in esc_sl]
+    # reference: the escape_rate output's own kernel with the exact map
+    esc_sl = [np.abs(tracer_statistics(np.array([c]), sz["escape_tracers"], sz["escape_periods"])[0][0])
+              for c in escape_cases]
+    esc_ref = [float(np.median(a)) for a in esc_sl]
     esc_noise = [float(median_stderr(a[None])[0]) for a in esc_sl]
-    # consistency with the escape_rate output's own kernel (exact map)
-    from .scenes.escape import tracer_statistics
-
-    esc_out = [np.median(np.abs(tracer_statistics(np.array([c]), sz["escape_tracers"],
-                                                  sz["escape_periods"])[0]))
-               for c in escape_cases]
-    esc_consistency = float(np.max(np.abs(np.array(esc_out) - np.array(esc_ref))))
+    # cross-check: the same statistic from exact orbits and api.bulk_radius
+    esc_orb = [np.median(np.abs(_slopes(_bulk_radius_orbit(exact, s, c[:4], sz["escape_periods"]))))
+               for s, c in zip(seeds, escape_cases)]
+    esc_consistency = float(np.max(np.abs(np.array(esc_orb) - np.array(esc_ref))))
     from .scenes.fixed_points import constructed_fixed_points
 
     fps = []
@@ -247,10 +254,10 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
         sl = np.abs(_slopes(R))
         v["drift_median"][i, j] = np.median(sl)
         v["drift_max"][i, j] = sl.max()
-        for k, (s, c) in enumerate(zip(seeds, escape_cases)):
+        for k, c in enumerate(escape_cases):
             if m.name == "rk4" and settings["dt"] > RK4_DT_PER_EPS * min(c[:2]):
                 continue
-            rate = np.median(np.abs(_slopes(_bulk_radius_orbit(m, s, c[:4], sz["escape_periods"]))))
+            rate = _escape_output_rate(c, sz, {"kind": name, **settings})
             v["escape_rate"][i, j, k] = rate
             v["escape_rate_error"][i, j, k] = abs(rate - esc_ref[k])
         for k, ((X, J), c) in enumerate(zip(fps, fp_cases)):
@@ -294,7 +301,8 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
             "units": "1", "description": "max over tracers of the slope magnitude"}),
         "escape_rate": (dims + ("escape_case",), v["escape_rate"], {
             "long_name": "escape rate computed with the method", "units": "1",
-            "description": "median over tracers of |d R / d n| (the escape_rate output's statistic)"}),
+            "description": "the escape_rate output (median over tracers of |d R / d n|) run "
+                           "with the method"}),
         "escape_rate_error": (dims + ("escape_case",), v["escape_rate_error"], {
             "long_name": "error of the escape rate", "units": "1",
             "description": "|escape_rate(method) - escape_rate(exact)|"}),

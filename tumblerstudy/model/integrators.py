@@ -7,7 +7,8 @@ periods applies the inverse map).  Methods:
 ``exact``
     The piecewise-analytic map of :mod:`.exact` (float64, the reference).
 ``exact32``
-    The same closed forms with float32 state *and* arithmetic (every constant and
+    The same closed forms (those of :func:`.exact.advance_libm`, with the C library's
+    float32 ``atan2f``/``sinf``/``cosf``) with float32 state *and* arithmetic (every constant and
     intermediate is float32; ``tests/test_integrators.py`` checks the LLVM IR for
     ``double``).  Half the memory; error ~1e-7 per period (~1e-4 on the wall, where
     the map itself is ill-conditioned).  Results are float32 arrays, rounded into the
