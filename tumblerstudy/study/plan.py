@@ -152,7 +152,7 @@ class Plan:
 
 
 def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = False) -> Plan:
-    """Plan ``spec``; ``pilot=True`` times one point of each kernel output in this process."""
+    """Plan ``spec``; ``pilot=True`` times a few points of each kernel output in this process."""
     workers = workers or default_workers()
     outputs = []
     for name, knobs in spec.outputs.items():
@@ -177,14 +177,27 @@ def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = Fals
     return plan
 
 
-def _pilot(op: OutputPlan) -> float:
-    """Seconds per point from timing the first point (after one warm-up call that loads the JIT cache)."""
-    cols = op.columns(np.array([0]))
+def _pilot(op: OutputPlan, max_points: int = 5, budget: float = 2.0) -> float:
+    """Mean seconds per point over up to ``max_points`` points spread across the grid.
+
+    The cost of a point can vary by orders of magnitude across a grid (a fixed-point
+    search on an empty shell is trivial), so one point is not enough.  One warm-up call
+    loads the JIT cache first; timing stops once ``budget`` seconds have been spent.
+    """
+    n = len(op.points)
+    idx = np.unique(np.linspace(0, n - 1, min(max_points, n)).round().astype(np.int64))
     try:
-        op.output.run_chunk(cols, op.knobs, op.method)
-        t0 = time.perf_counter()
-        op.output.run_chunk(cols, op.knobs, op.method)
-        return time.perf_counter() - t0
+        op.output.run_chunk(op.columns(idx[:1]), op.knobs, op.method)
+        times = []
+        spent = 0.0
+        for i in idx:
+            t0 = time.perf_counter()
+            op.output.run_chunk(op.columns(np.array([i])), op.knobs, op.method)
+            times.append(time.perf_counter() - t0)
+            spent += times[-1]
+            if spent > budget:
+                break
+        return float(np.mean(times))
     except Exception:
         return op.seconds_per_point
 
