@@ -766,7 +766,8 @@ class Method:
     def period_map(self):
         """Scalar njit ``(x, y, z, eps_z, eps_x, theta_z, theta_x) -> (x, y, z)``.
 
-        Exact methods return the module-level cached function; ODE methods a small
+        Exact methods return the module-level cached function (``exact32``'s takes and
+        returns float32 scalars: pass ``np.float32`` arguments); ODE methods a small
         closure over :func:`ode_period_map` (compiled on first use, not cached on
         disk; failures are not reported through it -- use :func:`generic_period_map`
         where status matters).
