@@ -141,7 +141,7 @@ def _core_ir(dispatcher):
 def test_exact32_has_no_float64_promotion():
     """Compile fresh (uncached) copies of the float32 chain and read their LLVM IR."""
     ns = dict(numba=numba, np=np, math=math, _JIT=dict(nogil=True, error_model="numpy"))
-    for k in ("F0", "F1", "F2", "FH", "FPI"):
+    for k in ("F0", "F1", "F2", "FH", "FPI", "WALL_SNAP32"):
         ns[k] = getattr(I, k)
     src = "\n".join(inspect.getsource(getattr(I, n)) for n in
                     ("streamline_state32", "position32", "advance32", "period_map32"))
@@ -170,6 +170,17 @@ def test_exact32_agrees_with_exact_to_float32_precision(prot):
     assert np.median(err) < 4.0
     assert np.percentile(err, 95) < 30.0
     assert err.max() < 300.0
+
+
+def test_exact32_wall_and_free_surface_points():
+    """Rounding a wall point to float32 leaves 1 - |X|^2 ~ 1e-7; without the float32 wall
+    snap it would move on a streamline ~eps*sqrt(1e-7) off the wall (errors ~3e-4)."""
+    cats = seam_points(0.15, np.random.default_rng(14), n_random=1, n_seam=100)
+    for cat in ("wall", "free_surface"):
+        pts = cats[cat]
+        out = I.get_method("exact32").iterate(pts, 0.15, 0.15, PI, PI, 1).astype(np.float64)
+        err = np.linalg.norm(out - ts.iterate(pts, (0.15, 0.15, PI, PI), 1), axis=1)
+        assert np.median(err) < 1e-6 and err.max() < 2e-5, (cat, np.median(err), err.max())
 
 
 def test_exact32_outputs_stay_in_domain_and_feed_back():
@@ -314,8 +325,8 @@ def test_extreme_angles(name, kw, theta):
     assert_in_domain(out)
     ref = ts.iterate(pts, (eps, eps, theta, theta), 1)
     err = np.abs(out - ref).max(axis=1)
-    if theta == 0.0 and name != "exact32":
-        np.testing.assert_array_equal(out, pts)
+    if theta == 0.0:
+        np.testing.assert_array_equal(out, pts.astype(m.dtype).astype(np.float64))
     tol = {"exact32": 1e-5, "rk4": 1e-6 if kw.get("interface") != "step" else 3e-2,
            "dopri5": 1e-5}[name]
     if theta > 10:  # 50 pi: ~50 circuits, error accumulates along the streamline

@@ -10,8 +10,9 @@ periods applies the inverse map).  Methods:
     The same closed forms (those of :func:`.exact.advance_libm`, with the C library's
     float32 ``atan2f``/``sinf``/``cosf``) with float32 state *and* arithmetic (every constant and
     intermediate is float32; ``tests/test_integrators.py`` checks the LLVM IR for
-    ``double``).  Half the memory; error ~1e-7 per period (~1e-4 on the wall, where
-    the map itself is ill-conditioned).  Results are float32 arrays, rounded into the
+    ``double``).  Half the memory; error ~1e-7 per period (to ~1e-6 on the wall and
+    the free surface, thanks to :data:`WALL_SNAP32`; up to ~3e-4 near the poles and the
+    wall/free-surface corners, where the map itself is ill-conditioned).  Results are float32 arrays, rounded into the
     half-ball (see :func:`_into_domain32`).
 ``rk4``
     Classical fourth-order Runge--Kutta on the velocity field (Eq. vel_z and its
@@ -110,6 +111,10 @@ F1 = np.float32(1.0)
 F2 = np.float32(2.0)
 FH = np.float32(0.5)
 FPI = np.float32(math.pi)
+#: float32 twin of :data:`.exact.WALL_SNAP` (1e-15 ~ 4.5 float64 ulps): ``1 - |X|^2``
+#: below 4 float32 ulps counts as 0 (the wall); rounding |X|^2 of a wall point to float32
+#: leaves ~1e-7, which would put it on a streamline ~eps*sqrt(1e-7) off the wall.
+WALL_SNAP32 = np.float32(4.0 * 2.0 ** -23)
 
 
 @numba.njit(**_JIT)
@@ -133,6 +138,8 @@ def streamline_state32(a, y, b, eps):
         in_layer = False
         w = F0
         W = F1 - (a * a + y * y + b * b)
+        if W < WALL_SNAP32:
+            W = F0
         D = W / (F1 - e2)
         A2 = a * a + (-y - dlt) * (-y + dlt) / (F1 - e2)
     if D < F0:
@@ -181,7 +188,9 @@ def position32(A, D, eps, s):
 
 @numba.njit(**_JIT)
 def advance32(a, y, b, eps, theta):
-    """float32 twin of :func:`.exact.advance`."""
+    """float32 twin of :func:`.exact.advance` (``theta == 0`` returns the point unchanged)."""
+    if theta == F0:
+        return a, y
     A, D, L2, s, T, in_layer = streamline_state32(a, y, b, eps)
     if L2 <= F0:
         return F0, F0
