@@ -66,6 +66,11 @@ method's dtype out; raises :class:`NonConvergenceError` if any point was flagged
 cached njit function for every method; returns ``(x, y, z, status)``) passing
 ``m.params`` (a plain tuple) as a kernel argument, or use ``m.period_map`` (a
 scalar njit function with exactly :func:`.exact.period_map`'s signature).
+
+Caching: numba's on-disk cache keys a function on its own source file only, and
+:func:`generic_period_map` links :func:`.exact.period_map` into its cached code; after
+an edit of ``exact.py`` (or ``fastmath.py``) touch this file too, or its cached
+``exact`` branch keeps running the previous build.
 """
 
 from __future__ import annotations
