@@ -163,11 +163,14 @@ def test_property_domain_and_inverse(pt, ez, ex, tz, tx):
     # At the poles |z| -> 1 (|x| -> 1 for the x rotation) L = sqrt(1 - z^2) turns a 1-ulp
     # error in z into ~1e-8 in x, y; near the wall and free surface (streamline label
     # D = L^2 - A^2 -> 0) the period T has dT/dD ~ 1/sqrt(D), so an ulp of |X|^2 moves the
-    # phase by ~ulp/sqrt(D), once per circuit of the streamline, so the bound there is
-    # sqrt(ulp)-sized and grows with the number of circuits (~ theta); elsewhere 1e-9.
+    # phase by ~ulp/sqrt(D), once per circuit of the streamline; near the stagnation line
+    # (0, -eps L, z) the label A ~ sqrt(distance) (the bulk circle is tangent to the
+    # interface there).  So the bound at these seams is sqrt(ulp)-sized and grows with the
+    # number of circuits (~ theta); elsewhere 1e-9.
     mid = ts.rotate(pt, ez, tz, "z")
     edge = min(1 - pt[0] ** 2, 1 - pt[2] ** 2, 1 - out[0] ** 2, 1 - out[2] ** 2,
-               1 - ts.bulk_radius(pt, ez, "z") ** 2, 1 - ts.bulk_radius(mid, ex, "x") ** 2)
+               1 - ts.bulk_radius(pt, ez, "z") ** 2, 1 - ts.bulk_radius(mid, ex, "x") ** 2,
+               ts.layer_entry_point(pt, ez, "z")[0] ** 2, ts.layer_entry_point(mid, ex, "x")[2] ** 2)
     bound = 3e-8 * (1 + tz + tx) if edge < 1e-6 else 1e-9
     assert np.abs(back - pt).max() <= bound
 

@@ -89,7 +89,7 @@ def streamline_state(a, y, b, eps):
     as :func:`advance` (inline ``atan2`` of :mod:`.fastmath`); the C-library twin is
     :func:`streamline_state_libm`.
     """
-    L2 = 1.0 - b * b
+    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
     if L2 <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, eps * PI, False
     da = L2 - a * a
@@ -168,7 +168,7 @@ def _advance_bf(a, y, b, eps, theta):
     """
     epi = eps * PI
     e2 = eps * eps
-    L2 = 1.0 - b * b
+    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
     a2 = a * a
     da = L2 - a2
     da = select(da < 0.0, 0.0, da)
@@ -402,7 +402,7 @@ def streamline_state_libm(a, y, b, eps):
     its period (Eq. period).  The point is in the layer iff ``y > -delta(a)``
     (Eq. vel_z); interface points count as bulk, as in the paper.
     """
-    L2 = 1.0 - b * b
+    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
     if L2 <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, eps * PI, False
     da = L2 - a * a

@@ -125,7 +125,7 @@ WALL_SNAP32 = np.float32(4.0 * 2.0 ** -23)
 @numba.njit(**_JIT)
 def streamline_state32(a, y, b, eps):
     """float32 twin of :func:`.exact.streamline_state` (all arguments float32)."""
-    L2 = F1 - b * b
+    L2 = (F1 - b) * (F1 + b)
     if L2 <= F0:
         return F0, F0, F0, F0, eps * FPI, False
     da = L2 - a * a
@@ -459,7 +459,7 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
     returns to ``dt`` after the next accepted step).  Accepted points are projected
     onto the domain (module docstring, 'Domain').
     """
-    L2 = 1.0 - b * b
+    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
     if L2 <= 0.0:
         return 0.0, 0.0, OK, 0
     a, y = _project(a, y, L2)
