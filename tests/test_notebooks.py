@@ -2,6 +2,7 @@
 
 import glob
 import os
+import re
 import time
 
 import pytest
@@ -25,8 +26,8 @@ def test_stored_without_outputs_or_machine_paths(path):
     for cell in nb.cells:
         if cell.cell_type == "code":
             assert cell.outputs == [] and cell.execution_count is None
-            for bad in ("/work/", "/tmp/", "/home/", "C:\\\\"):
-                assert bad not in cell.source
+            # no absolute paths: string literals starting with "/" or a drive letter
+            assert not re.search(r"""["'](/|[A-Za-z]:\\\\)""", cell.source), cell.source
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
