@@ -29,6 +29,11 @@ Endpoint snapping: a target period within ``8 ulp`` (relative) of ``eps*pi`` or
 ``theta = eps*pi`` and ``theta = (1 + eps)*pi`` written in floating point are not lost to
 rounding of the two expressions.
 
+Methods: every ``[method] kind`` is accepted and none enters: the bowls are defined by
+the streamline periods of the exact flow (no trajectory is integrated), so a study may
+combine ``bowl_depth`` with outputs that honour an integrator, and gets the same values
+as with ``kind = "exact"``.
+
 Variables depend only on ``(eps_z, theta_z)`` (``*_z``) or ``(eps_x, theta_x)``
 (``*_x``).
 """
@@ -197,15 +202,26 @@ def _vars():
     return tuple(vs)
 
 
+def _all_methods():
+    """Every ``[method] kind``: the output is a property of the exact flow and the method
+    does not enter (accepted so that a study can mix it with method-dependent outputs)."""
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
+
+
 BOWL_DEPTH = register_output(Output(
     name="bowl_depth",
     description="Depth of the period-one bowls of each rotation on the column x = z = 0 "
-                "(paper section 4.4, Fig. bowl_depths), numeric and analytic.",
+                "(paper section 4.4, Fig. bowl_depths), numeric and analytic (exact streamline "
+                "periods whatever the study's [method]: the method does not enter).",
     depends_on=("eps_z", "eps_x", "theta_z", "theta_x"),
     knobs=(Knob("kmax", 6, int, min=2, max=64,
                 doc="largest resonance order k (depths where the period is theta/k, k = 2..kmax)"),),
     kernel="exact_period",
-    methods=("exact",),
+    methods=_all_methods(),
     variables=_vars(),
     extra_dims=lambda knobs: {"resonance": knobs["kmax"] - 1},
     extra_coords=_resonance_coords,

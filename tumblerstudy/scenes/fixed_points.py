@@ -67,6 +67,36 @@ eigenvalue check is loose (~1e-5..1e-4) although the trace is not.  With the def
 ``parabolic_tol = 1e-6`` points within about ``1e-6`` (case 1, ``s - 2 ~ rbar^2 - c``) or
 ``3e-11`` (case 2, ``s - 2 ~ sqrt(rbar^2 - c)``) of the tangent shell count as parabolic.
 
+Methods (``[method] kind``)
+---------------------------
+``exact`` is the path above.  With ``exact32``, ``rk4`` or ``dopri5`` (the study's
+settings):
+
+* the points are *located* as with ``exact`` (both searches above, exact map and exact
+  periods: the period equations are properties of the exact flow, and the multi-start
+  ``other`` search would cost ~10^5 map evaluations per grid point with an ODE method);
+* each located point (constructed-type incl. resonant, and ``other``) is then *refined*
+  to the least-squares fixed point of the method's Phi on the shell: at most
+  ``METHOD_NEWTON_STEPS`` damped Gauss-Newton steps on ``Phi_m(X(x, z)) - X(x, z)`` with a
+  central-difference Jacobian of the method map (:func:`refine_with_method`, via the
+  method's ``iterate``).  The method map keeps neither the fixed-point curve nor the shell
+  exactly, so the residual does not vanish: ``fixed_point_residual`` is the method's
+  ``|Phi_m X - X|`` there and ``fixed_point_method_shift`` how far the method moved the
+  point (measured at eps = 0.15, theta = pi, rbar = 0.6: dopri5 rtol = 1e-10 with the
+  default atol = 1e-10 ~1e-9, residual ~2e-10; rk4 dt = 1e-3 ~2e-11, dt = 1e-2 ~2e-7;
+  exact32 ~1e-9..5e-7, residual ~8e-8; at rbar = 0.55, nearer the tangent shell, the
+  shifts grow: exact32 2.5e-6, rk4 dt = 1e-2 6e-7);
+  ``fixed_point_period_residual`` is the exact periods' mismatch at the moved point;
+* they are classified with the method map's Jacobian (:func:`classify` with
+  ``method``; exact32 with ``h >= EXACT32_H`` and the volume check loosened to
+  ``EXACT32_DET_TOL``, as its rounding makes smaller steps noise; exact32 points whose
+  interface margin forces a smaller step come out unresolved);
+* the counts are those of the located points (a refinement never drops a point);
+  slot ``i`` holds the method's twin of the exact point of slot ``i``.
+
+A point whose method fails (rk4 ``dt`` too large for eps: ``StiffnessError``; dopri5
+non-convergence: ``NonConvergenceError``) fails the grid point with the method's message.
+
 Analytic comparison: ``n_fixed_points_analytic`` and the analytic positions come from
 :mod:`tumblerstudy.analytic` (Eqs. xyz_soln_case1/2, case1_rb2_ineq,
 case2_inequality_final).  The paper proves them **only in the symmetric case**
@@ -367,15 +397,128 @@ def _interface_margin(pts, eps_z, eps_x, theta_z):
     return m
 
 
-def _richardson(pts, prot, h):
+def _richardson(pts, prot, h, meth=None):
+    if meth is not None:
+        return (4.0 * _method_jacobian(meth, pts, prot, 0.5 * h)
+                - _method_jacobian(meth, pts, prot, h)) / 3.0
     from ..model import jacobian
 
     n = len(pts)
     return (4.0 * jacobian(pts, prot, h=0.5 * h) - jacobian(pts, prot, h=h)).reshape(n, 3, 3) / 3.0
 
 
+# --------------------------------------------------------------------------- other methods
+
+#: exact32: the float32 map is piecewise constant on the scale of its rounding (~6e-8), so
+#: its central differences need a step far above it: ``h >= EXACT32_H`` (Richardson at
+#: ``h, h/2``: noise ~1e-7/h ~ 1e-4 in the entries), and the volume check is loosened to
+#: ``EXACT32_DET_TOL``.  The float64 methods (rk4, dopri5) use ``jacobian_h`` and the
+#: exact path's ``det_tol`` (measured at eps = 0.15, theta = pi, rbar = 0.6: their
+#: ``det - 1`` is ~2e-9 with h = 1e-6).
+EXACT32_H = 4e-3
+EXACT32_DET_TOL = 1e-3
+#: Gauss-Newton steps of the refinement on the method's map, and its FD step (float64).
+METHOD_NEWTON_STEPS = 8
+METHOD_NEWTON_H = 1e-6
+
+
+def get_method_of(method):
+    """The integrator of a ``[method]`` dict, or ``None`` for the exact map."""
+    kind = (method or {}).get("kind", "exact")
+    if kind == "exact":
+        return None
+    from ..model.integrators import get_method
+
+    return get_method(kind, **{k: v for k, v in method.items() if k != "kind"})
+
+
+def _method_fd(meth, h, det_tol):
+    if meth.name == "exact32":
+        return max(h, EXACT32_H), max(det_tol, EXACT32_DET_TOL)
+    return h, det_tol
+
+
+def _method_map(meth, pts, eps_z, eps_x, theta_z, theta_x):
+    """One period of the method (float64 result); raises the method's errors
+    (``StiffnessError`` for an unfit rk4 ``dt``, ``NonConvergenceError`` for dopri5)."""
+    pts = np.ascontiguousarray(np.asarray(pts, float).reshape(-1, 3))
+    return np.asarray(meth.iterate(pts, eps_z, eps_x, theta_z, theta_x, 1), dtype=float)
+
+
+def _method_jacobian(meth, pts, prot, h):
+    """Central-difference Jacobian of the method's Phi at each row of ``pts``, ``(n, 3, 3)``."""
+    n = pts.shape[0]
+    stencil = np.repeat(pts[:, None, :], 6, axis=1)
+    for j in range(3):
+        stencil[:, 2 * j, j] += h
+        stencil[:, 2 * j + 1, j] -= h
+    out = _method_map(meth, stencil.reshape(-1, 3), prot.eps_z, prot.eps_x, prot.theta_z,
+                      prot.theta_x).reshape(n, 6, 3)
+    J = np.empty((n, 3, 3))
+    for j in range(3):
+        J[:, :, j] = (out[:, 2 * j] - out[:, 2 * j + 1]) / (2.0 * h)
+    return J
+
+
+def refine_with_method(meth, points, eps_z, eps_x, theta_z, theta_x, rbar,
+                       steps=METHOD_NEWTON_STEPS):
+    """Move each point (on the shell ``rbar``) to the least-squares fixed point of the method's Phi.
+
+    Damped Gauss-Newton (as in the exact ``other`` search) on the 3-vector
+    ``Phi_m(X(x, z)) - X(x, z)`` over the shell parametrisation ``(x, z)``, with a
+    central-difference Jacobian of the method map (``METHOD_NEWTON_H``; ``EXACT32_H`` for
+    ``exact32``), at most ``steps`` steps, stopping when no halving of the step decreases
+    the residual.  The method map does not keep the shell exactly, so the residual need
+    not reach 0: it is what the method's error leaves.  Returns ``(pts, residual)``:
+    the refined points ``(n, 3)`` and ``max |Phi_m X - X|`` there.
+    """
+    pts = np.asarray(points, float).reshape(-1, 3)
+    n = len(pts)
+    if n == 0:
+        return pts.copy(), np.empty(0)
+    h = EXACT32_H if meth.name == "exact32" else METHOD_NEWTON_H
+    rho2 = bulk_disk_radius2(rbar, eps_z, eps_x)
+    args = (eps_z, eps_x, theta_z, theta_x)
+
+    def on_shell(xz):
+        return _to_points(xz, rbar)
+
+    xz = pts[:, [0, 2]].copy()
+    r = _method_map(meth, on_shell(xz), *args) - on_shell(xz)
+    nrm = np.linalg.norm(r, axis=1)
+    active = np.ones(n, bool)
+    for _ in range(steps):
+        idx = np.flatnonzero(active & (nrm > 0.0))
+        if idx.size == 0:
+            break
+        st = np.repeat(xz[idx][:, None, :], 4, axis=1)
+        st[:, 0, 0] += h
+        st[:, 1, 0] -= h
+        st[:, 2, 1] += h
+        st[:, 3, 1] -= h
+        sp = on_shell(st.reshape(-1, 2))
+        rs = (_method_map(meth, sp, *args) - sp).reshape(idx.size, 4, 3)
+        for q, i in enumerate(idx):
+            J = np.stack([(rs[q, 0] - rs[q, 1]) / (2 * h), (rs[q, 2] - rs[q, 3]) / (2 * h)], axis=1)
+            d, *_ = np.linalg.lstsq(J, -r[i], rcond=None)
+            lam, ok = 1.0, False
+            for _ in range(12):
+                xn = xz[i] + lam * d
+                if xn @ xn < rho2:
+                    pn = on_shell(xn[None])
+                    rn = _method_map(meth, pn, *args)[0] - pn[0]
+                    nn = float(np.linalg.norm(rn))
+                    if nn < nrm[i]:
+                        xz[i], r[i], nrm[i], ok = xn, rn, nn, True
+                        break
+                lam *= 0.5
+            if not ok or lam * np.abs(d).max() < 1e-15:
+                active[i] = False
+    return on_shell(xz), np.abs(r).max(axis=1)
+
+
 def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6, det_tol=1e-6,
-             h_min=1e-9):
+             h_min=1e-9, method=None):
     """FD-Jacobian (Appendix C) classification of fixed points.
 
     Central differences at ``h`` and ``h/2`` combined by one Richardson step.  The step is
@@ -388,6 +531,11 @@ def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6,
     4 unresolved), ``s`` (``tr(D Phi) - 1 = lambda_2 + lambda_3``), ``det_error``
     (``det - 1``), ``unit_error`` (distance of the eigenvalue closest to 1 from 1),
     ``h`` (the step used).
+
+    ``method``: ``None`` (the exact map) or an integrator
+    (:func:`tumblerstudy.model.integrators.get_method`) whose map's Jacobian is used
+    (central differences of ``method.iterate``; see :func:`_method_fd` for its step and
+    volume tolerance).
     """
     from ..protocol import Protocol
 
@@ -403,13 +551,15 @@ def classify(points, eps_z, eps_x, theta_z, theta_x, h=1e-6, parabolic_tol=1e-6,
         prot = Protocol(eps_z, eps_x, theta_z, theta_x)
     # Richardson removes the O(h^2) truncation error, which reaches ~1e-6 in the trace
     # near the stagnation streamline with h = 1e-6 alone.
-    J = _richardson(pts, prot, h)
+    if method is not None:
+        h, det_tol = _method_fd(method, h, det_tol)
+    J = _richardson(pts, prot, h, method)
     margin = _interface_margin(pts, eps_z, eps_x, theta_z)
     jmax = np.abs(J).reshape(n, -1).max(axis=1)
     hs = np.minimum(h, margin / (8.0 * np.maximum(jmax, 1.0)))
     for i in np.flatnonzero(hs < h):
         if hs[i] >= h_min:
-            J[i] = _richardson(pts[i:i + 1], prot, hs[i])[0]
+            J[i] = _richardson(pts[i:i + 1], prot, hs[i], method)[0]
     for i in range(n):
         lam = np.linalg.eigvals(J[i])
         j = int(np.argmin(np.abs(lam - 1.0)))
@@ -567,6 +717,23 @@ def _pad(values, n, fill=np.nan, dtype=float):
     return out
 
 
+def _refine_found(meth, found, ez, ex, tz, tx, rbar):
+    """The constructed-type points (found with the exact period equations) moved to the
+    method's fixed points: positions, ``residual_map`` (the method's ``|Phi_m X - X|``),
+    ``method_shift`` (distance moved) and ``residual_period`` (exact periods there)."""
+    X0 = np.array([[d["x"], d["y"], d["z"]] for d in found])
+    X1, r = refine_with_method(meth, X0, ez, ex, tz, tx, rbar)
+    ver = np.empty((len(X1), 6))
+    _verify_kernel(np.ascontiguousarray(X1), ez, ex, tz, tx, ver)
+    new = []
+    for d, p, q, v, rr in zip(found, X0, X1, ver, r):
+        d = dict(d, x=q[0], y=q[1], z=q[2], residual_map=float(rr),
+                 method_shift=float(np.linalg.norm(q - p)),
+                 residual_period=max(abs(v[4] - tz / d["k"]), abs(v[5] - tx / d["m"])))
+        new.append(d)
+    return new  # the exact points' order: slot i is the method's twin of exact slot i
+
+
 def _compute(params, knobs, method):
     ez, ex = float(params["eps_z"]), float(params["eps_x"])
     tz, tx = float(params["theta_z"]), float(params["theta_x"])
@@ -593,10 +760,14 @@ def _compute(params, knobs, method):
                                              dedupe_tol=knobs["dedupe_tol"])
         except ContinuumError:
             degenerate = True
+    meth = get_method_of(method)
+    if meth is not None and found:
+        found = _refine_found(meth, found, ez, ex, tz, tx, rbar)
     main = [d for d in found if d["k"] == 1 and d["m"] == 1]
     res = [d for d in found if not (d["k"] == 1 and d["m"] == 1)]
     P = np.array([[d["x"], d["y"], d["z"]] for d in main]).reshape(-1, 3)
-    cl = classify(P, ez, ex, tz, tx, h=knobs["jacobian_h"], parabolic_tol=knobs["parabolic_tol"])
+    cl = classify(P, ez, ex, tz, tx, h=knobs["jacobian_h"], parabolic_tol=knobs["parabolic_tol"],
+                  method=meth)
     kinds = cl["kind"]
     cnt = lambda v: nan if degenerate else np.float64(v)  # noqa: E731
     out["n_fixed_points"] = cnt(len(main))
@@ -615,6 +786,7 @@ def _compute(params, knobs, method):
     out["fixed_point_unit_eigenvalue_error"] = _pad(cl["unit_error"], nmax)
     out["fixed_point_residual"] = _pad([d["residual_map"] for d in main], nmax)
     out["fixed_point_period_residual"] = _pad([d["residual_period"] for d in main], nmax)
+    out["fixed_point_method_shift"] = _pad([d.get("method_shift", 0.0) for d in main], nmax)
     out["fixed_points_max_residual"] = np.float64(
         max([d["residual_map"] for d in found], default=nan))
     out["fixed_points_position_error"] = np.float64(_hausdorff(P, pos_an))
@@ -631,8 +803,10 @@ def _compute(params, knobs, method):
             other = None
     if other is not None:
         O = np.array([[d["x"], d["y"], d["z"]] for d in other]).reshape(-1, 3)
+        if meth is not None:
+            O = refine_with_method(meth, O, ez, ex, tz, tx, rbar)[0]
         clo = classify(O, ez, ex, tz, tx, h=knobs["jacobian_h"],
-                       parabolic_tol=knobs["parabolic_tol"])
+                       parabolic_tol=knobs["parabolic_tol"], method=meth)
         out["n_fixed_points_other"] = np.float64(len(other))
         out["n_fixed_points_rediscovered"] = np.float64(len(again))
         out["other_fixed_point_x"] = _pad(O[:, 0], nmax)
@@ -703,11 +877,15 @@ def _variables():
           "volume preservation check (Appendix C)", dims=fp),
         V("fixed_point_unit_eigenvalue_error", "distance of the eigenvalue closest to 1 from 1",
           "1", "unit eigenvalue check (Appendix C: lambda_1 = 1 along the curve)", dims=fp),
-        V("fixed_point_residual", "|Phi X - X| at the numeric point", "1", "max norm", dims=fp),
+        V("fixed_point_residual", "|Phi X - X| at the numeric point", "1",
+          "max norm, with the study's [method] Phi (the exact map for method exact)", dims=fp),
         V("fixed_point_jacobian_h", "finite-difference step used for D Phi", "1",
           "jacobian_h, reduced near a layer interface (see classify)", dims=fp),
         V("fixed_point_period_residual", "max(|T_z - theta_z|, |T_x - theta_x|)", "radian",
           "exact streamline periods at the numeric point", dims=fp),
+        V("fixed_point_method_shift", "distance the study's method moves the point", "1",
+          "|X_method - X_exact|: from the exact-map point (period equations) to the least-squares "
+          "fixed point of the [method]'s Phi on the shell; 0 for method exact", dims=fp),
     ]
     for c in "xyz":
         vs.append(V(f"fixed_point_{c}_analytic", f"{c} of the analytic points", "1",
@@ -735,6 +913,14 @@ def _coords(knobs):
 def _cost(knobs, method):
     k = knobs["kmax"]
     return float(k * k * knobs["n_seeds"] ** 2 + 5 * knobs["n_seeds_other"] ** 2)
+
+
+def _methods():
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
 
 
 FIXED_POINTS = register_output(Output(
@@ -766,7 +952,8 @@ FIXED_POINTS = register_output(Output(
         Knob("search_other", True, bool, doc="search period-one points not fixed by the rotations"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=_methods(),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=_variables(),
     extra_dims=lambda knobs: {"fixed_point": knobs["max_fixed_points"],
                               "other_fixed_point": knobs["max_fixed_points"],
@@ -776,5 +963,5 @@ FIXED_POINTS = register_output(Output(
     cost_unit="seed-pairs",
     seconds_per_unit=1.5e-5,  # measured: ~0.25 s per point with the defaults (2400-case sweep)
     compute=_compute,
-    version="4",
+    version="5",
 ))

@@ -54,6 +54,11 @@ Type
     normally elliptic where ``xz > 0`` and hyperbolic where ``xz < 0``.
 
 Check against the exact map: ``residual`` is ``max |Phi X - X|`` over each polyline.
+
+Methods: every ``[method] kind`` is accepted and none enters: the curves come from the
+analytic surfaces, and the Jacobian type and the residual are checks against the exact
+map (the reference the surfaces describe), so a study may combine ``period_one_curves``
+with outputs that honour an integrator and gets the same values as with ``kind = "exact"``.
 """
 
 from __future__ import annotations
@@ -457,10 +462,21 @@ _TYPE_DOC = "0 none/undetermined, 1 normally hyperbolic, 2 normally elliptic, 3 
 _REGION_DOC = ("0 unused slot, 1 bulk (Sigma_1 ∩ Sigma_2), 2 layer (cap ∩ cap), 3 bulk of z and "
                "layer of x (Sigma_1 ∩ cap_2), 4 layer of z and bulk of x (cap_1 ∩ Sigma_2)")
 
+def _all_methods():
+    """Every ``[method] kind``: the output is a property of the exact flow and the method
+    does not enter (accepted so that a study can mix it with method-dependent outputs)."""
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
+
+
 PERIOD_ONE_CURVES = register_output(Output(
     name="period_one_curves",
     description="Period-one curves Upsilon of §4.1 (Fig. p1_curv_exmpl): intersections of the "
-                "bowls and caps, as ordered polylines with their type, checked against Phi.",
+                "bowls and caps, as ordered polylines with their type, checked against Phi "
+                "(the exact map whatever the study's [method]: the method does not enter).",
     depends_on=("eps_z", "eps_x", "theta_z", "theta_x"),
     knobs=(
         Knob("resolution", 401, int, min=21, max=4001, doc="contour grid points per axis"),
@@ -471,7 +487,7 @@ PERIOD_ONE_CURVES = register_output(Output(
              doc="| |lambda_2 + lambda_3| - 2 | below this: parabolic"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=_all_methods(),
     variables=(
         Variable("p1_curve_position", "vertices of the period-one curves", "1",
                  "ordered (x, y, z) vertices of each polyline; NaN padded",

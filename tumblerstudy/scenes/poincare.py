@@ -23,6 +23,19 @@ Variables (dims ``tracer``, ``period``, ``coord``)
     point (``|X|`` in the bulk, else ``sqrt(1 - (1 - eps_z^2) D)``), the quantity
     plotted in Fig. escape_rates and used by ``escape_rate``.
 
+Methods
+    ``[method] kind = "exact"`` runs :func:`poincare_kernel` (the exact map inlined,
+    unchanged).  Every other kind of the integrator registry (``exact32``, ``rk4``,
+    ``dopri5``) runs its twin :func:`_generic_kernel` built on
+    :func:`tumblerstudy.model.integrators.generic_period_map` with the study's method
+    settings (``dt``, ``interface``, ``rtol``, ``atol``, ``max_steps``); its positions
+    equal :meth:`Method.orbit <tumblerstudy.model.integrators.Method.orbit>`'s (for
+    ``exact32`` the stored positions are rounded into the half-ball the same way).  A grid
+    point whose settings are unfit (rk4's ``dt`` too large for the layer:
+    ``StiffnessError``) or where some tracer's integration fails (dopri5 ``max_steps``
+    exhausted or step-size underflow: ``NonConvergenceError``) is stored as failed with
+    the method's message; the other grid points complete.
+
 Knobs: ``tracers`` (20), ``periods`` (500), ``every`` (1), ``first`` (0), ``seeding``
 (``"transect"``), ``points`` (``[]``).  The ``tracer`` dimension is shared with
 ``escape_rate`` (same seeds, so the two outputs describe the same tracers): a study with
@@ -138,8 +151,99 @@ def _bulk_radius_kernel(eps_z, pos, rad):
                     rad[j, i, k] = math.sqrt(x * x + y * y + z * z)
 
 
-def poincare_points(P, knobs):
-    """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``."""
+_GENERIC = None
+
+
+def _generic_kernel():
+    """Twin of :func:`poincare_kernel` for the integrator registry's methods (compiled on first use).
+
+    Kept apart (as in :mod:`.escape`) so that the exact kernel's cache does not depend on
+    the integrators.  ``status[j, i]`` is the failure code of tracer ``i`` of row ``j``
+    (0 ok); a failing tracer stops there and its later stored periods are NaN.
+    """
+    global _GENERIC
+    if _GENERIC is not None:
+        return _GENERIC
+    from ..model.integrators import OK, generic_period_map
+
+    @numba.njit(**_JIT)
+    def poincare_kernel_method(P, seeds_in, n_tracers, mode, store, mparams, out, status):
+        seeds = np.empty((n_tracers, 3))
+        nk = store.shape[0]
+        last = store[nk - 1] if nk > 0 else 0
+        for j in range(P.shape[0]):
+            ez = P[j, 0]
+            ex = P[j, 1]
+            tz = P[j, 2]
+            tx = P[j, 3]
+            if mode == 2:
+                for i in range(n_tracers):
+                    for c in range(3):
+                        seeds[i, c] = seeds_in[i, c]
+            else:
+                seed_points(P[j, 4], max(ez, ex), n_tracers, mode, seeds)
+            for i in range(n_tracers):
+                x = seeds[i, 0]
+                y = seeds[i, 1]
+                z = seeds[i, 2]
+                st = OK
+                k = 0
+                n = 0
+                while k < nk:
+                    if n == store[k]:
+                        out[j, i, k, 0] = x
+                        out[j, i, k, 1] = y
+                        out[j, i, k, 2] = z
+                        k += 1
+                    if n >= last:
+                        break
+                    x, y, z, st = generic_period_map(x, y, z, ez, ex, tz, tx, mparams)
+                    if st != OK:
+                        break
+                    n += 1
+                while k < nk:
+                    out[j, i, k, 0] = np.nan
+                    out[j, i, k, 1] = np.nan
+                    out[j, i, k, 2] = np.nan
+                    k += 1
+                status[j, i] = st
+
+    _GENERIC = poincare_kernel_method
+    return _GENERIC
+
+
+def _method_points(P, seeds, nt, mode, store, method, out):
+    """Fill ``out`` with the method's positions; raise the method's error on failure."""
+    from ..model.integrators import (STATUS_TEXT, NonConvergenceError, _into_domain32,
+                                     get_method)
+
+    kind = method["kind"]
+    meth = get_method(kind, **{k: v for k, v in method.items() if k != "kind"})
+    for row in P:
+        meth.check(row[0], row[1], row[2], row[3])     # rk4: StiffnessError for a too large dt
+    status = np.zeros((P.shape[0], nt), dtype=np.int8)
+    _generic_kernel()(P, seeds, nt, mode, store, meth.params, out, status)
+    bad = np.flatnonzero(status.any(axis=1))
+    if bad.size:
+        st = status[bad[0]]
+        what = ", ".join(f"{np.count_nonzero(st == c)} {STATUS_TEXT[c]}"
+                         for c in sorted(set(st[st != 0].tolist())))
+        raise NonConvergenceError(
+            f"{meth!r} did not converge for {np.count_nonzero(st)} of {nt} tracers ({what}) at "
+            f"eps_z={P[bad[0], 0]:g}, eps_x={P[bad[0], 1]:g}; raise max_steps or loosen "
+            f"rtol/atol, or use method='exact'")
+    if kind == "exact32":
+        o32 = out.reshape(-1, 3).astype(np.float32)
+        _into_domain32(o32)                 # as Method.orbit does for exact32
+        out[...] = o32.reshape(out.shape)
+
+
+def poincare_points(P, knobs, method=None):
+    """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``.
+
+    ``method``: ``None``/``{"kind": "exact"}`` for the exact map, else a ``[method]`` dict
+    (kind and settings) of the integrator registry.
+    """
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     if not np.isfinite(P).all():
         raise ValueError("poincare: parameters must be finite")
@@ -159,7 +263,10 @@ def poincare_points(P, knobs):
     m = P.shape[0]
     out = np.empty((m, nt, store.size, 3))
     rad = np.empty((m, nt, store.size))
-    poincare_kernel(P, seeds, nt, mode, store, out, rad)
+    if (method or {}).get("kind", "exact") == "exact":
+        poincare_kernel(P, seeds, nt, mode, store, out, rad)
+    else:
+        _method_points(P, seeds, nt, mode, store, method, out)
     _bulk_radius_kernel(P[:, 0].copy(), out, rad)
     return out, rad
 
@@ -167,7 +274,7 @@ def poincare_points(P, knobs):
 def _compute_chunk(params, knobs, method):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    pos, rad = poincare_points(P, knobs)
+    pos, rad = poincare_points(P, knobs, method)
     return {"poincare_position": pos, "poincare_bulk_radius": rad}
 
 
@@ -184,8 +291,27 @@ def _extra_coords(knobs):
     }
 
 
+def _method_factor(method):
+    """Rough cost of one period relative to the exact map (measured at eps = 0.15, theta = pi:
+    rk4 dt = 1e-3 ~ 600x, dopri5 rtol = 1e-10 ~ 110x); only sizes the dask tasks."""
+    kind = (method or {}).get("kind", "exact")
+    if kind == "rk4":
+        return max(1.0, 0.1 * 2.0 * math.pi / float(method.get("dt", 1e-3)))
+    if kind == "dopri5":
+        return max(1.0, 110.0 * (1e-10 / float(method.get("rtol", 1e-8))) ** 0.2)
+    return 1.0
+
+
 def _cost(knobs, method):
-    return float(n_tracers(knobs) * max(knobs["periods"], 1))
+    return float(n_tracers(knobs) * max(knobs["periods"], 1)) * _method_factor(method)
+
+
+def _methods():
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
 
 
 class _PoincareOutput(Output):
@@ -216,11 +342,13 @@ POINCARE = register_output(_PoincareOutput(
         PointsKnob("points", [], doc="seeds for seeding = 'points'"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=_methods(),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("poincare_position", "tracer position after n periods", "1",
                  "(x, y, z) of each tracer after the stored numbers of periods of Phi "
-                 "(exact map); the Poincare section of the flow", dims=("tracer", "period", "coord")),
+                 "(the study's [method]; exact map by default); the Poincare section of the flow",
+                 dims=("tracer", "period", "coord")),
         Variable("poincare_bulk_radius", "bulk-radius action after n periods", "1",
                  "|X| where the point is in the bulk of the z rotation, else the bulk radius "
                  "sqrt(1 - (1 - eps_z^2) D) of its z-streamline (Fig. escape_rates)",
