@@ -105,6 +105,23 @@ def bulk_action(x, y, z, ez):
 
 
 @numba.njit(**_JIT)
+def _welford(k, mn, md, cnd, m2n, m2d, dmax, n, d):
+    """One streamed update of the bivariate Welford sums of (period n, radius change d)."""
+    k += 1.0
+    dn = n - mn
+    mn += dn / k
+    dd = d - md
+    md += dd / k
+    cnd += dn * (d - md)
+    m2n += dn * (n - mn)
+    m2d += dd * (d - md)
+    ad = abs(d)
+    if ad > dmax:
+        dmax = ad
+    return k, mn, md, cnd, m2n, m2d, dmax
+
+
+@numba.njit(**_JIT)
 def _finish(k, cnd, m2n, m2d):
     """Slope and its regression standard error from the Welford sums."""
     b = cnd / m2n
@@ -146,17 +163,7 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
             for n in range(1, n_periods + 1):
                 x, y, z = period_map(x, y, z, ez, ex, tz, tx)
                 d = bulk_action(x, y, z, ez) - r0
-                k += 1.0
-                dn = n - mn
-                mn += dn / k
-                dd = d - md
-                md += dd / k
-                cnd += dn * (d - md)
-                m2n += dn * (n - mn)
-                m2d += dd * (d - md)
-                ad = abs(d)
-                if ad > dmax:
-                    dmax = ad
+                k, mn, md, cnd, m2n, m2d, dmax = _welford(k, mn, md, cnd, m2n, m2d, dmax, n, d)
             slope[j, i], stderr[j, i] = _finish(k, cnd, m2n, m2d)
             maxdev[j, i] = dmax
 
@@ -203,17 +210,7 @@ def _generic_kernel():
                         ok = False
                         break
                     d = bulk_action(x, y, z, ez) - r0
-                    k += 1.0
-                    dn = n - mn
-                    mn += dn / k
-                    dd = d - md
-                    md += dd / k
-                    cnd += dn * (d - md)
-                    m2n += dn * (n - mn)
-                    m2d += dd * (d - md)
-                    ad = abs(d)
-                    if ad > dmax:
-                        dmax = ad
+                    k, mn, md, cnd, m2n, m2d, dmax = _welford(k, mn, md, cnd, m2n, m2d, dmax, n, d)
                 if ok:
                     slope[j, i], stderr[j, i] = _finish(k, cnd, m2n, m2d)
                     maxdev[j, i] = dmax
