@@ -49,9 +49,9 @@ import math
 import numba
 import numpy as np
 
-from ..model.exact import period_map, streamline_state
+from ..model.exact import period_map
 from .base import Knob, KnobError, Output, Variable, register_output
-from .escape import seed_points
+from .escape import bulk_action, seed_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 SEEDINGS = ("transect", "uniform", "points")
@@ -93,6 +93,17 @@ def n_tracers(knobs) -> int:
 
 
 @numba.njit(**_JIT)
+def _seeds(rbar, eps, seeds_in, n_tracers, mode, seeds):
+    """Fill ``seeds``: transect/uniform on the shell ``rbar`` (mode 0/1) or ``seeds_in`` (2)."""
+    if mode == 2:
+        for i in range(n_tracers):
+            for c in range(3):
+                seeds[i, c] = seeds_in[i, c]
+    else:
+        seed_points(rbar, eps, n_tracers, mode, seeds)
+
+
+@numba.njit(**_JIT)
 def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad):
     """Per grid row of ``P`` (``eps_z, eps_x, theta_z, theta_x, rbar``), iterate and store.
 
@@ -108,13 +119,7 @@ def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad):
         ex = P[j, 1]
         tz = P[j, 2]
         tx = P[j, 3]
-        if mode == 2:
-            for i in range(n_tracers):
-                for c in range(3):
-                    seeds[i, c] = seeds_in[i, c]
-        else:
-            seed_points(P[j, 4], max(ez, ex), n_tracers, mode, seeds)
-        e2 = ez * ez
+        _seeds(P[j, 4], max(ez, ex), seeds_in, n_tracers, mode, seeds)
         for i in range(n_tracers):
             x = seeds[i, 0]
             y = seeds[i, 1]
@@ -138,17 +143,9 @@ def _bulk_radius_kernel(eps_z, pos, rad):
     """``rad[j, i, k]``: z bulk-radius action of ``pos[j, i, k]`` (a separate pass, so the
     iteration loop is the same code as :func:`tumblerstudy.orbit`'s)."""
     for j in range(pos.shape[0]):
-        e2 = eps_z[j] * eps_z[j]
         for i in range(pos.shape[1]):
             for k in range(pos.shape[2]):
-                x = pos[j, i, k, 0]
-                y = pos[j, i, k, 1]
-                z = pos[j, i, k, 2]
-                A, D, L2, s, T, lay = streamline_state(x, y, z, eps_z[j])
-                if lay:
-                    rad[j, i, k] = math.sqrt(max(0.0, 1.0 - (1.0 - e2) * D))
-                else:
-                    rad[j, i, k] = math.sqrt(x * x + y * y + z * z)
+                rad[j, i, k] = bulk_action(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2], eps_z[j])
 
 
 _GENERIC = None
@@ -176,12 +173,7 @@ def _generic_kernel():
             ex = P[j, 1]
             tz = P[j, 2]
             tx = P[j, 3]
-            if mode == 2:
-                for i in range(n_tracers):
-                    for c in range(3):
-                        seeds[i, c] = seeds_in[i, c]
-            else:
-                seed_points(P[j, 4], max(ez, ex), n_tracers, mode, seeds)
+            _seeds(P[j, 4], max(ez, ex), seeds_in, n_tracers, mode, seeds)
             for i in range(n_tracers):
                 x = seeds[i, 0]
                 y = seeds[i, 1]
