@@ -326,6 +326,15 @@ METHODS: dict[str, tuple[Knob, ...]] = {"exact": ()}
 _REGISTRY: dict[str, Output] = {}
 
 
+def all_methods() -> tuple[str, ...]:
+    """Every ``[method] kind`` there is: ``exact`` and the integrator registry's methods."""
+    try:
+        from ..model.integrators import available_methods
+    except ImportError:  # pragma: no cover
+        return ("exact",)
+    return tuple(available_methods())
+
+
 def register_method(kind: str, knobs: tuple[Knob, ...] = ()) -> None:
     """Declare a ``[method] kind`` and its settings (e.g. ``rk4`` with ``dt``)."""
     METHODS[kind] = tuple(knobs)

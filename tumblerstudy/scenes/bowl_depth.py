@@ -117,7 +117,7 @@ def numeric_bowl_depth(eps, theta):
 
 # --------------------------------------------------------------------------- output
 
-from .base import Knob, Output, Variable, register_output  # noqa: E402
+from .base import Knob, Output, Variable, all_methods, register_output  # noqa: E402
 
 _Z = ("eps_z", "theta_z")
 _X = ("eps_x", "theta_x")
@@ -202,16 +202,6 @@ def _vars():
     return tuple(vs)
 
 
-def _all_methods():
-    """Every ``[method] kind``: the output is a property of the exact flow and the method
-    does not enter (accepted so that a study can mix it with method-dependent outputs)."""
-    try:
-        from ..model.integrators import available_methods
-    except ImportError:  # pragma: no cover
-        return ("exact",)
-    return tuple(available_methods())
-
-
 BOWL_DEPTH = register_output(Output(
     name="bowl_depth",
     description="Depth of the period-one bowls of each rotation on the column x = z = 0 "
@@ -221,7 +211,7 @@ BOWL_DEPTH = register_output(Output(
     knobs=(Knob("kmax", 6, int, min=2, max=64,
                 doc="largest resonance order k (depths where the period is theta/k, k = 2..kmax)"),),
     kernel="exact_period",
-    methods=_all_methods(),
+    methods=all_methods(),  # the method does not enter; accepted so studies can mix outputs
     variables=_vars(),
     extra_dims=lambda knobs: {"resonance": knobs["kmax"] - 1},
     extra_coords=_resonance_coords,

@@ -57,7 +57,7 @@ import numba
 import numpy as np
 
 from ..model.exact import period_map, streamline_state
-from .base import Knob, Output, Variable, register_output
+from .base import Knob, Output, Variable, all_methods, register_output
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
@@ -275,14 +275,6 @@ def tracer_statistics(P, tracers, periods, seeding="transect", method=None):
     return slope, se, dev
 
 
-def _methods():
-    try:
-        from ..model.integrators import available_methods
-    except ImportError:  # pragma: no cover
-        return ("exact",)
-    return tuple(available_methods())
-
-
 def _compute_chunk(params, knobs, method):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
@@ -312,7 +304,7 @@ ESCAPE_RATE = register_output(Output(
              doc="radius change counted as escape in escape_fraction"),
     ),
     kernel="exact_map",
-    methods=_methods(),
+    methods=all_methods(),
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("escape_rate", "median escape rate of the bulk radius", "1",

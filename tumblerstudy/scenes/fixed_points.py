@@ -677,7 +677,7 @@ def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=No
 
 # --------------------------------------------------------------------------- output
 
-from .base import Knob, Output, Variable, register_output  # noqa: E402
+from .base import Knob, Output, Variable, all_methods, register_output  # noqa: E402
 
 
 def _hausdorff(a, b):
@@ -915,14 +915,6 @@ def _cost(knobs, method):
     return float(k * k * knobs["n_seeds"] ** 2 + 5 * knobs["n_seeds_other"] ** 2)
 
 
-def _methods():
-    try:
-        from ..model.integrators import available_methods
-    except ImportError:  # pragma: no cover
-        return ("exact",)
-    return tuple(available_methods())
-
-
 FIXED_POINTS = register_output(Output(
     name="fixed_points",
     description="Period-one points of Phi on the bulk part of the shell rbar (paper sections "
@@ -952,7 +944,7 @@ FIXED_POINTS = register_output(Output(
         Knob("search_other", True, bool, doc="search period-one points not fixed by the rotations"),
     ),
     kernel="exact_map",
-    methods=_methods(),
+    methods=all_methods(),
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=_variables(),
     extra_dims=lambda knobs: {"fixed_point": knobs["max_fixed_points"],

@@ -427,7 +427,7 @@ def _make_curve(xz, fa, region, p, tol, hj):
 
 
 # --------------------------------------------------------------------------- output
-from .base import Knob, Output, Variable, register_output  # noqa: E402
+from .base import Knob, Output, Variable, all_methods, register_output  # noqa: E402
 from .poincare import COORD_ATTRS  # noqa: E402  (the same coord dimension)
 
 
@@ -462,15 +462,6 @@ _TYPE_DOC = "0 none/undetermined, 1 normally hyperbolic, 2 normally elliptic, 3 
 _REGION_DOC = ("0 unused slot, 1 bulk (Sigma_1 ∩ Sigma_2), 2 layer (cap ∩ cap), 3 bulk of z and "
                "layer of x (Sigma_1 ∩ cap_2), 4 layer of z and bulk of x (cap_1 ∩ Sigma_2)")
 
-def _all_methods():
-    """Every ``[method] kind``: the output is a property of the exact flow and the method
-    does not enter (accepted so that a study can mix it with method-dependent outputs)."""
-    try:
-        from ..model.integrators import available_methods
-    except ImportError:  # pragma: no cover
-        return ("exact",)
-    return tuple(available_methods())
-
 
 PERIOD_ONE_CURVES = register_output(Output(
     name="period_one_curves",
@@ -487,7 +478,7 @@ PERIOD_ONE_CURVES = register_output(Output(
              doc="| |lambda_2 + lambda_3| - 2 | below this: parabolic"),
     ),
     kernel="exact_map",
-    methods=_all_methods(),
+    methods=all_methods(),  # the method does not enter; accepted so studies can mix outputs
     variables=(
         Variable("p1_curve_position", "vertices of the period-one curves", "1",
                  "ordered (x, y, z) vertices of each polyline; NaN padded",

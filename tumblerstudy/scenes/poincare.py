@@ -50,7 +50,7 @@ import numba
 import numpy as np
 
 from ..model.exact import period_map
-from .base import Knob, KnobError, Output, Variable, register_output
+from .base import Knob, KnobError, Output, Variable, all_methods, register_output
 from .escape import bulk_action, seed_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -298,14 +298,6 @@ def _cost(knobs, method):
     return float(n_tracers(knobs) * max(knobs["periods"], 1)) * _method_factor(method)
 
 
-def _methods():
-    try:
-        from ..model.integrators import available_methods
-    except ImportError:  # pragma: no cover
-        return ("exact",)
-    return tuple(available_methods())
-
-
 class _PoincareOutput(Output):
     """Adds the checks across knobs (a non-empty point list, ``first <= periods``)."""
 
@@ -334,7 +326,7 @@ POINCARE = register_output(_PoincareOutput(
         PointsKnob("points", [], doc="seeds for seeding = 'points'"),
     ),
     kernel="exact_map",
-    methods=_methods(),
+    methods=all_methods(),
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("poincare_position", "tracer position after n periods", "1",
