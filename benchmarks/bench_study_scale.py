@@ -9,11 +9,15 @@ its memory figure is the *client process's own* peak RSS (``VmHWM`` of that proc
 ``ru_maxrss`` would include the forked benchmark process's image; dask worker processes are
 not included).
 
-* **quickstart** -- ``studies/quickstart.toml`` end to end (warm numba cache),
-  against (a) the same process doing nothing but ``import tumblerstudy`` and (b) the
-  kernel time of its points called directly.  Targets: wall <= 1.5 s;
-  wall <= kernel x 1.2 + 1 s.
-* **small** -- 10^6 small grid points (escape_rate, 2 tracers x 4 periods) on 2
+* **quickstart** -- ``studies/quickstart.toml`` end to end (warm numba cache): the
+  command line ``tumblerstudy run`` (the target) and ``run_study`` from Python (which
+  also imports xarray and loads the archive), against (a) a process doing nothing but
+  ``import tumblerstudy`` and (b) the kernel time of its points called directly.
+  Targets: wall <= 1.5 s; wall <= kernel x 1.2 + 1 s.  Run it with the interpreter of
+  the README's main-job install (no test extras): with scipy installed numba imports
+  ``scipy.linalg`` on its first dispatch.
+* **small** -- 10^6 small grid points (escape_rate, 2 tracers x 4 periods; other sizes
+  with ``--small-tracers``/``--small-periods``) on 2
   workers, against the kernel time of the same chunks called directly in one
   process (halved: the ideal on 2 workers).  Targets: client peak < 400 MB;
   wall <= 1.3 x kernel/2.
@@ -145,7 +149,7 @@ def case_quickstart(tmp, args):
     cli = float("inf")                  # the issue's target is the command line itself
     for _ in range(args.repeat):
         if os.path.exists(out):
-            os.unlink(out)
+            os.unlink(out)              # an existing archive of this study would be reused
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "tumblerstudy", "run", study, "-o", out, "--quiet"],
                        env=_env(), check=True)
@@ -153,13 +157,20 @@ def case_quickstart(tmp, args):
     if os.environ.get("PYTHONDONTWRITEBYTECODE"):
         print("note: PYTHONDONTWRITEBYTECODE is set: every module is compiled from source on "
               "import (not a warm machine); unset it for the target figures")
-    print(f"quickstart command line (tumblerstudy run, no xarray import): wall {cli:.2f} s "
-          f"(target <= 1.5 s) [{'met' if cli <= 1.5 else 'NOT met'}]")
+    has_scipy = subprocess.run([sys.executable, "-c", "import scipy"], env=_env(),
+                               capture_output=True).returncode == 0
+    if has_scipy:
+        print("note: scipy is installed (test extras): numba imports scipy.linalg on its first "
+              "dispatch (~0.14 s); the README's main-job install has no scipy")
     k = kernel_seconds(study)
-    print(f"quickstart ({load()}): wall {wall:.2f} s (target <= 1.5 s); bare import {imp:.2f} s; "
-          f"kernel {k:.3f} s -> bound kernel x 1.2 + 1 = {k * 1.2 + 1:.2f} s "
-          f"[{'met' if wall <= k * 1.2 + 1 else 'NOT met'}]; executor: {rec['scheduler']}; "
-          f"in-process import {rec['import']:.2f} s, run_study {rec['run']:.2f} s")
+    bound = k * 1.2 + 1
+    print(f"quickstart command line ({load()}; tumblerstudy run, no xarray import): wall "
+          f"{cli:.2f} s (target <= 1.5 s) [{'met' if cli <= 1.5 else 'NOT met'}]; kernel {k:.3f} s "
+          f"-> bound kernel x 1.2 + 1 = {bound:.2f} s [{'met' if cli <= bound else 'NOT met'}]")
+    print(f"quickstart from Python (run_study, returns an xarray Dataset): wall {wall:.2f} s "
+          f"[bound {'met' if wall <= bound else 'NOT met'}]; bare import {imp:.2f} s; executor: "
+          f"{rec['scheduler']}; in-process import {rec['import']:.2f} s, run_study "
+          f"{rec['run']:.2f} s (xarray's import and the archive's load included)")
 
 
 SMALL = """
@@ -175,19 +186,21 @@ rbar = {{start = 0.8, stop = 0.95, num = {nr}}}
 max_points = 10000000
 executor = "{executor}"
 [outputs]
-escape_rate = {{tracers = 2, periods = 4}}
+escape_rate = {{tracers = {st}, periods = {sp}}}
 """
 
 
 def case_small(tmp, args):
     nr = max(1, args.points // 10_000)
     for executor in ("threads", "cluster"):
-        study = write(tmp, "small.toml", SMALL.format(nr=nr, executor=executor))
+        study = write(tmp, "small.toml", SMALL.format(nr=nr, executor=executor,
+                                                      st=args.small_tracers, sp=args.small_periods))
         out = os.path.join(tmp, "small.nc")
         k = kernel_seconds(study)
         wall, rec = engine(study, out, workers=2)
         run = rec["run"]
-        print(f"small {nr * 10_000} points, {executor} ({load()}): wall {wall:.2f} s "
+        print(f"small {nr * 10_000} points of {args.small_tracers} tracers x {args.small_periods} "
+              f"periods, {executor} ({load()}): wall {wall:.2f} s "
               f"(run_study {run:.2f} s); kernel {k:.2f} s on one core -> run_study / (kernel/2) = "
               f"{run / (k / 2):.2f} (target <= 1.3); client peak {rec['maxrss'] / 2**20:.0f} MB "
               f"(target < 400); {rec['tasks']} tasks")
@@ -292,6 +305,10 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--tracers", type=int, default=10_000)
+    ap.add_argument("--small-tracers", type=int, default=2, help="escape_rate tracers per point "
+                    "of the small case")
+    ap.add_argument("--small-periods", type=int, default=4, help="escape_rate periods of the "
+                    "small case")
     ap.add_argument("--seconds", type=float, default=60.0, help="kernel time of the workers case")
     args = ap.parse_args(argv)
     cases = ["quickstart", "small", "poincare", "workers", "planning"] if "all" in args.cases \
