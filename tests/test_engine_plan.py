@@ -116,12 +116,20 @@ poincare = {tracers = 100000, periods = 10000000}
 max_task_seconds = 1e9     # past the time limit: the memory limit of one point refuses it
 """
     p = tmp_path / "huge.toml"
+    # a point of 87.3 TiB is split along tracer into parts of one tracer (320 MB of
+    # results, ~916 MiB with the transfer copy and scratch): refused only where such a
+    # part cannot fit a worker
     p.write_text(text)
-    with pytest.raises(StudyError, match="outputs.poincare: one point needs ~87.3 TiB"):
+    plan = make_plan(load_spec(p), 2, worker_memory=4 * 2**30)
+    assert plan.outputs[0].parts == 100000 and plan.outputs[0].part_len == 1
+    assert "split along tracer into 100000 parts of <= 1" in describe_plan(plan)
+    p.write_text(text + "max_memory_gb = 0.5\n")
+    with pytest.raises(StudyError, match=r"outputs.poincare: one part of a point \(1 of its 100000 "
+                                         r"tracer values\) needs ~916 MiB of memory, over 512 MiB"):
         check_fits(make_plan(load_spec(p), 2))
     assert cli.main(["plan", str(p), "--no-pilot"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "TiB" in err
+    assert len(err.splitlines()) == 1 and "916 MiB" in err
     assert cli.main(["run", str(p), "-o", str(tmp_path / "h.nc")]) == 2
     assert not (tmp_path / "h.nc").exists() and not (tmp_path / "h.nc.parts").exists()
 

@@ -97,9 +97,12 @@ def test_budget_uses_the_method_registry_and_says_how_to_override(tmp_path, caps
     big = TIED.replace("escape_rate = {tracers = 6, periods = 40}",
                        "poincare = {tracers = 100000, periods = 100000}")
     big = big + "[run]\nmax_task_seconds = 1e12\n"
-    with pytest.raises(StudyError, match=r"one point needs ~.* GiB of memory, over .*max_memory_gb"):
-        make_plan(spec_from_text(big, "s.toml"), 1, worker_memory=2**30)
-    make_plan(spec_from_text(big + "max_memory_gb = 1e6\n", "s.toml"), 1, worker_memory=2**30)
+    # (a 320 GB poincare point is split into parts of 10 tracers, 32 MB of results each:
+    # a worker share of 64 MiB cannot hold one with its copies)
+    with pytest.raises(StudyError, match=r"one part of a point \(10 of its 100000 tracer values\) "
+                                         r"needs ~.* MiB of memory, over 64 MiB .*max_memory_gb"):
+        make_plan(spec_from_text(big, "s.toml"), 1, worker_memory=2**26)
+    make_plan(spec_from_text(big + "max_memory_gb = 1e6\n", "s.toml"), 1, worker_memory=2**26)
     # disk: an archive larger than the free space is refused by run, before anything runs
     p = tmp_path / "big.toml"
     p.write_text(big + "max_memory_gb = 1e6\n")

@@ -76,6 +76,19 @@ Contract, field by field (see :class:`Output`):
     raises, the engine retries the chunk point by point with ``compute`` (or with
     ``compute_chunk`` on single points) to isolate the failing points, which are
     stored as failed with their error text while the others complete.
+``split_dim``
+    optional: the name of one extra dimension (e.g. ``"tracer"``) along which a grid
+    point may be computed in slices.  Declaring it promises: calling the compute
+    function with ``part=(a, b)`` (a keyword argument, given only to outputs that
+    declare ``split_dim``) returns, for every variable that has that dim, exactly the
+    ``[a, b)`` slice of the unsplit result (bit for bit: e.g. seeds derived from the
+    whole point, each tracer advanced alone), with the dim of length ``b - a``;
+    variables without that dim are stored from the slice with ``a == 0``.  The engine
+    then splits a point whose results exceed
+    :data:`tumblerstudy.study.plan.SPLIT_TASK_BYTES` into tasks of slices (see
+    ``docs/archive.md``).  An output whose per-point results mix the elements of the
+    dim (statistics over tracers, like ``escape_rate``) must not declare it.  Outputs
+    without it are called as before, with no ``part`` argument.
 ``version``
     bump it whenever results change for the same inputs: it is part of the
     fingerprint that decides whether stored part files may be reused.
@@ -293,6 +306,8 @@ class Output:
     #: shell ``rbar`` with these knobs, so the study needs the strict R-bar rule
     #: (:data:`tumblerstudy.protocol.RBAR_RULE_STRICT`, checked at validation).
     needs_bulk_shell: Callable[[Mapping], bool] | None = None
+    #: an extra dim along which a point may be computed in slices (see the module docstring)
+    split_dim: str | None = None
 
     def __post_init__(self):
         if not self.name.isidentifier():
@@ -310,10 +325,14 @@ class Output:
         if len(set(names)) != len(names):
             raise ValueError(f"output {self.name}: duplicate variable names")
         # the engine stores NAME_status / NAME_error per output (study/archive.py)
-        reserved = {f"{self.name}_status", f"{self.name}_error"} & set(names)
+        reserved = {f"{self.name}_status", f"{self.name}_error", f"{self.name}_part",
+                    f"{self.name}_part_status"} & set(names)
         if reserved:
             raise ValueError(f"output {self.name}: variable name {sorted(reserved)[0]!r} is reserved "
                              "for the engine's per-output bookkeeping")
+        if self.split_dim is not None and not any(self.split_dim in v.dims for v in self.variables):
+            raise ValueError(f"output {self.name}: split_dim {self.split_dim!r} is not a dim of "
+                             "any of its variables")
         # Keep depends_on in canonical order so dims and fingerprints are stable.
         object.__setattr__(self, "depends_on", tuple(p for p in PARAMS if p in self.depends_on))
 
@@ -350,22 +369,39 @@ class Output:
         deps = self.depends_on if var.depends_on is None else var.depends_on
         return tuple(p for p in PARAMS if p in deps)
 
-    def run_chunk(self, params: dict, knobs: dict, method: dict) -> dict:
-        """Compute a chunk (``params``: name -> 1-D array); uses ``compute_chunk`` or loops."""
+    def run_chunk(self, params: dict, knobs: dict, method: dict, part=None) -> dict:
+        """Compute a chunk (``params``: name -> 1-D array); uses ``compute_chunk`` or loops.
+        ``part=(a, b)``: only that slice of :attr:`split_dim` (outputs declaring it)."""
+        kw = self._part_kw(part)
         if self.compute_chunk is not None:
-            return self.compute_chunk(params, knobs, method)
+            return self.compute_chunk(params, knobs, method, **kw)
         m = len(next(iter(params.values()))) if params else 1
-        rows = [self.compute({k: float(v[i]) for k, v in params.items()}, knobs, method)
+        rows = [self.compute({k: float(v[i]) for k, v in params.items()}, knobs, method, **kw)
                 for i in range(m)]
         return {v.name: np.stack([np.asarray(r[v.name]) for r in rows]) for v in self.variables}
 
-    def run_point(self, params: dict, knobs: dict, method: dict) -> dict:
+    def run_point(self, params: dict, knobs: dict, method: dict, part=None) -> dict:
         """Compute one point (``params``: name -> float); returns arrays of the extra dims."""
+        kw = self._part_kw(part)
         if self.compute is not None:
-            return self.compute(dict(params), knobs, method)
+            return self.compute(dict(params), knobs, method, **kw)
         res = self.compute_chunk({k: np.array([v], dtype=float) for k, v in params.items()},
-                                 knobs, method)
+                                 knobs, method, **kw)
         return {k: np.asarray(v)[0] for k, v in res.items()}
+
+    def _part_kw(self, part) -> dict:
+        if part is None:
+            return {}                  # the plain contract: no extra argument
+        if self.split_dim is None:
+            raise ValueError(f"output {self.name} declares no split_dim; it cannot compute a part")
+        return {"part": (int(part[0]), int(part[1]))}
+
+    def part_dims(self, knobs, part=None) -> dict:
+        """:meth:`extra_dims` of a slice ``part=(a, b)`` (the split dim of length ``b - a``)."""
+        extra = dict(self.extra_dims(knobs))
+        if part is not None:
+            extra[self.split_dim] = int(part[1]) - int(part[0])
+        return extra
 
 
 #: ``[method]`` kinds and their settings (knobs).  Other modules (alternative

@@ -235,7 +235,7 @@ def _generic_kernel():
     return _GENERIC
 
 
-def _method_points(P, seeds, nt, mode, store, meth, out):
+def _method_points(P, seeds, nt, mode, store, meth, out, what=""):
     """Fill ``out`` with the method's positions; raise the method's error on failure."""
     from ..model.integrators import STATUS_TEXT, NonConvergenceError
 
@@ -246,20 +246,25 @@ def _method_points(P, seeds, nt, mode, store, meth, out):
     bad = np.flatnonzero(status.any(axis=1))
     if bad.size:
         st = status[bad[0]]
+        part = what
         what = ", ".join(f"{np.count_nonzero(st == c)} {STATUS_TEXT[c]}"
                          for c in sorted(set(st[st != 0].tolist())))
         raise NonConvergenceError(
-            f"{meth!r} did not converge for {np.count_nonzero(st)} of {nt} tracers ({what}) at "
+            f"{meth!r} did not converge for {np.count_nonzero(st)} of {nt} tracers{part} ({what}) at "
             f"eps_z={P[bad[0], 0]:g}, eps_x={P[bad[0], 1]:g}; raise max_steps or loosen "
             f"rtol/atol, or use method='exact'")
     meth.round_positions(out)
 
 
-def poincare_points(P, knobs, method=None):
+def poincare_points(P, knobs, method=None, part=None):
     """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``.
 
     ``method``: ``None``/``{"kind": "exact"}`` for the exact map, else a ``[method]`` dict
-    (kind and settings) of the integrator registry.
+    (kind and settings) of the integrator registry.  ``part=(a, b)``: only tracers
+    ``[a, b)`` (the engine's slices of a big point): every row is seeded in full, as
+    without ``part``, and only the slice of seeds is advanced; each tracer's orbit does
+    not depend on the others, so the result is the ``[a, b)`` slice of the unsplit one,
+    bit for bit.
     """
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     if not np.isfinite(P).all():
@@ -274,6 +279,15 @@ def poincare_points(P, knobs, method=None):
         seeds = np.zeros((1, 3))
     else:
         seeds = np.ascontiguousarray(np.asarray(knobs["points"], dtype=float).reshape(-1, 3))
+    if part is not None:
+        a, b = int(part[0]), int(part[1])
+        if not 0 <= a < b <= nt:
+            raise ValueError(f"poincare: part [{a}, {b}) outside the {nt} tracers")
+        return _poincare_part(P, seeds, nt, mode, a, b, knobs, method)
+    return _poincare_rows(P, seeds, nt, mode, knobs, method)
+
+
+def _poincare_rows(P, seeds, nt, mode, knobs, method, what=""):
     store = stored_periods(knobs)
     m = P.shape[0]
     out = np.empty((m, nt, store.size, 3))
@@ -285,15 +299,33 @@ def poincare_points(P, knobs, method=None):
             meth.round_positions(out)            # e.g. exact32: into the half-ball, as orbit()
             _bulk_radius_kernel(P[:, 0].copy(), out, rad)   # the radii of the stored points
     else:
-        _method_points(P, seeds, nt, mode, store, meth, out)
+        _method_points(P, seeds, nt, mode, store, meth, out, what)
         _bulk_radius_kernel(P[:, 0].copy(), out, rad)
     return out, rad
 
 
-def _compute_chunk(params, knobs, method):
+def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method):
+    """Tracers ``[a, b)`` of every row: seeds of the whole row, then the slice as explicit
+    seeds (mode 2), one row at a time (a row's seeds depend on its rbar and eps)."""
+    store = stored_periods(knobs)
+    m = P.shape[0]
+    out = np.empty((m, b - a, store.size, 3))
+    rad = np.empty((m, b - a, store.size))
+    for j in range(m):
+        row = np.ascontiguousarray(P[j:j + 1])
+        full = _seed_all(row, seeds_in, nt, mode)           # the seeds of the unsplit run
+        sl = np.ascontiguousarray(full[a:b])
+        o, r = _poincare_rows(row, sl, b - a, 2, knobs, method,
+                              what=f" (tracers {a}..{b - 1} of {nt})")
+        out[j] = o[0]
+        rad[j] = r[0]
+    return out, rad
+
+
+def _compute_chunk(params, knobs, method, part=None):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    pos, rad = poincare_points(P, knobs, method)
+    pos, rad = poincare_points(P, knobs, method, part)
     return {"poincare_position": pos, "poincare_bulk_radius": rad}
 
 
@@ -366,5 +398,6 @@ POINCARE = register_output(_PoincareOutput(
     seconds_per_unit=6e-8,
     compute_chunk=_compute_chunk,
     needs_bulk_shell=lambda knobs: knobs["seeding"] != "points",
+    split_dim="tracer",             # each tracer's orbit is independent of the others
     version="1",
 ))

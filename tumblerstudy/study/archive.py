@@ -22,7 +22,13 @@ Layout (one netCDF4 file per study; details and the reasons in ``docs/archive.md
     * **Storage.**  Every data variable is chunked (chunks of about 1 MiB, whole
       extra dimensions first: one grid point's record is one read) with zlib level
       1 + shuffle and fletcher32 checksums (a damaged chunk fails to read instead of
-      returning garbage; resume relies on it).
+      returning garbage; resume relies on it).  The variables of a *split* output
+      (its points computed in parts along ``split_dim``, :func:`~.plan.part_layout`)
+      are chunked along that dim by a length that divides the part length (each part
+      writes whole chunks), balanced between reading one element's record and one
+      record entry across elements; ``NAME_part_status`` (int8, over the grid dims and
+      ``NAME_part``) records each part (status after its data), ``NAME_part`` holds the
+      first index of each part.
     * **Global attributes**: ``Conventions``, ``title``, ``history``, ``source``,
       ``references``, versions and the package commit (from the package's own
       metadata), the study text and fingerprints, the method, the outputs, the run
@@ -177,18 +183,29 @@ def global_attrs(spec, study_fp: str) -> dict:
 
 # --------------------------------------------------------------------------- layout
 
-def _chunks(shape, itemsize, n_lead):
-    """Chunk shape of about :data:`CHUNK_BYTES`: whole trailing (extra) dims first."""
+def _chunks(shape, itemsize, n_lead, split=None):
+    """Chunk shape of about :data:`CHUNK_BYTES`: whole trailing (extra) dims first.
+
+    ``split=(axis, length, first)``: that axis (a split output's split dim) is chunked by
+    ``length`` (which divides the part length), the other extra dims (axes from
+    ``first`` on) fill the rest of the budget, trailing dims first, and the grid dims are
+    chunked by 1: a part's write covers whole chunks, and touches no other point's."""
     if not shape:
         return None
     ch = [1] * len(shape)
     budget = max(1, CHUNK_BYTES // itemsize)
-    for i in range(len(shape) - 1, -1, -1):
+    order = list(range(len(shape) - 1, -1, -1))
+    if split is not None:
+        ax, length, first = split
+        ch[ax] = int(max(1, min(shape[ax], length)))
+        budget = max(1, budget // ch[ax])
+        order = [i for i in order if i != ax and i >= first]
+    for i in order:
+        if budget == 1:
+            break
         take = max(1, min(shape[i], budget))
         ch[i] = take
         budget = max(1, budget // take)
-        if budget == 1:
-            break
     return tuple(int(c) for c in ch)
 
 
@@ -256,7 +273,28 @@ class Layout:
                 # (Poincare positions shrink to ~0.7x), not on scalars of full-entropy floats
                 self.vars[v.name] = dict(dims=dims, dtype=dt, fill=fill, attrs=attrs, output=out.name,
                                          zlib=bool(per_point >= ZLIB_MIN_RECORD or dt.kind != "f"))
+                if op.split and out.split_dim in v.dims:
+                    self.vars[v.name]["split"] = (dims.index(out.split_dim), op.split_chunk,
+                                                  len(sw) + len(pd))
             gdims = sw + tuple(op.param_dims)
+            if op.split:
+                pdim = f"{out.name}_part"
+                starts = np.arange(0, op.split_size, op.part_len, dtype=np.int32)
+                self._dim(pdim, op.parts, (pdim,), starts,
+                          {"long_name": f"first {out.split_dim} index of each part of output "
+                                        f"{out.name}", "units": "1"})
+                self.vars[f"{out.name}_part_status"] = dict(
+                    dims=gdims + (pdim,), dtype=np.dtype("i1"), fill=None, output=out.name,
+                    zlib=True, init=-1,
+                    attrs={"long_name": f"computation status of each part of output {out.name}",
+                           "units": "1", "flag_values": STATUS_FLAGS,
+                           "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
+                           "part_length": np.int32(op.part_len),
+                           "description": f"each grid point is computed in parts of "
+                                          f"{op.part_len} {out.split_dim}s (from index "
+                                          f"{pdim}); a part's status is written after its "
+                                          f"data, the point's status once every part has one",
+                           **({"coordinates": aux} if aux else {})})
             self.vars[f"{out.name}_status"] = dict(
                 dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=True, init=-1,
                 attrs={"long_name": f"computation status of output {out.name}", "units": "1",
@@ -375,6 +413,9 @@ class ArchiveWriter:
         self.nc = nc
         self.messages = {op.name: {} for op in plan.outputs}
         self.damaged = False
+        self._part_ok = {}      # split outputs: (n, parts) bool, parts intact on disk
+        self._pst = {}          # split outputs: (n, parts) int8 part status of this run
+        self._perr = {}         # split outputs: {point: {part: error text}} until complete
 
     # ---- create / open
     @classmethod
@@ -398,7 +439,7 @@ class ArchiveWriter:
                 var[:] = vals
             for name, v in layout.vars.items():
                 shape = tuple(layout.dims[d] for d in v["dims"])
-                chunks = _chunks(shape, v["dtype"].itemsize, 0)
+                chunks = _chunks(shape, v["dtype"].itemsize, 0, v.get("split"))
                 kw = dict(zlib=v["zlib"], complevel=1, shuffle=v["zlib"], fletcher32=True)
                 if chunks:
                     kw["chunksizes"] = chunks
@@ -444,7 +485,14 @@ class ArchiveWriter:
 
     # ---- status and damage
     def done_mask(self, op) -> np.ndarray:
-        """``(op.n,)`` bool: points whose status is *done* and whose data read back intact."""
+        """``(op.n,)`` bool: points whose status is *done* and whose data read back intact.
+
+        Reads every chunk once, in blocks of at most :data:`READ_BLOCK_BYTES` (memory stays
+        bounded however big a variable is); a block that fails is re-read chunk by chunk
+        and only the points (and, for a split output, the parts) of the damaged chunks
+        lose their done state.  For a split output :meth:`prepare_parts` then gives the
+        parts left to compute."""
+        self._part_ok.pop(op.name, None)
         try:
             st = np.asarray(self.nc[f"{op.name}_status"][:]).astype(np.int8)
         except Exception:
@@ -453,59 +501,122 @@ class ArchiveWriter:
         if not self.plan.spec.is_product:
             st = self._case_to_unique(op, st)
         done = st.reshape(-1) == 0
-        if not done.any():
+        names = [v.name for v in op.output.variables] + [f"{op.name}_error"]
+        part_ok = None
+        if op.split:
+            psname = f"{op.name}_part_status"
+            names.append(psname)
+            try:
+                ps = np.asarray(self.nc[psname][:]).astype(np.int8)
+            except Exception:
+                self.damaged = True
+                ps = np.full(self.nc[psname].shape, -1, dtype=np.int8)
+            if not self.plan.spec.is_product:
+                ps = self._case_to_unique(op, ps)
+            part_ok = (ps.reshape(op.n, op.parts) == 0) | done[:, None]
+            self._part_ok[op.name] = part_ok
+        if not (done.any() or (part_ok is not None and part_ok.any())):
             return done
         # damage detection: every chunk of every variable must pass its fletcher32 check
-        for name in [v.name for v in op.output.variables] + [f"{op.name}_error"]:
+        sd = op.output.split_dim
+        for name in names:
             var = self.nc[name]
-            lead = var.shape[0] if var.ndim else 1
-            step = max(1, (var.chunking() or [1])[0] if var.ndim and var.chunking() != "contiguous" else 1)
-            step = max(step, 1)
-            for i in range(0, lead, step):
-                try:
-                    var[i:i + step] if var.ndim else var[...]
-                except Exception:
-                    self.damaged = True
-                    rows = self._lead_rows(op, name, i, min(lead, i + step))
-                    done[rows] = False
+            vdims = self.layout.vars[name]["dims"]
+            for key in _bad_chunks(var):
+                self.damaged = True
+                pts = self._points_of(op, name, key)
+                done[pts] = False
+                if part_ok is None:
+                    continue
+                if name == f"{op.name}_part_status":
+                    ks = np.arange(key[-1].start, key[-1].stop)
+                elif sd in vdims:
+                    s = key[vdims.index(sd)]
+                    ks = np.arange(s.start // op.part_len, (s.stop - 1) // op.part_len + 1)
+                elif name == f"{op.name}_error":
+                    ks = np.arange(op.parts)
+                else:
+                    ks = np.array([0])            # variables without the dim come with part 0
+                part_ok[np.ix_(pts, ks)] = False
         return done
+
+    def prepare_parts(self, op, done):
+        """For a split output after :meth:`done_mask`: ``(done, part_todo)``.
+
+        A point whose parts are all written (and intact) but whose status is missing (a
+        run killed between its last part and its status) gets its status now, without
+        computing anything.  The points left to compute get status ``-1`` and their parts
+        to compute part status ``-1`` (synced) before any of them is rewritten, so a status
+        never says *done* over data being rewritten.  ``part_todo``: ``(n, parts)`` bool."""
+        ok = self._part_ok.get(op.name)
+        if ok is None:
+            ok = np.broadcast_to(done[:, None], (op.n, op.parts)).copy()
+        done = done.copy()
+        fin = ~done & ok.all(axis=1)
+        if fin.any():
+            idx = np.flatnonzero(fin)
+            self._write(op, f"{op.name}_error", idx, np.zeros(idx.size, dtype=np.int32), None)
+            self._sync()
+            self._write(op, f"{op.name}_status", idx, np.zeros(idx.size, dtype=np.int8), None)
+            self._sync()
+            done[fin] = True
+        redo = np.flatnonzero(~done)
+        if redo.size:
+            self._write(op, f"{op.name}_status", redo, np.full(redo.size, -1, dtype=np.int8), None)
+            self._sync()
+            self._write(op, f"{op.name}_part_status", redo,
+                        np.where(ok[redo], 0, -1).astype(np.int8), None)
+            self._sync()
+        self._pst[op.name] = np.where(ok, 0, -1).astype(np.int8)
+        self._pst[op.name][done] = 0
+        self._perr[op.name] = {}
+        return done, ~ok & ~done[:, None]
 
     def verify(self) -> bool:
         """Read every chunk of every variable and attribute once; ``False`` on any failure
-        (a damaged HDF5 chunk fails its fletcher32 check)."""
+        (a damaged HDF5 chunk fails its fletcher32 check).  Memory: one read block."""
         try:
             for name, (dims, vals, _) in self.layout.coords.items():
                 if not np.array_equal(np.asarray(self.nc[name][:]), vals):
                     self.damaged = True
             for name, var in self.nc.variables.items():
                 var.ncattrs()
-                lead = var.shape[0] if var.ndim else 1
-                ch = var.chunking()
-                step = ch[0] if isinstance(ch, list) and ch else lead
-                for i in range(0, max(lead, 1), max(step, 1)):
-                    var[i:i + step] if var.ndim else var[...]
+                for key in _read_blocks(var):
+                    var[key] if key else var[...]
         except Exception:
             self.damaged = True
         return not self.damaged
 
-    def _lead_rows(self, op, name, i0, i1):
-        """Flat point indices of ``op`` covered by rows ``[i0, i1)`` of variable ``name``."""
+    def _points_of(self, op, name, key):
+        """Flat point indices of ``op`` that the chunk ``key`` (slices) of ``name`` covers."""
         vdims = self.layout.vars[name]["dims"]
         gdims = op.sweep_dims + tuple(op.param_dims)
-        if self.plan.spec.is_product and tuple(vdims[:len(gdims)]) == gdims and gdims:
-            inner = op.n // op.shape[0]
-            return np.arange(i0 * inner, i1 * inner)
-        return np.arange(op.n)          # narrowed or case variables: recompute the output
+        if not gdims or tuple(vdims[:len(gdims)]) != gdims or len(key) < len(gdims):
+            return np.arange(op.n)          # narrowed variables: recompute the output
+        ranges = [np.arange(s.start, s.stop) for s in key[:len(gdims)]]
+        if self.plan.spec.is_product:
+            grid = np.meshgrid(*ranges, indexing="ij")
+            return np.ravel_multi_index([g.ravel() for g in grid], op.shape)
+        nsw = len(op.sweep_shape)
+        if nsw:
+            grid = np.meshgrid(*ranges[:nsw], indexing="ij")
+            blocks = np.ravel_multi_index([g.ravel() for g in grid], op.sweep_shape)
+        else:
+            blocks = np.zeros(1, dtype=np.int64)
+        uniq = np.unique(op.inverse[ranges[-1]])
+        return (blocks[:, None] * op.n_param + uniq[None, :]).ravel()
 
     def _case_to_unique(self, op, st):
-        """Case-indexed status -> unique-point status (done only if all its cases are)."""
+        """Case-indexed status -> unique-point status (done only if all its cases are);
+        a trailing dim (the parts of a split output) is kept."""
         nb = int(math.prod(op.sweep_shape))
-        st = st.reshape(nb, -1)
-        out = np.zeros((nb, op.n_param), dtype=np.int8)
+        ncase = op.inverse.size
+        st = st.reshape(nb, ncase, -1)
+        out = np.zeros((nb, op.n_param, st.shape[-1]), dtype=np.int8)
         for b in range(nb):
             bad = (st[b] != 0).astype(np.int8)
             np.maximum.at(out[b], op.inverse, bad)
-        return out.reshape(-1)
+        return out.reshape(-1) if st.shape[-1] == 1 else out.reshape(nb * op.n_param, -1)
 
     # ---- reuse of a previous archive (same outputs, grid possibly changed)
     def import_from(self, old_path) -> int:
@@ -579,6 +690,12 @@ class ArchiveWriter:
                 self.nc.sync()
                 _fsync_path(self.path)
                 st = np.where(ok, np.int8(0), np.int8(-1))
+                psname = f"{op.name}_part_status"
+                if psname in self.layout.vars:       # a split output: its parts are done too
+                    self.nc[psname][tuple(maps[d][0] for d in gdims)] = np.repeat(
+                        st[..., None], self.nc[psname].shape[-1], axis=-1)
+                    self.nc.sync()
+                    _fsync_path(self.path)
                 self.nc[sname][tuple(maps[d][0] for d in gdims)] = st
                 self.nc.sync()
                 _fsync_path(self.path)
@@ -588,8 +705,17 @@ class ArchiveWriter:
         return total
 
     # ---- region writes
-    def write_task(self, op, idx, res):
-        """Write one finished task (``res`` from ``compute_task``); data, sync, then status."""
+    def _sync(self):
+        self.nc.sync()
+        _fsync_path(self.path)
+
+    def write_task(self, op, idx, res, part=None):
+        """Write one finished task (``res`` from ``compute_task``); data, sync, then status.
+
+        Returns ``(points completed, of which failed)``.  ``part``: the part ``k`` of the
+        single point ``idx`` of a split output (:meth:`_write_part`)."""
+        if part is not None:
+            return self._write_part(op, int(idx[0]), int(part), res)
         codes = np.zeros(len(idx), dtype=np.int32)
         table = self.messages[op.name]
         errors = res["errors"]
@@ -607,8 +733,64 @@ class ArchiveWriter:
         self._write(op, f"{op.name}_status", idx, np.asarray(res["status"], dtype=np.int8), None)
         self.nc.sync()
         _fsync_path(self.path)
+        return len(idx), int(np.count_nonzero(res["status"]))
 
-    def _write(self, op, name, idx, data, var_decl):
+    def _part_tail(self, op, v, k):
+        """Keys of the extra dims of ``v`` for part ``k`` (``None``: not written by part ``k``)."""
+        sd = op.output.split_dim
+        if sd not in v.dims:
+            return () if k == 0 else None
+        a, b = op.part_bounds(k)
+        return tuple(slice(a, b) if d == sd else slice(None) for d in v.dims)
+
+    def _write_part(self, op, i, k, res):
+        """Part ``k`` of point ``i``: its data, sync; its part status, sync; when it is the
+        point's last part, the point's error code and status (after a failed part: every
+        part marked failed, then the point's data set missing, as an unsplit failure)."""
+        idx = np.array([i], dtype=np.int64)
+        psname = f"{op.name}_part_status"
+        for v in op.output.variables:
+            tail = self._part_tail(op, v, k)
+            if tail is not None:
+                self._write(op, v.name, idx, np.asarray(res["results"][v.name]), v, tail)
+        self._sync()
+        st = np.int8(1 if int(res["status"][0]) else 0)
+        if st:
+            self._perr[op.name].setdefault(i, {})[k] = res["errors"][0]
+        self._write(op, psname, idx, np.array([[st]], dtype=np.int8), None, (slice(k, k + 1),))
+        self._sync()
+        pst = self._pst[op.name]
+        pst[i, k] = st
+        if (pst[i] < 0).any():
+            return 0, 0
+        failed = bool((pst[i] == 1).any())
+        code = 0
+        if failed:
+            pst[i] = 1
+            self._write(op, psname, idx, np.ones((1, op.parts), dtype=np.int8), None)
+            self._sync()
+            extra = op.output.extra_dims(op.combo(i // max(op.n_param, 1))[0])
+            for kk in range(op.parts):
+                a, b = op.part_bounds(kk)
+                for v in op.output.variables:
+                    tail = self._part_tail(op, v, kk)
+                    if tail is not None:
+                        shape = tuple(b - a if d == op.output.split_dim else extra[d] for d in v.dims)
+                        self._write(op, v.name, idx, np.full((1,) + shape, v.missing(), dtype=v.dtype),
+                                    v, tail)
+            self._sync()
+            errs = self._perr[op.name].pop(i, {}) or {0: f"{op.name}: a part failed"}
+            text = errs[min(errs)]
+            code = error_code(text)
+            if len(self.messages[op.name]) < MAX_MESSAGES:
+                self.messages[op.name].setdefault(code, text[:MAX_MESSAGE_CHARS])
+        self._write(op, f"{op.name}_error", idx, np.array([code], dtype=np.int32), None)
+        self._sync()
+        self._write(op, f"{op.name}_status", idx, np.array([int(failed)], dtype=np.int8), None)
+        self._sync()
+        return 1, int(failed)
+
+    def _write(self, op, name, idx, data, var_decl, tail=()):
         var = self.nc[name]
         spec = self.plan.spec
         nsw = len(op.sweep_shape)
@@ -630,7 +812,7 @@ class ArchiveWriter:
                     if skip:
                         continue
                     key = tuple(s for k, s in enumerate(sl) if k not in dropped)
-                    var[key] = piece
+                    var[key + tail] = piece
             else:
                 for sl, n in _slabs(a, b, op.shape):
                     piece = data[off:off + n]
@@ -641,7 +823,7 @@ class ArchiveWriter:
                         continue
                     rows = piece.reshape(tuple(s.stop - s.start for s in sl) + data.shape[1:])
                     rows = np.take(rows, op.inverse[cases] - u.start, axis=nsw)
-                    var[tuple(sl[:-1]) + (cases,)] = rows
+                    var[tuple(sl[:-1]) + (cases,) + tail] = rows
 
     # ---- finish
     def finish(self, attrs: dict):
@@ -673,6 +855,59 @@ def _len(k, n):
 
 def _as_index(k, n):
     return np.arange(*k.indices(n)) if isinstance(k, slice) else k
+
+
+#: Largest read of the damage checks (:meth:`ArchiveWriter.verify`, ``done_mask``).
+READ_BLOCK_BYTES = 64 * 2**20
+
+
+def _read_blocks(var, limit=None):
+    """Keys (tuples of slices) that cover ``var`` in chunk-aligned blocks of at most
+    ``limit`` bytes (or one chunk); ``()`` once for a scalar or tiny variable."""
+    limit = READ_BLOCK_BYTES if limit is None else limit
+    shape = tuple(var.shape)
+    if not shape or 0 in shape:
+        yield ()
+        return
+    ch = var.chunking()
+    chunks = tuple(shape) if not isinstance(ch, (list, tuple)) else tuple(int(c) for c in ch)
+    isz = var.dtype.itemsize
+    nd = len(shape)
+    d = nd - 1
+    for j in range(nd):
+        if math.prod(chunks[:j + 1]) * math.prod(shape[j + 1:]) * isz <= limit:
+            d = j
+            break
+    per = math.prod(chunks[:d + 1]) * math.prod(shape[d + 1:]) * isz
+    steps = list(chunks[:d]) + [chunks[d] * max(1, limit // max(per, 1))]
+    import itertools
+
+    for start in itertools.product(*[range(0, shape[j], steps[j]) for j in range(d + 1)]):
+        yield (tuple(slice(s, min(s + steps[j], shape[j])) for j, s in enumerate(start))
+               + tuple(slice(0, shape[j]) for j in range(d + 1, nd)))
+
+
+def _bad_chunks(var):
+    """Keys of the chunks of ``var`` that fail to read (fletcher32), in bounded reads: a
+    failing block is re-read one chunk at a time."""
+    for key in _read_blocks(var):
+        try:
+            var[key] if key else var[...]
+        except Exception:
+            if not key:
+                yield tuple(slice(0, n) for n in var.shape)
+                continue
+            ch = var.chunking()
+            chunks = tuple(var.shape) if not isinstance(ch, (list, tuple)) else tuple(ch)
+            import itertools
+
+            starts = [range(s.start, s.stop, c) for s, c in zip(key, chunks)]
+            for st in itertools.product(*starts):
+                sub = tuple(slice(a, min(a + c, s.stop)) for a, c, s in zip(st, chunks, key))
+                try:
+                    var[sub]
+                except Exception:
+                    yield sub
 
 
 MAX_MESSAGES = 200

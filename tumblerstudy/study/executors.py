@@ -32,8 +32,12 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
 
 
-def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=None) -> dict:
+def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=None,
+                 part=None) -> dict:
     """Compute one chunk of output ``name``; never raises for a failing point.
+
+    ``part=(a, b)``: only that slice of the output's ``split_dim`` (a part of a split
+    point); the results then have that dim of length ``b - a``.
 
     ``plugins``: :func:`tumblerstudy.study.plugins.worker_payload` of a user output
     (modules to import, or the output itself); an output that still cannot be found
@@ -49,8 +53,9 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
     t0 = time.perf_counter()
     status = np.zeros(m, dtype=np.int8)
     errors = [""] * m
+    kw = {} if part is None else {"part": part}     # plain-contract outputs: the old call
     try:
-        res = out.run_chunk(columns, knobs, method)
+        res = out.run_chunk(columns, knobs, method, **kw)
         results = {v.name: np.asarray(res[v.name]) for v in out.variables}
         for v in out.variables:
             if results[v.name].shape[:1] != (m,):
@@ -60,7 +65,7 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
         rows = []
         for i in range(m):
             try:
-                r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method)
+                r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method, **kw)
                 rows.append({v.name: np.asarray(r[v.name]) for v in out.variables})
             except Exception as exc:
                 rows.append(None)
@@ -68,7 +73,7 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
                 errors[i] = f"{name}: {_one_line(exc)}"
         # shapes come from the declaration, not from a successful row: a chunk whose
         # points all fail must still give arrays of the declared shape
-        extra = out.extra_dims(knobs)
+        extra = out.part_dims(knobs, part)
         results = {}
         for v in out.variables:
             shape = tuple(extra[d] for d in v.dims)

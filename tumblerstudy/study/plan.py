@@ -24,6 +24,11 @@
   (``cost(knobs, method) * seconds_per_unit``); where an output's cost ignores the
   method, the engine applies the method registry's cost factor
   (:data:`tumblerstudy.model.integrators.METHODS`, via :func:`method_factor`).  ``plan``'s pilot refines it.
+* **Split points.**  An output that declares ``split_dim`` (Poincare: ``tracer``) and
+  whose results of one point exceed :data:`SPLIT_TASK_BYTES` is computed in *parts*:
+  equal slices along that dim (:func:`part_layout`; deterministic from the knobs, so
+  a resumed run sees the same layout), one task per (point, part).  The archive's
+  chunks along the dim divide the part length, so each part writes whole chunks.
 * **Executor.**  ``auto`` runs a study whose estimated kernel time is at most
   :data:`AUTO_CLUSTER_SECONDS` on a thread pool in this process (the kernels are
   ``nogil``; no cluster start, no worker import, no per-worker numba cache load)
@@ -74,6 +79,9 @@ AUTO_CLUSTER_SECONDS = 10.0
 #: Memory of the client process that is not study data (interpreter, numpy, xarray, dask).
 CLIENT_BASE_BYTES = 250 * 2**20
 EXECUTORS = ("auto", "threads", "cluster", "inline")
+#: A point of an output with ``split_dim`` whose results exceed this is split into parts
+#: of at most about this size (one task each); tests patch it to split tiny points.
+SPLIT_TASK_BYTES = 32 * 2**20
 #: ``auto`` uses threads only if the results of one task per worker stay below this.
 THREADS_MAX_INFLIGHT_BYTES = 128 * 2**20
 
@@ -213,6 +221,30 @@ class OutputPlan:
     spp: list                   # seconds per point of each sweep combination
     todo: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     ties: dict = field(default_factory=dict)   # {follower: leader} (product grids)
+    parts: int = 1              # parts per point along output.split_dim (1: not split)
+    part_len: int = 0           # elements of the split dim per part (the last may be shorter)
+    split_chunk: int = 0        # archive chunk length along the split dim (divides part_len)
+    part_todo: np.ndarray | None = None    # (n, parts) bool: parts to compute (runner)
+
+    @property
+    def split(self) -> bool:
+        return self.parts > 1
+
+    @property
+    def split_size(self) -> int:
+        """Length of the split dim (0 when the output is not split)."""
+        return int(self.output.extra_dims(self.knobs)[self.output.split_dim]) if self.split else 0
+
+    def part_bounds(self, k: int) -> tuple:
+        """``(a, b)``: the range of the split dim that part ``k`` covers."""
+        a = int(k) * self.part_len
+        return a, min(a + self.part_len, self.split_size)
+
+    def bytes_per_task(self, knobs=None) -> int:
+        """Result bytes of the largest task of one point: the whole point, or one part."""
+        if not self.split:
+            return self.bytes_per_point(knobs)
+        return _part_bytes(self.output, knobs or self.knobs, self.part_len)
 
     @property
     def name(self):
@@ -272,10 +304,77 @@ class OutputPlan:
                        for v in self.output.variables)) + 16
 
 
+def _part_bytes(out: Output, knobs: dict, length: int) -> int:
+    """Result bytes of a slice of ``length`` elements of ``out.split_dim`` of one point
+    (the variables without the dim counted whole: they travel with part 0)."""
+    extra = out.extra_dims(knobs)
+    tot = 16
+    for v in out.variables:
+        n = math.prod(length if d == out.split_dim else extra[d] for d in v.dims)
+        tot += np.dtype(v.dtype).itemsize * n
+    return int(tot)
+
+
+def part_layout(out: Output, knobs_list) -> tuple:
+    """``(parts, part_len, chunk_len)`` of an output over its sweep combinations' knobs.
+
+    ``(1, 0, 0)`` unless ``out`` declares ``split_dim`` and one point's results exceed
+    :data:`SPLIT_TASK_BYTES`.  Else the split dim (length ``T``) is cut into ``parts``
+    equal slices of ``part_len`` elements (the last may be shorter), each at most about
+    :data:`SPLIT_TASK_BYTES`, and ``part_len`` is a multiple of ``chunk_len``, the archive
+    chunk length along the dim.  ``chunk_len`` balances the two reading patterns of a
+    chunk of :data:`~.archive.CHUNK_BYTES` (``C`` values) over an element's record of
+    ``R`` values: one element's record (e.g. a tracer's orbit: ``R / (C / chunk_len)``
+    chunks) and one record entry across all elements (e.g. a period of every tracer:
+    ``T / chunk_len`` chunks) cost about the same, ``chunk_len ~ sqrt(C T / R)``.
+    Depends on the knobs only, so a resumed run finds the same layout."""
+    from .archive import CHUNK_BYTES
+
+    if out.split_dim is None or not out.needs_kernel:
+        return 1, 0, 0
+    T = per = other = 0
+    big = (1, 8)                 # (R, itemsize) of the variable with the largest record
+    bpp = 0
+    for knobs in knobs_list:
+        extra = out.extra_dims(knobs)
+        T = int(extra[out.split_dim])
+        if T <= 1:
+            return 1, 0, 0
+        p_k = o_k = 0
+        for v in out.variables:
+            isz = np.dtype(v.dtype).itemsize
+            n = math.prod(extra[d] for d in v.dims)
+            if out.split_dim in v.dims:
+                r = n // T
+                p_k += isz * r
+                if isz * r > big[0] * big[1]:
+                    big = (r, isz)
+            else:
+                o_k += isz * n
+        per, other = max(per, p_k), max(other, o_k)
+        bpp = max(bpp, p_k * T + o_k + 16)
+    if bpp <= SPLIT_TASK_BYTES or per == 0:
+        return 1, 0, 0
+    ideal = max(1, (SPLIT_TASK_BYTES - other) // per)
+    nparts = math.ceil(T / ideal)
+    part_len = math.ceil(T / nparts)
+    R, isz = big
+    C = max(1, CHUNK_BYTES // isz)
+    ct0 = min(max(math.sqrt(C * T / R), C / R), C)
+    k = max(1, round(part_len / max(ct0, 1.0)))
+    ct = math.ceil(part_len / k)
+    part_len = ct * k
+    nparts = math.ceil(T / part_len)
+    if nparts <= 1:
+        return 1, 0, 0
+    return int(nparts), int(part_len), int(ct)
+
+
 @dataclass
 class Task:
     output: str
     index: np.ndarray           # flat indices into OutputPlan.shape (one sweep block)
+    part: int | None = None     # split outputs: the part of the (single) point
 
     @property
     def size(self):
@@ -295,6 +394,8 @@ class Plan:
         return next(o for o in self.outputs if o.name == name)
 
     def memory_cap_points(self, op: OutputPlan) -> int:
+        if op.split:
+            return 1                  # a task of a split output is one part of one point
         cap = min(MAX_TASK_BYTES, max(self.worker_memory // 4, 1))
         return max(1, cap // max(1, op.bytes_per_point()))
 
@@ -325,6 +426,12 @@ class Plan:
         for op in self.outputs:
             if not op.output.needs_kernel or op.todo.size == 0:
                 continue
+            if op.split:
+                for i in op.todo:
+                    ks = (range(op.parts) if op.part_todo is None
+                          else np.flatnonzero(op.part_todo[int(i)]))
+                    out.extend(Task(op.name, np.array([i], dtype=np.int64), int(k)) for k in ks)
+                continue
             blocks = op.todo // op.n_param
             cuts = np.flatnonzero(np.diff(blocks)) + 1
             for seg in np.split(op.todo, cuts):
@@ -336,7 +443,9 @@ class Plan:
     def n_tasks(self) -> int:
         tot = 0
         for op in self.outputs:
-            if op.output.needs_kernel:
+            if op.output.needs_kernel and op.split:
+                tot += op.n * op.parts
+            elif op.output.needs_kernel:
                 for spp in op.spp:
                     tot += math.ceil(op.n_param / self.chunk_size(op, op.n, spp))
         return tot
@@ -347,7 +456,10 @@ class Plan:
             if not op.output.needs_kernel:
                 continue
             if todo_only:
-                blocks = np.bincount(op.todo // op.n_param, minlength=len(op.spp))
+                w = None
+                if op.split and op.part_todo is not None and op.todo.size:
+                    w = op.part_todo[op.todo].mean(axis=1)    # share of each point left
+                blocks = np.bincount(op.todo // op.n_param, weights=w, minlength=len(op.spp))
                 tot += float(np.dot(blocks, op.spp))
             else:
                 tot += op.n_param * float(np.sum(op.spp))
@@ -409,6 +521,7 @@ def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = Fals
                         sweeps, pdims, pshape, axes, pts, inv, [],
                         ties={f: lead for f, lead in ties.items() if f in out.depends_on})
         op.spp = [seconds_per_point(out, k, {**spec.method, **m}, theta) for k, m in op.combos()]
+        op.parts, op.part_len, op.split_chunk = part_layout(out, [k for k, _ in op.combos()])
         op.todo = np.arange(op.n, dtype=np.int64)
         outputs.append(op)
     wm = worker_memory or machine_memory() // max(1, workers)
@@ -444,7 +557,7 @@ def _probe(op: OutputPlan) -> list:
     out = list(op.spp)
     for b, (knobs, method) in enumerate(op.combos()):
         n = op.n_param
-        if n < PROBE_MIN_POINTS or op.spp[b] >= PROBE_BELOW_SECONDS:
+        if n < PROBE_MIN_POINTS or op.spp[b] >= PROBE_BELOW_SECONDS or op.split:
             continue
         m = int(max(1, min(PROBE_BLOCK, n - 1, 0.5 / max(op.spp[b], 1e-12))))
         idx = b * n + np.arange(1, m + 1, dtype=np.int64)
@@ -461,18 +574,24 @@ def _probe(op: OutputPlan) -> list:
 def _pilot(op: OutputPlan, max_points: int = 5, budget: float = 2.0) -> list:
     """Seconds per point of each sweep combination, from up to ``max_points`` points spread
     over the grid (one warm-up call loads the JIT cache; a combination's timing stops
-    once ``budget`` seconds are spent)."""
+    once ``budget`` seconds are spent).  A split output is timed on its first part of each
+    point (one task), scaled to the whole point."""
     out = []
+    part, scale = None, 1.0
+    if op.split:
+        part = op.part_bounds(0)
+        scale = op.split_size / float(part[1] - part[0])
     for b, (knobs, method) in enumerate(op.combos()):
         n = op.n_param
         idx = b * n + np.unique(np.linspace(0, n - 1, min(max_points, n)).round().astype(np.int64))
         try:
-            op.output.run_chunk(op.columns(idx[:1]), knobs, method)
+            kw = {} if part is None else {"part": part}
+            op.output.run_chunk(op.columns(idx[:1]), knobs, method, **kw)
             times, spent = [], 0.0
             for i in idx:
                 t0 = time.perf_counter()
-                op.output.run_chunk(op.columns(np.array([i])), knobs, method)
-                times.append(time.perf_counter() - t0)
+                op.output.run_chunk(op.columns(np.array([i])), knobs, method, **kw)
+                times.append((time.perf_counter() - t0) * scale)
                 spent += times[-1]
                 if spent > budget:
                     break
@@ -486,7 +605,9 @@ def memory_report_task(plan: Plan) -> int:
     """Bytes of the largest task result (time-based chunking, before the executor is known)."""
     task = 0
     for op in plan.outputs:
-        if op.output.needs_kernel:
+        if op.output.needs_kernel and op.split:
+            task = max(task, op.bytes_per_task())
+        elif op.output.needs_kernel:
             bpp = op.bytes_per_point()
             cap = plan.memory_cap_points(op)
             for spp in op.spp:
@@ -496,34 +617,45 @@ def memory_report_task(plan: Plan) -> int:
 
 
 def memory_report(plan: Plan) -> dict:
-    """Bytes: ``task`` (largest task result), ``client_peak`` (estimate), ``archive``
-    (uncompressed size of the data variables), ``point`` (largest single point)."""
-    task = point = archive = 0
+    """Bytes: ``task`` (largest task result: a part of a point for a split output),
+    ``client_peak`` (estimate), ``archive`` (uncompressed size of the data variables),
+    ``point`` (largest single point), ``cache`` (the HDF5 chunk caches of the work file)."""
+    from .archive import CHUNK_CACHE_BYTES
+
+    task = point = archive = cache = 0
     for op in plan.outputs:
         bpp = op.bytes_per_point()
         point = max(point, bpp)
-        if op.output.needs_kernel:
+        if op.output.needs_kernel and op.split:
+            task = max(task, max(op.bytes_per_task(k) for k, _ in op.combos()))
+        elif op.output.needs_kernel:
             for spp in op.spp:
                 task = max(task, bpp * plan.chunk_size(op, op.n, spp))
         archive += bpp * op.n
+        extra = op.output.extra_dims(op.knobs)
+        for v in op.output.variables:       # each variable's cache fills up to its limit
+            size = np.dtype(v.dtype).itemsize * op.n * math.prod(extra[d] for d in v.dims)
+            cache += min(size, CHUNK_CACHE_BYTES)
     spec = plan.spec
     coords = (sum(len(a) for a in spec.axes.values()) if spec.is_product else spec.n_points) * 8
     points = 0 if spec.is_product else spec.n_points * len(spec.params) * 8   # [[cases]] columns
     status = sum(op.n * 2 for op in plan.outputs)      # status + error code per point, read once
-    client = CLIENT_BASE_BYTES + coords + points + status + 3 * task
+    client = CLIENT_BASE_BYTES + coords + points + status + 3 * task + cache
     return {"task": int(task), "client_peak": int(client), "archive": int(archive),
-            "point": int(point), "worker_memory": int(plan.worker_memory)}
+            "point": int(point), "cache": int(cache), "worker_memory": int(plan.worker_memory)}
 
 
 def check_budget(plan: Plan, output_dir=None):
     """The one validation-time budget check (one-line :class:`StudyError`, exit 2):
 
-    * **time**: the smallest task (one grid point) of every output x sweep combination
-      must be estimated at most ``[run] max_task_seconds`` (default
+    * **time**: the smallest task (one grid point, or one part of a point of a split
+      output) of every output x sweep combination must be estimated at most ``[run]
+      max_task_seconds`` (default
       :data:`~.spec.DEFAULT_MAX_TASK_SECONDS`); the estimate is the output's cost model
       times the method registry's cost factor (:func:`method_factor`);
-    * **memory**: one point (result + transfer copy + kernel scratch, ``3 x`` its result
-      bytes) must fit a worker: this machine's memory over the workers, or ``[run]
+    * **memory**: one task of one point (result + transfer copy + kernel scratch, ``3 x``
+      its result bytes; a split output's part, which is at most about
+      :data:`SPLIT_TASK_BYTES` or one element of the split dim) must fit a worker: this machine's memory over the workers, or ``[run]
       max_memory_gb`` where given (workers of a cluster may have more);
     * **disk** (``output_dir`` given, i.e. by ``run``): the archive, at its uncompressed
       size, must fit the free space of the disk it is written to (else ``OSError``
@@ -542,20 +674,29 @@ def check_budget(plan: Plan, output_dir=None):
     for op in plan.outputs:
         for b, (knobs, method) in enumerate(op.combos()):
             spp = op.spp[b] if b < len(op.spp) else 0.0
+            what = "one grid point"
+            if op.split:
+                spp *= op.part_len / float(op.split_size)
+                what = (f"one part of a grid point ({op.part_len} of its {op.split_size} "
+                        f"{op.output.split_dim} values)")
             if spp > max_s:
                 m = {**spec.method, **method}
                 cost = float(op.output.cost(knobs, m))
                 how = f"{cost:.3g} {op.output.cost_unit}"
                 if m.get("kind", "exact") != "exact" and cost == float(op.output.cost(knobs, {"kind": "exact"})):
                     how += f" x method factor {method_factor(m, max_theta(spec)):.3g}"
+                if op.split:
+                    how += f" x {op.part_len}/{op.split_size}"
                 raise StudyError(label, f"outputs.{op.name}",
-                                 f"one grid point is estimated at {spp:.3g} s ({how}), "
+                                 f"{what} is estimated at {spp:.3g} s ({how}), "
                                  f"over the limit of {max_s:g} s per task; reduce the knobs or "
                                  "raise [run] max_task_seconds")
-            need = 3 * op.bytes_per_point(knobs)      # result + transfer copy + kernel scratch
+            need = 3 * op.bytes_per_task(knobs)      # result + transfer copy + kernel scratch
             if need > mem:
+                what = (f"one part of a point ({op.part_len} of its {op.split_size} "
+                        f"{op.output.split_dim} values)" if op.split else "one point")
                 raise StudyError(label, f"outputs.{op.name}",
-                                 f"one point needs ~{_fmt_bytes(need)} of memory, over "
+                                 f"{what} needs ~{_fmt_bytes(need)} of memory, over "
                                  f"{_fmt_bytes(mem)} ({where}); reduce the knobs "
                                  "(e.g. tracers, periods or every)")
     if output_dir is not None:
@@ -608,7 +749,14 @@ def describe_plan(plan: Plan) -> str:
         o = op.output
         cost = o.cost(op.knobs, spec.method)
         sw = "".join(f" x {d}[{len(v)}]" for d, (_, v) in op.sweeps.items())
-        if o.needs_kernel:
+        if o.needs_kernel and op.split:
+            lines.append(f"output {o.name}: kernel {o.kernel}; {op.n_param} distinct points over "
+                         f"({', '.join(o.depends_on)}){sw}; {cost:g} {o.cost_unit}/point; "
+                         f"each point split along {o.split_dim} into {op.parts} parts of <= "
+                         f"{op.part_len} ({_fmt_bytes(op.bytes_per_task())} of results each, point "
+                         f"{_fmt_bytes(op.bytes_per_point())}); tasks of one part; "
+                         f"~{op.seconds_per_point * 1e3:.3g} ms/point")
+        elif o.needs_kernel:
             cs = plan.chunk_size(op, op.n)
             lines.append(f"output {o.name}: kernel {o.kernel}; {op.n_param} distinct points over "
                          f"({', '.join(o.depends_on)}){sw}; {cost:g} {o.cost_unit}/point; "
@@ -623,10 +771,12 @@ def describe_plan(plan: Plan) -> str:
     lines.append(f"executor: {ex} ({why})")
     m = memory_report(plan)
     lines.append(f"memory: {_fmt_bytes(m['task'])} per task (worker has {_fmt_bytes(m['worker_memory'])}); "
-                 f"client peak ~{_fmt_bytes(m['client_peak'])}; archive <= {_fmt_bytes(m['archive'])} "
+                 f"client peak ~{_fmt_bytes(m['client_peak'])} (of which HDF5 chunk caches "
+                 f"{_fmt_bytes(m['cache'])}); archive <= {_fmt_bytes(m['archive'])} "
                  "before compression")
     return "\n".join(lines)
 
 
 __all__ = ["make_plan", "describe_plan", "memory_report", "check_budget", "check_fits", "Plan", "OutputPlan", "Task",
+           "part_layout", "SPLIT_TASK_BYTES",
            "output_fingerprint", "study_fingerprint", "default_workers", "EXECUTORS"]

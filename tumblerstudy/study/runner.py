@@ -143,6 +143,8 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
         reused = computed = failed = 0
         for op in plan.outputs:
             done = writer.done_mask(op)
+            if op.split:              # points computed in parts: which parts are left
+                done, op.part_todo = writer.prepare_parts(op, done)
             op.todo = np.flatnonzero(~done).astype(np.int64)
             if op.output.needs_kernel:        # the counts are of kernel work (as before)
                 reused += int(done.sum())
@@ -157,8 +159,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
             for t in _analytic_tasks(op):
                 knobs, method = op.combo(int(t.index[0] // op.n_param))
                 res = compute_task(op.name, op.columns(t.index), knobs, method)
-                writer.write_task(op, t.index, res)
-                failed += int(np.count_nonzero(res["status"]))
+                failed += writer.write_task(op, t.index, res)[1]
         tasks = plan.tasks()
         sched_desc = "none (nothing to compute)"
         task_seconds = 0.0
@@ -186,17 +187,18 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
                 sched_desc = "inline (serial, in the client process)"
                 stream = _run_inline(plan, tasks)
             log.info("executor: %s (%s)", kind, why)
-            progress = Progress(sum(t.size for t in tasks), enabled=not quiet,
-                                auto=quiet is None)
+            progress = Progress(sum(op.todo.size for op in plan.outputs if op.output.needs_kernel),
+                                enabled=not quiet, auto=quiet is None)
             try:
                 for task, res in stream:
                     op = plan.output_plan(task.output)
-                    writer.write_task(op, task.index, res)
-                    computed += task.size
-                    finished += task.size
-                    failed += int(np.count_nonzero(res["status"]))
+                    # a part of a split point completes the point only with its last part
+                    n_done, n_failed = writer.write_task(op, task.index, res, task.part)
+                    computed += n_done
+                    finished += n_done
+                    failed += n_failed
                     task_seconds += float(res["seconds"])
-                    progress.update(task.size)
+                    progress.update(n_done)
                     wd.progress(finished, total)
                     del res                   # one task's results in the client at a time
                     written += 1
@@ -279,13 +281,33 @@ def _args(plan, t):
     return op.name, op.columns(t.index), knobs, method
 
 
+def _part(plan, t) -> dict:
+    """``compute_task``'s keyword for a part of a split point (``{}`` otherwise: plugin
+    outputs of the plain contract see the call they always saw)."""
+    if t.part is None:
+        return {}
+    return {"part": plan.output_plan(t.output).part_bounds(t.part)}
+
+
 def _run_inline(plan, tasks):
     for t in tasks:
-        yield t, compute_task(*_args(plan, t))
+        yield t, compute_task(*_args(plan, t), **_part(plan, t))
 
 
 def _window(workers):
     return max(8, 3 * workers)
+
+
+#: The thread executor's finished-but-unwritten results live in this process: its window
+#: is cut so that they stay below this (at least one task per thread plus one).
+THREADS_WINDOW_BYTES = 256 * 2**20
+
+
+def _thread_window(plan, workers):
+    from .plan import memory_report_task
+
+    per = max(1, memory_report_task(plan))
+    return int(max(workers + 1, min(_window(workers), THREADS_WINDOW_BYTES // per)))
 
 
 def _run_threads(plan, tasks, workers):
@@ -294,10 +316,11 @@ def _run_threads(plan, tasks, workers):
     pool = thread_pool(workers)
     pending = {}
     it = iter(tasks)
+    nwin = _thread_window(plan, workers)
     try:
         for t in it:
-            pending[pool.submit(lambda t=t: compute_task(*_args(plan, t)))] = t
-            if len(pending) >= _window(workers):
+            pending[pool.submit(lambda t=t: compute_task(*_args(plan, t), **_part(plan, t)))] = t
+            if len(pending) >= nwin:
                 break
         while pending:
             done = list(wait(list(pending), return_when=FIRST_COMPLETED)[0])
@@ -306,7 +329,7 @@ def _run_threads(plan, tasks, workers):
                 t = pending.pop(f)
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending[pool.submit(lambda t=nxt: compute_task(*_args(plan, t)))] = nxt
+                    pending[pool.submit(lambda t=nxt: compute_task(*_args(plan, t), **_part(plan, t)))] = nxt
                 res = f.result()
                 del f                     # the future would keep its result alive
                 yield t, res
@@ -333,7 +356,8 @@ def _run_dask(client, plan, tasks, workers):
 
     def submit(t):
         f = client.submit(compute_task, *_args(plan, t),
-                          payloads.setdefault(t.output, worker_payload([t.output])), pure=False)
+                          payloads.setdefault(t.output, worker_payload([t.output])), pure=False,
+                          **_part(plan, t))
         futs[f] = t
         return f
 
@@ -351,7 +375,8 @@ def _run_dask(client, plan, tasks, workers):
                 raise StudyError(plan.spec.label, f"outputs.{t.output}", str(exc)) from None
             except Exception as exc:
                 op = plan.output_plan(t.output)
-                extra = op.output.extra_dims(op.combo(int(t.index[0] // max(op.n_param, 1)))[0])
+                extra = op.output.part_dims(op.combo(int(t.index[0] // max(op.n_param, 1)))[0],
+                                            _part(plan, t).get("part"))
                 shapes = {v.name: tuple(extra[d] for d in v.dims) for v in op.output.variables}
                 res = failed_task(op.name, t.size, op.output.variables, shapes, describe_exception(exc))
             f.release()
