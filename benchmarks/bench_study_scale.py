@@ -21,6 +21,9 @@ not included).
   float64 results), on 2 workers.  Targets: client peak < 0.5 GB; each byte
   written once: the client's ``wchar`` (bytes handed to ``write``, from
   ``/proc/self/io``) against the archive size and the uncompressed data size.
+  Each point (320 MB) is split into parts along ``tracer`` (``plan.SPLIT_TASK_BYTES``);
+  the baseline beside it is the same study with splitting switched off (one task per
+  point), run first (``--no-baseline`` skips it).
 * **workers** -- one escape_rate study of >= 60 s of kernel time (``--seconds``),
   on a 1-worker and a 2-worker cluster; the speed-up.  Only meaningful on a
   machine with 2 idle cores (the load average is printed).
@@ -51,6 +54,10 @@ PROBE = textwrap.dedent("""
     from tumblerstudy.study import run_study
     t1 = time.perf_counter()
     kw = json.loads(sys.argv[3])
+    split = kw.pop("split_task_bytes", None)
+    if split is not None:                  # the poincare case's unsplit baseline
+        from tumblerstudy.study import plan
+        plan.SPLIT_TASK_BYTES = int(split)
     ds = run_study(sys.argv[1], sys.argv[2], **kw)
     t2 = time.perf_counter()
     io = {}
@@ -212,13 +219,24 @@ poincare = {{tracers = {tracers}, periods = 1000}}
 def case_poincare(tmp, args):
     study = write(tmp, "poincare.toml", POINCARE.format(tracers=args.tracers))
     out = os.path.join(tmp, "p.nc")
-    wall, rec = engine(study, out, workers=2)
-    size = os.path.getsize(out)
     data = 4 * args.tracers * 1001 * 4 * 8
-    print(f"poincare 4 x {args.tracers} x 1001 ({load()}): wall {wall:.1f} s; client peak "
-          f"{rec['maxrss'] / 2**30:.2f} GiB (target < 0.5); results {data / 2**30:.2f} GiB "
-          f"uncompressed, archive {size / 2**30:.2f} GiB; client wrote {rec['wchar'] / 2**30:.2f} GiB "
-          f"= {rec['wchar'] / size:.2f} x the archive (1.0 = each byte once)")
+    runs = [("unsplit baseline", {"split_task_bytes": 2**62})] if args.baseline else []
+    runs.append(("split", {}))
+    seen = {}
+    for label, extra in runs:
+        wall, rec = engine(study, out, workers=2, **extra)
+        size = os.path.getsize(out)
+        seen[label] = (wall, rec)
+        print(f"poincare 4 x {args.tracers} x 1001, {label} ({load()}): wall {wall:.1f} s; "
+              f"{rec['tasks']} tasks, kernel {rec['task_seconds']:.1f} s; client peak "
+              f"{rec['maxrss'] / 2**30:.2f} GiB (target < 0.5); results {data / 2**30:.2f} GiB "
+              f"uncompressed, archive {size / 2**30:.2f} GiB; client wrote "
+              f"{rec['wchar'] / 2**30:.2f} GiB = {rec['wchar'] / size:.2f} x the archive "
+              "(1.0 = each byte once)")
+    if len(seen) == 2:
+        (w0, r0), (w1, r1) = seen["unsplit baseline"], seen["split"]
+        print(f"poincare split / unsplit: client peak {r1['maxrss'] / r0['maxrss']:.2f}, "
+              f"wall {w1 / w0:.2f}")
 
 
 ESCAPE = """
@@ -293,6 +311,8 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--tracers", type=int, default=10_000)
     ap.add_argument("--seconds", type=float, default=60.0, help="kernel time of the workers case")
+    ap.add_argument("--no-baseline", dest="baseline", action="store_false",
+                    help="poincare: skip the unsplit baseline run")
     args = ap.parse_args(argv)
     cases = ["quickstart", "small", "poincare", "workers", "planning"] if "all" in args.cases \
         else args.cases

@@ -564,9 +564,19 @@ def _let_through_text(name):
 def test_bad_input_formerly_let_through(tmp_path, capsys, name):
     f = tmp_path / "s.toml"
     f.write_text(_let_through_text(name))
+    expect = {"plan": (2,), "run": (2,)}
+    if name == "21.8 TiB Poincare":
+        # since big points are split (here into parts of one tracer, 320 MB each), a
+        # worker can hold a task: plan accepts the study and shows its size; run refuses
+        # it, before anything runs, for the disk (an environment fault: exit 1, one line)
+        import shutil
+
+        if shutil.disk_usage(tmp_path).free > 2**46:
+            pytest.skip("more than 64 TiB free: run would start")
+        expect = {"plan": (0,), "run": (1,)}
     for cmd in (["plan", str(f), "--no-pilot"], ["run", str(f), "-o", str(tmp_path / "o.nc"),
                                                 "--executor", "inline", "--quiet"]):
-        call("bad input formerly let through", cmd, capsys, root=tmp_path)
+        call("bad input formerly let through", cmd, capsys, root=tmp_path, expect=expect[cmd[0]])
 
 
 def test_theta_that_looks_like_degrees_warns(tmp_path, capsys):

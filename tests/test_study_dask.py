@@ -284,3 +284,20 @@ def test_workers_are_warmed_and_an_output_missing_on_them_fails_loudly(local_cli
         {"tracers": 10, "periods": 80000, "seeding": "transect", "tolerance": 1e-6},
         {"kind": "exact"}, None)])
     assert len(res) == 2 and all(r["missing"] == [] for r in res.values())
+
+
+def test_split_points_on_the_cluster_match_the_unsplit_run(local_client, tmp_path, monkeypatch):
+    """Parts of split points (plan.SPLIT_TASK_BYTES patched in the client, which plans)
+    computed on worker processes give the unsplit archive bit for bit."""
+    from tumblerstudy.study import plan
+
+    p = tmp_path / "p.toml"
+    p.write_text('[grid]\neps_z = 0.15\neps_x = [0.15, 0.16]\ntheta_z = "pi"\ntheta_x = "pi"\n'
+                 'rbar = 0.9\n[outputs]\npoincare = {tracers = 17, periods = 5}\n')
+    ref = tumblerstudy.run_study(p, tmp_path / "ref.nc", executor="inline")
+    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1000)
+    ds = tumblerstudy.run_study(p, tmp_path / "d.nc", client=local_client)
+    assert ds.sizes["poincare_part"] > 1 and ds.attrs["tasks"] == 2 * ds.sizes["poincare_part"]
+    assert (ds["poincare_part_status"].values == 0).all()
+    xr.testing.assert_identical(ds.drop_attrs().drop_vars(["poincare_part_status", "poincare_part"]),
+                                ref.drop_attrs())
