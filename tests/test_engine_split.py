@@ -323,3 +323,22 @@ def test_plan_reports_the_split_and_refuses_only_a_part_too_big(tmp_path):
     make_plan(load_spec(p), 2, worker_memory=200 * 2**20)
     with pytest.raises(tumblerstudy.study.spec.StudyError, match="one part of a point"):
         make_plan(load_spec(p), 2, worker_memory=60 * 2**20)
+
+
+@pytest.mark.parametrize("method", [{"kind": "exact"}, {"kind": "exact32"},
+                                    {"kind": "rk4", "dt": 0.02}])
+def test_poincare_part_is_the_slice_of_the_whole_point_across_lane_blocks(method):
+    """Against the unsplit call: two rows of 300 tracers (the lane kernel mixes the rows'
+    tracers in blocks of 256), parts that start and end inside blocks."""
+    kn = POINCARE.validate_knobs({"tracers": 300, "periods": 12, "seeding": "uniform"})
+    cols = {"eps_z": np.array([0.15, 0.12]), "eps_x": np.array([0.155, 0.15]),
+            "theta_z": np.array([np.pi, 2.0]), "theta_x": np.array([np.pi, 1.5]),
+            "rbar": np.array([0.9, 0.8])}
+    full = POINCARE.run_chunk(cols, kn, method)
+    for a, b in [(0, 1), (250, 300), (17, 283)]:
+        part = POINCARE.run_chunk(cols, kn, method, part=(a, b))
+        for name, arr in full.items():
+            assert part[name].shape == (2, b - a) + arr.shape[2:]
+            np.testing.assert_array_equal(part[name], arr[:, a:b])
+    with pytest.raises(ValueError, match=r"part \[5, 301\) outside the 300 tracers"):
+        POINCARE.run_chunk(cols, kn, method, part=(5, 301))
