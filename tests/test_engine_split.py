@@ -342,3 +342,19 @@ def test_poincare_part_is_the_slice_of_the_whole_point_across_lane_blocks(method
             np.testing.assert_array_equal(part[name], arr[:, a:b])
     with pytest.raises(ValueError, match=r"part \[5, 301\) outside the 300 tracers"):
         POINCARE.run_chunk(cols, kn, method, part=(5, 301))
+
+
+def test_grown_grid_reuses_split_points_in_bounded_copies(tmp_path, monkeypatch, small_parts):
+    """A finished archive is the cache of a bigger grid: its split points are copied in
+    blocks (READ_BLOCK_BYTES patched to a few chunks) and marked done part by part."""
+    study = write(tmp_path)
+    out = tmp_path / "a.nc"
+    tumblerstudy.run_study(study, out, executor="inline")
+    monkeypatch.setattr(archive, "READ_BLOCK_BYTES", 2000)
+    big = tmp_path / "b.toml"
+    big.write_text(study.read_text().replace("eps_x = [0.15, 0.16]", "eps_x = [0.15, 0.155, 0.16]"))
+    ref = tumblerstudy.run_study(big, tmp_path / "ref.nc", executor="inline")
+    calls = counting(monkeypatch)
+    ds = tumblerstudy.run_study(big, out, executor="inline")
+    assert ds.attrs["points_reused"] == 4 and len(calls) == 2 * 4      # the 2 new points only
+    xr.testing.assert_identical(ds.drop_attrs(), ref.drop_attrs())

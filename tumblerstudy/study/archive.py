@@ -679,14 +679,10 @@ class ArchiveWriter:
                     var_old = old[name]
                     nbytes = var_old.dtype.itemsize * math.prod(
                         _len(k, n) for k, n in zip(ko, var_old.shape))
-                    if nbytes <= 64 * 2**20 or not var_old.shape:
+                    if nbytes <= READ_BLOCK_BYTES or not var_old.shape:
                         self.nc[name][kn] = var_old[ko]
                         continue
-                    lead_new, lead_old = _as_index(kn[0], self.nc[name].shape[0]), \
-                        _as_index(ko[0], var_old.shape[0])
-                    for i_new, i_old in zip(lead_new, lead_old):   # one leading row at a time
-                        self.nc[name][(slice(int(i_new), int(i_new) + 1),) + kn[1:]] = \
-                            var_old[(slice(int(i_old), int(i_old) + 1),) + ko[1:]]
+                    _copy_region(self.nc[name], var_old, kn, ko)     # bounded blocks
                 self.nc.sync()
                 _fsync_path(self.path)
                 st = np.where(ok, np.int8(0), np.int8(-1))
@@ -885,6 +881,33 @@ def _read_blocks(var, limit=None):
     for start in itertools.product(*[range(0, shape[j], steps[j]) for j in range(d + 1)]):
         yield (tuple(slice(s, min(s + steps[j], shape[j])) for j, s in enumerate(start))
                + tuple(slice(0, shape[j]) for j in range(d + 1, nd)))
+
+
+def _copy_region(dst, src, kn, ko, limit=None):
+    """``dst[kn] = src[ko]`` (keys of slices or index arrays, one per dim, paired) in
+    blocks of at most about ``limit`` bytes: one index at a time along the leading dims
+    and a run of indices along the first dim where the rest fits."""
+    import itertools
+
+    limit = READ_BLOCK_BYTES if limit is None else limit
+    idx_n = [_as_index(k, n) for k, n in zip(kn, dst.shape)]
+    idx_o = [_as_index(k, n) for k, n in zip(ko, src.shape)]
+    sizes = [len(i) for i in idx_o]
+    isz = src.dtype.itemsize
+    nd = len(sizes)
+    d = nd - 1
+    for j in range(nd):
+        if math.prod(sizes[j + 1:]) * isz <= limit:
+            d = j
+            break
+    step = max(1, limit // max(1, math.prod(sizes[d + 1:]) * isz))
+    for combo in itertools.product(*[range(n) for n in sizes[:d]]):
+        for s0 in range(0, sizes[d], step):
+            key_n = tuple(slice(int(idx_n[j][c]), int(idx_n[j][c]) + 1) for j, c in enumerate(combo))
+            key_o = tuple(slice(int(idx_o[j][c]), int(idx_o[j][c]) + 1) for j, c in enumerate(combo))
+            key_n += (_as_slice(np.asarray(idx_n[d][s0:s0 + step])),) + tuple(kn[d + 1:])
+            key_o += (_as_slice(np.asarray(idx_o[d][s0:s0 + step])),) + tuple(ko[d + 1:])
+            dst[key_n] = src[key_o]
 
 
 def _bad_chunks(var):
