@@ -309,14 +309,18 @@ def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method):
     seeds (mode 2), one row at a time (a row's seeds depend on its rbar and eps)."""
     store = stored_periods(knobs)
     m = P.shape[0]
-    out = np.empty((m, b - a, store.size, 3))
-    rad = np.empty((m, b - a, store.size))
+    out = rad = None
     for j in range(m):
         row = np.ascontiguousarray(P[j:j + 1])
         full = _seed_all(row, seeds_in, nt, mode)           # the seeds of the unsplit run
         sl = np.ascontiguousarray(full[a:b])
         o, r = _poincare_rows(row, sl, b - a, 2, knobs, method,
                               what=f" (tracers {a}..{b - 1} of {nt})")
+        if m == 1:
+            return o, r                 # the engine's case: no second copy of the part
+        if out is None:
+            out = np.empty((m, b - a, store.size, 3))
+            rad = np.empty((m, b - a, store.size))
         out[j] = o[0]
         rad[j] = r[0]
     return out, rad
