@@ -21,7 +21,10 @@ Resume
     format) matches; every done point is kept after its data pass the fletcher32
     checksums of their HDF5 chunks (a chunk that fails -- a damaged file -- has its points
     recomputed).  A work file that does not open or has another layout is discarded.
-    Failed points are retried.  Without a work file, a finished archive at the target
+    Failed points are retried.  A point of a split output (computed in parts,
+    :func:`~tumblerstudy.study.plan.part_layout`) resumes part by part:
+    ``NAME_part_status`` says which parts are durable, and only the others are computed.
+    Without a work file, a finished archive at the target
     path is the cache: its done points whose output fingerprint and coordinates match
     are copied into the new work file (so growing a grid reuses every point that still
     exists), and only the rest is computed.
