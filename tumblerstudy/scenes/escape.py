@@ -69,9 +69,10 @@ from ..model.lanes_ode import lane_period_method
 from ..protocol import rbar_message, rbar_violation
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
-from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS,  # noqa: F401
-                                dispersion_fit, first_passage_median, hist_quantile,
-                                median_stderr, window_rate)
+from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
+                                STATS, dispersion_fit, finish_numpy, finish_rows,
+                                first_passage_median, hist_quantile, median_stderr,
+                                window_rate)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
@@ -391,41 +392,91 @@ def tracer_statistics(P, tracers, periods, seeding="transect", method=None):
     return r["slope"], r["stderr"], r["maxdev"]
 
 
+#: Grid rows per lane call of :func:`chunk_statistics`: the per-row histogram is NBINS int64
+#: (16 KB), so a slice holds at most 8 MB whatever the chunk size.
+SLICE_ROWS = 512
+
+
+def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, tolerance, method,
+                     slice_rows=SLICE_ROWS):
+    """Every variable of ``escape_rate`` for the rows of ``P`` (``(m, 5)``), except the choice
+    of ``escape_rate`` itself: ``{name: array}``.
+
+    The rows go through the lanes and :func:`finish_rows` in slices of ``slice_rows``, reusing
+    one histogram and one MSD buffer (working memory O(slice), not O(chunk)); both kernels run
+    without the GIL, so the Python work (and the GIL) is O(1) per slice.  The numbers do not
+    depend on ``slice_rows`` (every lane is one tracer; tests/test_escape_finish.py).
+    """
+    global KERNEL_CALLS
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    _check_points(P)
+    m, nt, N = P.shape[0], int(tracers), int(periods)
+    L = int(min(lags, periods))
+    meth = resolve_method(method)
+    if meth.lane_dtype is None:
+        for row in P:
+            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
+        status = np.zeros(m * nt, dtype=np.int8)
+    else:
+        like = np.empty(0, dtype=meth.lane_dtype)
+    flat = [np.empty(m * nt) for _ in range(4)]
+    stats = np.empty((NSTAT, m))
+    msd_out = np.empty((m, int(lags)))
+    fpt_out = np.empty(m * nt)
+    rows = max(1, min(int(slice_rows), m))
+    hist = np.zeros((rows, NBINS), dtype=np.int64)
+    msd = np.zeros((rows, L))
+    mode = SEEDINGS.index(seeding)
+    KERNEL_CALLS += 1
+    for a in range(0, m, rows):
+        b = min(a + rows, m)
+        sl = [f[a * nt:b * nt] for f in flat]
+        if meth.lane_dtype is not None:                  # vectorised lanes (exact, exact32)
+            escape_lanes(P[a:b], nt, N, mode, int(window), float(delta), *sl, hist[:b - a],
+                         msd[:b - a], like)
+        else:                                            # one tracer at a time, with a status
+            escape_lanes_method(P[a:b], nt, N, mode, int(window), float(delta), meth.params, *sl,
+                                hist[:b - a], msd[:b - a], status[a * nt:b * nt])
+        finish_rows(a, nt, *flat, hist[:b - a], msd[:b - a], float(window), float(tolerance),
+                    10.0, stats, msd_out, fpt_out, True)
+    if meth.lane_dtype is None:
+        bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
+        if bad.size:
+            raise RuntimeError(f"{meth.name}: integration failed for "
+                               f"{np.count_nonzero(status.reshape(m, nt)[bad[0]])} "
+                               f"tracer(s) (step limit or step-size underflow)")
+    out = dict(zip(STATS, stats))
+    out["escape_slope"] = flat[0].reshape(m, nt)
+    out["escape_msd"] = msd_out
+    out["escape_first_passage_tracer"] = fpt_out.reshape(m, nt)
+    return out
+
+
 def _compute_chunk(params, knobs, method):
     knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}   # callers may pass a few
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
     w = min(knobs["window"], knobs["periods"])       # a run shorter than a window is one window
+    r = chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
+                         knobs["band"], knobs["dispersion_periods"], knobs["tolerance"], method)
+    est = {"window": "escape_window_rate", "slope": "escape_slope_rate"}[knobs["estimator"]]
+    return {"escape_rate": r[est], "escape_rate_stderr": r[est + "_stderr"], **r}
+
+
+def _compute_chunk_numpy(params, knobs, method):
+    """:func:`_compute_chunk` as it was before :func:`finish_rows`: the lanes, then the numpy
+    reference :func:`finish_numpy` row by row (holding the GIL).  For the tests and
+    benchmarks/bench_escape_finish.py."""
+    knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}
+    P = np.column_stack([np.asarray(params[p], dtype=float)
+                         for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
+    w = min(knobs["window"], knobs["periods"])
     r = _raw_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
                         knobs["band"], knobs["dispersion_periods"], method)
-    slope, se, dev, fpt = r["slope"], r["stderr"], r["maxdev"], r["fpt"]
-    a = np.abs(slope)
-    slope_rate = np.median(a, axis=1)
-    slope_se = np.sqrt(median_stderr(a) ** 2 + np.median(se, axis=1) ** 2)
-    win = np.array([window_rate(h, w) for h in r["hist"]]).reshape(-1, 2)
-    disp = np.array([dispersion_fit(mr) for mr in r["msd"]]).reshape(-1, 3)
-    lags = knobs["dispersion_periods"]
-    msd = np.full((P.shape[0], lags), np.nan)
-    msd[:, :r["msd"].shape[1]] = r["msd"]
-    chosen = {"window": (win[:, 0], win[:, 1]), "slope": (slope_rate, slope_se)}[knobs["estimator"]]
-    return {
-        "escape_rate": chosen[0],
-        "escape_rate_stderr": chosen[1],
-        "escape_window_rate": win[:, 0],
-        "escape_window_rate_stderr": win[:, 1],
-        "escape_slope_rate": slope_rate,
-        "escape_slope_rate_stderr": slope_se,
-        "escape_rate_max": a.max(axis=1),
-        "escape_fraction": (dev > knobs["tolerance"]).mean(axis=1),
-        "escape_slope": slope,
-        "escape_diffusion": disp[:, 0],
-        "escape_diffusion_r2": disp[:, 1],
-        "escape_msd_exponent": disp[:, 2],
-        "escape_msd": msd,
-        "escape_first_passage": np.array([first_passage_median(f) for f in fpt]),
-        "escape_never_left": (fpt < 0).mean(axis=1),
-        "escape_first_passage_tracer": np.where(fpt < 0, np.nan, fpt),
-    }
+    out = finish_numpy(r["slope"], r["stderr"], r["maxdev"], r["fpt"], r["hist"], r["msd"], w,
+                       knobs["tolerance"], knobs["dispersion_periods"])
+    est = {"window": "escape_window_rate", "slope": "escape_slope_rate"}[knobs["estimator"]]
+    return {"escape_rate": out[est], "escape_rate_stderr": out[est + "_stderr"], **out}
 
 
 ESTIMATORS = ("window", "slope")
