@@ -16,6 +16,12 @@ For two settings, 2 tracers x 4 periods (the per-point statistics dominate) and 
   old path's number printed beside it).
 
 Best of ``repeats`` wall times, printed side by side.
+
+``--cost``: the per-point constant of ``escape_rate``'s cost model instead -- thread CPU time
+per point of one large chunk (so the per-chunk work, the engine's task overhead, is spread
+thin) minus the lanes' term ``tracers * periods * method factor``, in cost units
+(``seconds_per_unit``), for small and default knobs.  At small work the constant is what is
+left; at 20 x 500 it drowns in the lanes' own 5-10 % model error.
 """
 
 from __future__ import annotations
@@ -86,11 +92,38 @@ def two_threads(fn, p1, p2, kn, repeats):
     return one, two, 2 * one / two
 
 
+def cost_constant(points, repeats):
+    from tumblerstudy.scenes.base import method_cost_factor
+
+    out = escape.ESCAPE_RATE
+    print(f"per-point constant of the escape_rate cost (units of {out.seconds_per_unit:g} s; "
+          f"the model has {out.cost({'tracers': 0, 'periods': 0}, None):g})")
+    for meth in ({"kind": "exact"}, {"kind": "exact32"}):
+        for nt, N in ((2, 4), (2, 50), (4, 2), (20, 500)):
+            kn = out.validate_knobs({"tracers": nt, "periods": N})
+            m = points if nt * N <= 100 else max(4, points // 20)
+            p = grid(m, 3)
+            out.run_chunk(grid(2), kn, meth)
+            cpu = []
+            for _ in range(repeats):
+                t = time.thread_time()
+                out.run_chunk(p, kn, meth)
+                cpu.append((time.thread_time() - t) / m)
+            t = min(cpu)
+            lanes = nt * N * method_cost_factor(meth) * out.seconds_per_unit
+            print(f"  {meth['kind']:8s} {nt:3d} x {N:4d} ({m:5d} points): CPU {1e6 * t:8.2f} us/pt, "
+                  f"lanes' model {1e6 * lanes:8.2f}, rest {(t - lanes) / out.seconds_per_unit:7.0f}"
+                  " units")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=4000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--cost", action="store_true", help="measure the cost model's constant")
     args = ap.parse_args(argv)
+    if args.cost:
+        return cost_constant(args.points, args.repeats)
     small = grid(2)
     for kn in ({"tracers": 2, "periods": 4}, {"tracers": 20, "periods": 500}):
         escape._compute_chunk(small, kn, None)           # compile / load the caches

@@ -111,7 +111,7 @@ def _random_msd(rng, m, L, nt):
     return msd * nt                                         # the lanes hand over sums
 
 
-@pytest.mark.parametrize("nt", [1, 2, 3, 4, 5, 20])
+@pytest.mark.parametrize("nt", [1, 2, 3, 4, 5, 20, 33])
 @pytest.mark.parametrize("L", [0, 1, 2, 3, 7, 50])
 def test_finish_rows_equals_numpy_reference_on_random_inputs(nt, L):
     rng = np.random.default_rng(1000 * nt + L)

@@ -561,10 +561,12 @@ ESCAPE_RATE = register_output(Output(
         "tracer": (np.arange(knobs["tracers"]), {"long_name": "tracer index", "units": "1"}),
         "lag": (np.arange(1, knobs["dispersion_periods"] + 1),
                 {"long_name": "periods since the seed", "units": "1"})},
-    # tracer-periods on the lanes, plus the per-point statistics (window rate, dispersion
-    # fit: ~0.3 ms = 5000 units, measured by benchmarks/bench_plan.py at 20 x 500)
+    # tracer-periods on the lanes, plus the per-point final step (finish_rows: histogram
+    # quantiles, medians, dispersion fit, ~3.5 us = 60 units; 38-69 units measured by
+    # `python benchmarks/bench_escape_finish.py --cost`, 2 x 4 .. 2 x 50 tracers x periods;
+    # it was 5000 units while that step ran in numpy)
     cost=lambda knobs, method: (float(knobs["tracers"] * knobs["periods"])
-                                * method_cost_factor(method) + 5000.0),
+                                * method_cost_factor(method) + 60.0),
     cost_unit="tracer-periods",
     seconds_per_unit=6e-8,
     compute_chunk=_compute_chunk,

@@ -154,6 +154,46 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @numba.njit(**_JIT)
+def _sort(a, n):
+    """Sort ``a[:n]`` in place in np.sort's order (NaN last): NaNs moved to the end, then
+    insertion sort for a few tracers, heapsort beyond (O(n log n)).  Written out rather than
+    numba's ``ndarray.sort``, which adds ~0.4 s to the cold compile."""
+    k = 0
+    for i in range(n):
+        if not math.isnan(a[i]):
+            a[k], a[i] = a[i], a[k]
+            k += 1
+    if k <= 16:
+        for i in range(1, k):
+            v = a[i]
+            j = i - 1
+            while j >= 0 and v < a[j]:
+                a[j + 1] = a[j]
+                j -= 1
+            a[j + 1] = v
+        return
+    start = k // 2
+    end = k
+    while end > 1:
+        if start > 0:                    # heapify
+            start -= 1
+        else:                            # pop the largest to the end
+            end -= 1
+            a[0], a[end] = a[end], a[0]
+        root = start
+        while True:
+            c = 2 * root + 1
+            if c >= end:
+                break
+            if c + 1 < end and a[c] < a[c + 1]:
+                c += 1
+            if not a[root] < a[c]:
+                break
+            a[root], a[c] = a[c], a[root]
+            root = c
+
+
+@numba.njit(**_JIT)
 def _median_sorted(a, n):
     """``np.median`` of the sorted ``a[:n]`` (NaN sorts last and makes the median NaN)."""
     if math.isnan(a[n - 1]):
@@ -213,9 +253,9 @@ def _window_rate_row(h, window, ten):
         n += h[b]
     if n == 0:
         return np.nan, np.nan
-    lo, hi = _stderr_ranks(n)
+    lo, hi = _stderr_ranks(float(n))
     q0 = (n - 1) / 2.0
-    b1, c1 = _first_reaching(h, lo + 0.5, 0, 0)
+    b1, c1 = _first_reaching(h, lo + 0.5, n - n, n - n)      # (n - n: int64, not a literal)
     b0, c0 = _first_reaching(h, q0 + 0.5, b1, c1)
     b2, c2 = _first_reaching(h, hi + 0.5, b0, c0)
     med = _hist_value(h, b0, c0, q0, ten)
@@ -311,14 +351,14 @@ def finish_rows(row0, nt, slope, stderr, maxdev, fpt, hist, msd, window, toleran
         # |slope|: median, its distribution-free standard error, max (NaN last, as np.sort)
         for i in range(nt):
             buf[i] = abs(slope[base + i])
-        buf.sort()
+        _sort(buf, nt)
         med = _median_sorted(buf, nt)
-        lo, hi = _stderr_ranks(nt)
+        lo, hi = _stderr_ranks(float(nt))
         mse = 0.5 * (buf[int(hi)] - buf[int(lo)])
         stats[4, r] = buf[nt - 1]
         for i in range(nt):
             buf[i] = stderr[base + i]
-        buf.sort()
+        _sort(buf, nt)
         sme = _median_sorted(buf, nt)
         stats[2, r] = med
         stats[3, r] = math.sqrt(mse * mse + sme * sme)
@@ -346,10 +386,12 @@ def finish_rows(row0, nt, slope, stderr, maxdev, fpt, hist, msd, window, toleran
             else:
                 buf[i] = f
                 fpt_out[base + i] = f
-        buf.sort()
+        _sort(buf, nt)
         fm = _median_sorted(buf, nt)
         stats[9, r] = fm if math.isfinite(fm) else np.nan
         stats[10, r] = never / nt
         if clear:
-            hist[j, :] = 0
-            msd[j, :] = 0.0
+            for b in range(hist.shape[1]):
+                hist[j, b] = 0
+            for i in range(L):
+                msd[j, i] = 0.0
