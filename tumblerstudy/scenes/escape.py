@@ -31,7 +31,10 @@ Statistics (streamed on the lane driver :mod:`tumblerstudy.model.lanes`, no traj
     point, the changes ``|r_{qw} - r_{(q-1)w}|`` over windows of ``window`` periods (a
     histogram of 0.01-decade bins) and ``MSD(n)`` for ``n = 1..dispersion_periods``.
     The bulk radius comes from the streamline state the z rotation of the next period
-    computes anyway.  Memory is ``O(tracers)`` whatever ``periods`` is.
+    computes anyway.  Memory is ``O(tracers)`` whatever ``periods`` is.  From these sums
+    :func:`tumblerstudy.scenes.escape_estimators.finish_rows` (numba, without the GIL) computes
+    every per-point variable; :func:`chunk_statistics` runs a chunk in slices of
+    :data:`SLICE_ROWS` grid rows, so its working memory does not grow with the chunk.
 
 Variables (see ``docs/escape_estimators.md`` for the measured values and why)
     ``escape_rate``: the estimator of the knob ``estimator`` -- ``"window"`` (default):
