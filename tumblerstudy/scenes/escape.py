@@ -353,32 +353,51 @@ def _check_points(P):
                                                          "escape_rate"))
 
 
-def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method):
-    """Run the lane kernel on rows of ``P`` (``(m, 5)``); per-tracer arrays are ``(m, tracers)``."""
-    global KERNEL_CALLS
+def _prepare(P, tracers, method):
+    """Checked float64 rows of ``P``, ``m``, ``tracers``, the method, and a zeroed status array
+    (one int8 per tracer) for a method without lanes, else ``None``."""
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     _check_points(P)
     m, nt = P.shape[0], int(tracers)
-    flat = [np.empty(m * nt) for _ in range(4)]
-    hist = np.zeros((m, NBINS), dtype=np.int64)
-    msd = np.zeros((m, int(min(lags, periods))))
-    mode = SEEDINGS.index(seeding)
     meth = resolve_method(method)
-    KERNEL_CALLS += 1
+    status = None
+    if meth.lane_dtype is None:
+        for row in P:
+            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
+        status = np.zeros(m * nt, dtype=np.int8)
+    return P, m, nt, meth, status
+
+
+def _lanes(P, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
+    """One lane call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
     if meth.lane_dtype is not None:              # vectorised lanes (exact, exact32)
         escape_lanes(P, nt, int(periods), mode, int(window), float(delta), *flat, hist, msd,
                      np.empty(0, dtype=meth.lane_dtype))
     else:                                        # one tracer at a time, with a status
-        for row in P:
-            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
-        status = np.zeros(m * nt, dtype=np.int8)
         escape_lanes_method(P, nt, int(periods), mode, int(window), float(delta), meth.params,
                             *flat, hist, msd, status)
-        bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
-        if bad.size:
-            raise RuntimeError(f"{meth.name}: integration failed for "
-                               f"{np.count_nonzero(status.reshape(m, nt)[bad[0]])} "
-                               f"tracer(s) (step limit or step-size underflow)")
+
+
+def _raise_failed(meth, status, m, nt):
+    if status is None:
+        return
+    bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
+    if bad.size:
+        raise RuntimeError(f"{meth.name}: integration failed for "
+                           f"{np.count_nonzero(status.reshape(m, nt)[bad[0]])} "
+                           f"tracer(s) (step limit or step-size underflow)")
+
+
+def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method):
+    """Run the lane kernel on rows of ``P`` (``(m, 5)``); per-tracer arrays are ``(m, tracers)``."""
+    global KERNEL_CALLS
+    P, m, nt, meth, status = _prepare(P, tracers, method)
+    flat = [np.empty(m * nt) for _ in range(4)]
+    hist = np.zeros((m, NBINS), dtype=np.int64)
+    msd = np.zeros((m, int(min(lags, periods))))
+    KERNEL_CALLS += 1
+    _lanes(P, nt, periods, SEEDINGS.index(seeding), window, delta, meth, flat, hist, msd, status)
+    _raise_failed(meth, status, m, nt)
     slope, se, dev, fpt = (a.reshape(m, nt) for a in flat)
     return {"slope": slope, "stderr": se, "maxdev": dev, "fpt": fpt, "hist": hist,
             "msd": msd / nt}
@@ -411,17 +430,8 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     depend on ``slice_rows`` (every lane is one tracer; tests/test_escape_finish.py).
     """
     global KERNEL_CALLS
-    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
-    _check_points(P)
-    m, nt, N = P.shape[0], int(tracers), int(periods)
+    P, m, nt, meth, status = _prepare(P, tracers, method)
     L = int(min(lags, periods))
-    meth = resolve_method(method)
-    if meth.lane_dtype is None:
-        for row in P:
-            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
-        status = np.zeros(m * nt, dtype=np.int8)
-    else:
-        like = np.empty(0, dtype=meth.lane_dtype)
     flat = [np.empty(m * nt) for _ in range(4)]
     stats = np.empty((NSTAT, m))
     msd_out = np.empty((m, int(lags)))
@@ -433,21 +443,11 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     KERNEL_CALLS += 1
     for a in range(0, m, rows):
         b = min(a + rows, m)
-        sl = [f[a * nt:b * nt] for f in flat]
-        if meth.lane_dtype is not None:                  # vectorised lanes (exact, exact32)
-            escape_lanes(P[a:b], nt, N, mode, int(window), float(delta), *sl, hist[:b - a],
-                         msd[:b - a], like)
-        else:                                            # one tracer at a time, with a status
-            escape_lanes_method(P[a:b], nt, N, mode, int(window), float(delta), meth.params, *sl,
-                                hist[:b - a], msd[:b - a], status[a * nt:b * nt])
+        _lanes(P[a:b], nt, periods, mode, window, delta, meth, [f[a * nt:b * nt] for f in flat],
+               hist[:b - a], msd[:b - a], None if status is None else status[a * nt:b * nt])
         finish_rows(a, nt, *flat, hist[:b - a], msd[:b - a], float(window), float(tolerance),
                     10.0, stats, msd_out, fpt_out, True)
-    if meth.lane_dtype is None:
-        bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
-        if bad.size:
-            raise RuntimeError(f"{meth.name}: integration failed for "
-                               f"{np.count_nonzero(status.reshape(m, nt)[bad[0]])} "
-                               f"tracer(s) (step limit or step-size underflow)")
+    _raise_failed(meth, status, m, nt)
     out = dict(zip(STATS, stats))
     out["escape_slope"] = flat[0].reshape(m, nt)
     out["escape_msd"] = msd_out
