@@ -333,9 +333,11 @@ def finish_rows(row0, nt, slope, stderr, maxdev, fpt, hist, msd, window, toleran
     of row ``r`` at ``r * nt + i``); ``hist`` ``(m, NBINS)`` and ``msd`` ``(m, L)`` (sums over
     tracers, not means): those of the slice.  Fills ``stats[k, r]`` (``k`` indexes
     :data:`STATS`), ``msd_out[r]`` (the mean, NaN-padded to ``msd_out.shape[1]`` lags) and
-    ``fpt_out[r * nt + i]`` (NaN for a tracer that never left).  ``ten`` is 10.0 (an argument,
-    so that the compiler sees ``pow(ten, x)`` as :func:`hist_quantile`'s numpy ``10.0 ** x``
-    and does not turn it into ``exp10``, whose last bit may differ).  ``clear``: zero ``hist``
+    ``fpt_out[r * nt + i]`` (NaN for a tracer that never left).  ``ten`` is 10.0, an argument
+    so that no compiler can rewrite ``pow(10.0, x)`` into ``exp10(x)``, whose last bit may
+    differ: the quantiles are then libm's ``pow``, as numpy's scalar ``10.0 ** x`` in
+    :func:`hist_quantile` (with numba 0.68 the literal gives the same bits too; numpy's
+    *array* power does not, in ~5 % of values).  ``clear``: zero ``hist``
     and ``msd`` on return, ready for the lanes of the next slice.  The numbers are those of
     :func:`finish_numpy` (tests/test_escape_finish.py).
     """
