@@ -1,7 +1,7 @@
 """The study engine at both ends of the scale, each figure against a baseline measured beside it.
 
 Run:  python benchmarks/bench_study_scale.py CASE [...]      CASE in
-      quickstart | small | poincare | workers | planning | all
+      quickstart | small | poincare | workers | planning | compression | all
 
 Every engine run happens in a fresh Python process (``python -m tumblerstudy run``
 or a short script), so its wall time includes interpreter start and imports, and
@@ -31,6 +31,9 @@ not included).
 * **workers** -- one escape_rate study of >= 60 s of kernel time (``--seconds``),
   on a 1-worker and a 2-worker cluster; the speed-up.  Only meaningful on a
   machine with 2 idle cores (the load average is printed).
+* **compression** -- one Poincare study (4 points x ``--compression-tracers`` x 1001) under
+  ``[run] compression = "zlib"`` and ``"fast"``: wall, the client's CPU and the archive's
+  size, side by side.
 * **planning** -- a 10^7-point product grid: ``load_spec`` + ``make_plan`` +
   ``describe_plan`` wall and peak memory, against ``import tumblerstudy`` alone.
 
@@ -80,7 +83,9 @@ PROBE = textwrap.dedent("""
                 hwm = int(line.split()[1]) * 1024
     except OSError:
         pass
+    ru = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"import": t1 - t0, "run": t2 - t1, "maxrss": hwm, "wchar": io.get("wchar", -1),
+        "cpu": ru.ru_utime + ru.ru_stime,
         "task_seconds": float(ds.attrs["task_seconds"]), "scheduler": ds.attrs["scheduler"],
         "tasks": int(ds.attrs["tasks"]), "failed": int(ds.attrs["points_failed"])}))
 """)
@@ -224,13 +229,14 @@ theta_x = "pi"
 rbar = 0.9
 [run]
 executor = "cluster"
+compression = "{compression}"
 [outputs]
 poincare = {{tracers = {tracers}, periods = 1000}}
 """
 
 
 def case_poincare(tmp, args):
-    study = write(tmp, "poincare.toml", POINCARE.format(tracers=args.tracers))
+    study = write(tmp, "poincare.toml", POINCARE.format(tracers=args.tracers, compression="fast"))
     out = os.path.join(tmp, "p.nc")
     data = 4 * args.tracers * 1001 * 4 * 8
     runs = [("unsplit baseline", {"split_task_bytes": 2**62})] if args.baseline else []
@@ -250,6 +256,25 @@ def case_poincare(tmp, args):
         (w0, r0), (w1, r1) = seen["unsplit baseline"], seen["split"]
         print(f"poincare split / unsplit: client peak {r1['maxrss'] / r0['maxrss']:.2f}, "
               f"wall {w1 / w0:.2f}")
+
+
+def case_compression(tmp, args):
+    """The same Poincare study under ``[run] compression = "fast"`` and ``"zlib"``: the
+    client is the only writer, so its write speed bounds a study of big records."""
+    tracers = args.compression_tracers
+    data = 4 * tracers * 1001 * 4 * 8
+    seen = {}
+    for comp in ("zlib", "fast"):
+        study = write(tmp, f"c_{comp}.toml", POINCARE.format(tracers=tracers, compression=comp))
+        out = os.path.join(tmp, f"c_{comp}.nc")
+        wall, rec = engine(study, out, workers=2)
+        seen[comp] = (wall, rec, os.path.getsize(out))
+        print(f"compression {comp!r}, poincare 4 x {tracers} x 1001 ({load()}): wall {wall:.1f} s; "
+              f"kernel {rec['task_seconds']:.1f} s on the workers; client CPU {rec['cpu']:.1f} s; "
+              f"archive {seen[comp][2] / data:.3f} x the uncompressed results")
+    (wz, rz, sz), (wf, rf, sf) = seen["zlib"], seen["fast"]
+    print(f"compression fast / zlib: wall {wf / wz:.2f}, client CPU {rf['cpu'] / rz['cpu']:.2f}, "
+          f"archive size {sf / sz:.2f}")
 
 
 ESCAPE = """
@@ -319,10 +344,12 @@ escape_rate = {tracers = 2, periods = 10}
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="+", choices=("quickstart", "small", "poincare", "workers",
-                                                 "planning", "all"))
+                                                 "planning", "compression", "all"))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--tracers", type=int, default=10_000)
+    ap.add_argument("--compression-tracers", type=int, default=2_000,
+                    help="tracers per point of the compression case")
     ap.add_argument("--small-tracers", type=int, default=2, help="escape_rate tracers per point "
                     "of the small case")
     ap.add_argument("--small-periods", type=int, default=4, help="escape_rate periods of the "
@@ -331,7 +358,7 @@ def main(argv=None):
     ap.add_argument("--no-baseline", dest="baseline", action="store_false",
                     help="poincare: skip the unsplit baseline run")
     args = ap.parse_args(argv)
-    cases = ["quickstart", "small", "poincare", "workers", "planning"] if "all" in args.cases \
+    cases = ["quickstart", "small", "poincare", "workers", "planning", "compression"] if "all" in args.cases \
         else args.cases
     tmp = tempfile.mkdtemp(prefix="bench-scale-")
     try:

@@ -178,25 +178,32 @@ def _key(i, sl=slice(None)):
 
 def _damage_chunk(path, i, lo, hi):
     """Flip bytes inside the stored chunk of poincare_position holding point ``i``,
-    tracers ``[lo, hi)`` (a whole chunk): found by compressing its values the way the
-    HDF5 filters do (shuffle, then zlib level 1) and searching the file for them."""
+    tracers ``[lo, hi)`` (a whole chunk): found by encoding its values the way the HDF5
+    filters do (raw little-endian bytes, or shuffle then zlib level 1) and searching the
+    file for them."""
     import zlib
 
     with netCDF4.Dataset(path) as nc:
         assert nc["poincare_position"].chunking()[5] == hi - lo
         vals = np.ascontiguousarray(nc["poincare_position"][_key(i, slice(lo, hi))], dtype="<f8")
-    shuffled = vals.view(np.uint8).reshape(-1, 8).T.tobytes()
-    stream = zlib.compress(shuffled, 1)
+        compressed = bool(nc["poincare_position"].filters().get("zlib"))
+    if compressed:
+        shuffled = vals.view(np.uint8).reshape(-1, 8).T.tobytes()
+        stream = zlib.compress(shuffled, 1)
+        probe = stream[:24]          # the deflate stream's head is specific to the chunk
+    else:
+        stream = probe = vals.tobytes()   # raw values: two points may share their seeds
     raw = bytearray(path.read_bytes())
-    at = raw.find(stream[:24])
-    assert at > 0 and raw.find(stream[:24], at + 1) == -1
+    at = raw.find(probe)
+    assert at > 0 and raw.find(probe, at + 1) == -1
     for k in range(at + 8, at + 24):
         raw[k] ^= 0xFF
     path.write_bytes(bytes(raw))
 
 
-def test_damaged_part_is_detected_and_recomputed(tmp_path, monkeypatch, small_parts):
-    study = write(tmp_path)
+@pytest.mark.parametrize("compression", ["fast", "zlib"])
+def test_damaged_part_is_detected_and_recomputed(tmp_path, monkeypatch, small_parts, compression):
+    study = write(tmp_path, extra=f'[run]\ncompression = "{compression}"')
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", executor="inline")
     out = tmp_path / "a.nc"
     restore = _interrupt_after(monkeypatch, 15)    # every part but the last one

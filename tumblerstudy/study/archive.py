@@ -20,9 +20,10 @@ Layout (one netCDF4 file per study; details and the reasons in ``docs/archive.md
       ``error_table`` (JSON) maps codes to texts.  :func:`error_text` turns them back
       into strings; no vlen strings anywhere.
     * **Storage.**  Every data variable is chunked (chunks of about 1 MiB, whole
-      extra dimensions first: one grid point's record is one read) with zlib level
-      1 + shuffle and fletcher32 checksums (a damaged chunk fails to read instead of
-      returning garbage; resume relies on it).  The variables of a *split* output
+      extra dimensions first: one grid point's record is one read) with fletcher32
+      checksums (a damaged chunk fails to read instead of returning garbage; resume
+      relies on it); integer variables are zlib level 1 + shuffle compressed, floating
+      ones only under ``[run] compression = "zlib"`` (:func:`_compress`).  The variables of a *split* output
       (its points computed in parts along ``split_dim``, :func:`~.plan.part_layout`)
       are chunked along that dim by a length that divides the part length (each part
       writes whole chunks), balanced between reading one element's record and one
@@ -209,6 +210,16 @@ def _chunks(shape, itemsize, n_lead, split=None):
     return tuple(int(c) for c in ch)
 
 
+def _compress(dtype, per_point, compression) -> bool:
+    """Whether a variable of ``dtype`` with ``per_point`` values per grid point is zlib
+    compressed under ``[run] compression`` (:data:`~.spec.COMPRESSION_CHOICES`)."""
+    if compression == "none":
+        return False
+    if dtype.kind != "f":
+        return True                   # flags, counts, codes: small and very compressible
+    return compression == "zlib" and per_point >= ZLIB_MIN_RECORD
+
+
 class Layout:
     """Every dimension, coordinate and variable of the archive of a plan."""
 
@@ -219,6 +230,7 @@ class Layout:
         self.vars = {}          # name -> dict(dims, dtype, fill, attrs, zlib, output)
         ties = dict(spec.extra.get("ties") or {}) if spec.is_product else {}
         self.ties = ties
+        compression = spec.extra.get("compression", "fast")
         if spec.is_product:
             for p in spec.axes:
                 self.dims[p] = len(spec.axes[p])
@@ -269,10 +281,11 @@ class Layout:
                 dt = np.dtype(v.dtype)
                 fill = np.nan if dt.kind == "f" else (v.fill_value if v.fill_value is not None else None)
                 per_point = math.prod(extra[d] for d in v.dims)
-                # zlib costs ~50 ns per value written; it pays only on per-point records
-                # (Poincare positions shrink to ~0.7x), not on scalars of full-entropy floats
+                # zlib level 1 + shuffle writes ~50 MiB/s in the client against ~650 MiB/s
+                # uncompressed, for 0.87x the size of Poincare positions (full-entropy floats):
+                # floating-point data is compressed only when the study asks ([run] compression)
                 self.vars[v.name] = dict(dims=dims, dtype=dt, fill=fill, attrs=attrs, output=out.name,
-                                         zlib=bool(per_point >= ZLIB_MIN_RECORD or dt.kind != "f"))
+                                         zlib=_compress(dt, per_point, compression))
                 if op.split and out.split_dim in v.dims:
                     self.vars[v.name]["split"] = (dims.index(out.split_dim), op.split_chunk,
                                                   len(sw) + len(pd))
@@ -412,6 +425,7 @@ class ArchiveWriter:
         self.layout = layout
         self.nc = nc
         self.messages = {op.name: {} for op in plan.outputs}
+        self._pending = []
         self.damaged = False
         self._part_ok = {}      # split outputs: (n, parts) bool, parts intact on disk
         self._pst = {}          # split outputs: (n, parts) int8 part status of this run
@@ -705,11 +719,15 @@ class ArchiveWriter:
         self.nc.sync()
         _fsync_path(self.path)
 
-    def write_task(self, op, idx, res, part=None):
+    def write_task(self, op, idx, res, part=None, defer=False):
         """Write one finished task (``res`` from ``compute_task``); data, sync, then status.
 
         Returns ``(points completed, of which failed)``.  ``part``: the part ``k`` of the
-        single point ``idx`` of a split output (:meth:`_write_part`)."""
+        single point ``idx`` of a split output (:meth:`_write_part`).  ``defer``: write the
+        data and error codes now but the status only at the next :meth:`commit` (one sync
+        for several tasks: a sync compresses and checksums every chunk the tasks touched,
+        so syncing after each of many small tasks rewrites shared chunks again and again).
+        Until then the task is not finished: a kill before the commit recomputes it."""
         if part is not None:
             return self._write_part(op, int(idx[0]), int(part), res)
         codes = np.zeros(len(idx), dtype=np.int32)
@@ -724,12 +742,26 @@ class ArchiveWriter:
         for v in op.output.variables:
             self._write(op, v.name, idx, np.asarray(res["results"][v.name]), v)
         self._write(op, f"{op.name}_error", idx, codes, None)
-        self.nc.sync()
-        _fsync_path(self.path)
-        self._write(op, f"{op.name}_status", idx, np.asarray(res["status"], dtype=np.int8), None)
-        self.nc.sync()
-        _fsync_path(self.path)
+        self._pending.append((op, np.asarray(idx), np.asarray(res["status"], dtype=np.int8)))
+        if not defer:
+            self.commit()
         return len(idx), int(np.count_nonzero(res["status"]))
+
+    @property
+    def pending(self) -> int:
+        """Tasks written by ``write_task(..., defer=True)`` whose status is not yet on disk."""
+        return len(self._pending)
+
+    def commit(self):
+        """Make the deferred tasks finished: sync + fsync their data, then write their
+        statuses, sync + fsync (status strictly after data, as for every task)."""
+        if not self._pending:
+            return
+        self._sync()
+        for op, idx, st in self._pending:
+            self._write(op, f"{op.name}_status", idx, st, None)
+        self._pending = []
+        self._sync()
 
     def _part_tail(self, op, v, k):
         """Keys of the extra dims of ``v`` for part ``k`` (``None``: not written by part ``k``)."""
@@ -824,6 +856,7 @@ class ArchiveWriter:
     # ---- finish
     def finish(self, attrs: dict):
         """Write the error tables and the run attributes; the file is then complete."""
+        self.commit()
         for op in self.plan.outputs:
             self.nc[f"{op.name}_error"].setncattr(
                 "error_table", json.dumps({str(k): v for k, v in sorted(self.messages[op.name].items())}))

@@ -14,6 +14,7 @@ import logging
 import os
 import re
 import shutil
+import time
 
 import numpy as np
 
@@ -29,6 +30,9 @@ log = logging.getLogger("tumblerstudy.study")
 
 #: Points per in-process chunk of an analytic (kernel-free) output.
 ANALYTIC_CHUNK = 1 << 16
+#: Longest time finished tasks wait for their status to be committed to the work file
+#: (a kill loses at most this much finished work; see ``ArchiveWriter.commit``).
+COMMIT_SECONDS = 0.5
 #: Archives up to this size are returned loaded in memory (else lazily opened).
 LOAD_RESULT_BYTES = 256 * 2**20
 
@@ -189,21 +193,44 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
             log.info("executor: %s (%s)", kind, why)
             progress = Progress(sum(op.todo.size for op in plan.outputs if op.output.needs_kernel),
                                 enabled=not quiet, auto=quiet is None)
+            last_commit = time.monotonic()
+            unsaved = 0                       # points written whose status waits for a commit
             try:
                 for task, res in stream:
                     op = plan.output_plan(task.output)
-                    # a part of a split point completes the point only with its last part
-                    n_done, n_failed = writer.write_task(op, task.index, res, task.part)
+                    # a part of a split point completes the point only with its last part;
+                    # statuses are committed (one sync for the data of several tasks, then
+                    # the statuses) at most every COMMIT_SECONDS
+                    n_done, n_failed = writer.write_task(op, task.index, res, task.part,
+                                                         defer=True)
                     computed += n_done
-                    finished += n_done
+                    unsaved += n_done
                     failed += n_failed
                     task_seconds += float(res["seconds"])
                     progress.update(n_done)
-                    wd.progress(finished, total)
                     del res                   # one task's results in the client at a time
                     written += 1
-            except KeyboardInterrupt:
-                raise StudyInterrupted(output, written, computed) from None
+                    if time.monotonic() - last_commit >= COMMIT_SECONDS:
+                        writer.commit()
+                        finished += unsaved
+                        unsaved = 0
+                        wd.progress(finished, total)
+                        last_commit = time.monotonic()
+                writer.commit()
+                finished += unsaved
+                unsaved = 0
+                wd.progress(finished, total)
+            except BaseException as exc:
+                # Ctrl-C, or an error in this process: the tasks whose data are written are
+                # kept for the resume (their statuses after a sync); a second error while
+                # doing so (e.g. the disk is full) must not hide the first
+                try:
+                    writer.commit()
+                except Exception:
+                    log.warning("could not save the last %d tasks' statuses", writer.pending)
+                if isinstance(exc, KeyboardInterrupt):
+                    raise StudyInterrupted(output, written, computed) from None
+                raise
             finally:
                 progress.close()
                 stream.close()

@@ -34,7 +34,8 @@ DEFAULT_MAX_POINTS = 100_000
 
 SECTIONS = ("study", "grid", "cases", "outputs", "method", "run")
 STUDY_KEYS = ("name", "description")
-RUN_KEYS = ("max_points", "chunk_size", "executor", "max_task_seconds", "max_memory_gb")
+RUN_KEYS = ("max_points", "chunk_size", "executor", "max_task_seconds", "max_memory_gb",
+            "compression")
 MAX_EXPR_LEN = 200
 #: Longest ``[study] name`` (the archive ``NAME.nc`` and its part and temporary files
 #: must stay within the 255-byte file-name limit of common filesystems).
@@ -563,6 +564,7 @@ def _from_doc(doc, text, label, max_points, default_name) -> StudySpec:
 
     extra = sweep_extra(knob_sweeps, method_sweeps, outputs, label)
     extra["executor"] = run_executor(run, label)
+    extra["compression"] = run_compression(run, label)
     extra.update(max_task_seconds=max_task_s, max_memory_gb=max_mem_gb, ties=dict(ties))
     return StudySpec(label=label, text=text, name=name.strip(), description=desc, params=params,
                      points=points, axes=axes_out, outputs=outputs, method=msettings,
@@ -809,6 +811,23 @@ def run_executor(run, label):
     if ex not in EXECUTOR_CHOICES:
         raise StudyError(label, "run.executor", f"got {ex!r}; allowed: {', '.join(EXECUTOR_CHOICES)}")
     return ex
+
+
+#: ``[run] compression``: ``"fast"`` (default) compresses the integer and flag variables
+#: (zlib level 1 + shuffle) and stores floating-point data uncompressed; ``"zlib"`` also
+#: compresses floating-point records of at least ``archive.ZLIB_MIN_RECORD`` values per
+#: point (measured on Poincare positions: 0.87x the size at ~1/14 the client's write
+#: speed, ``benchmarks/bench_study_scale.py compression``); ``"none"`` compresses nothing.
+COMPRESSION_CHOICES = ("fast", "zlib", "none")
+
+
+def run_compression(run, label):
+    """``[run] compression``: how the archive's variables are compressed."""
+    c = run.get("compression", "fast")
+    if c not in COMPRESSION_CHOICES:
+        raise StudyError(label, "run.compression",
+                         f"got {_short(c)}; allowed: {', '.join(COMPRESSION_CHOICES)}")
+    return c
 
 
 def _sweep_values(values, key, label, validate):
