@@ -730,7 +730,10 @@ def test_scheduler_that_is_not_dask(tmp_path, mode):
 # --------------------------------------------------------------------------- signals
 
 SIG_STUDY = STUDY.replace("rbar = [0.6, 0.8]", 'rbar = {start = 0.3, stop = 0.9, num = 4}') \
-    .replace("tracers = 2, periods = 3", "tracers = 300, periods = 300") + "[run]\nchunk_size = 1\n"
+    .replace("tracers = 2, periods = 3", "tracers = 300, periods = 20000") + "[run]\nchunk_size = 1\n"
+# ~0.5 s of kernel a point (4 points on 2 workers): the run outlasts test_sigint_sample's
+# random delay of < 1 s after the dashboard line (with 300 periods it ended before the
+# signal about one time in five once escape_rate's statistics moved into numba)
 
 
 def _signal_case(tmp_path, sig, delay, executor, after_start=False):
