@@ -980,7 +980,7 @@ def error_code(text: str) -> int:
 #: HDF5 chunk cache per variable of the work file: a chunk that a task fills only in part
 #: waits here for the next task instead of being compressed, evicted, re-read and
 #: re-compressed (the cache holds uncompressed chunks: this bounds the client's extra memory).
-CHUNK_CACHE_BYTES = 16 * 2**20
+CHUNK_CACHE_BYTES = 4 * 2**20
 
 
 def _chunk_cache(var):

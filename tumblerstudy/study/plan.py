@@ -72,8 +72,11 @@ TASKS_PER_WORKER = 4
 TASK_OVERHEAD_SECONDS = 0.01
 #: The same for a task on the thread pool (no dispatch, no transfer: write + fsync).
 THREAD_TASK_OVERHEAD_SECONDS = 0.002
-#: Largest result of one task (bytes); bounds worker and client memory per task.
-MAX_TASK_BYTES = 256 * 2**20
+#: Largest result of one task (bytes); bounds worker and client memory per task (the
+#: client holds the results of a few tasks at a time: 256 MiB let 10^6 small escape_rate
+#: points run as 8 tasks of 70 MB and the client peak at ~0.5 GB).  A single point may
+#: be bigger; a split output's parts are sized by SPLIT_TASK_BYTES.
+MAX_TASK_BYTES = 32 * 2**20
 #: Studies estimated at most this many seconds of kernel time (one core) run on threads.
 AUTO_CLUSTER_SECONDS = 10.0
 #: Memory of the client process that is not study data (interpreter, numpy, xarray, dask).

@@ -327,7 +327,7 @@ def _window(workers):
 
 #: The thread executor's finished-but-unwritten results live in this process: its window
 #: is cut so that they stay below this (at least one task per thread plus one).
-THREADS_WINDOW_BYTES = 128 * 2**20
+THREADS_WINDOW_BYTES = 64 * 2**20
 
 
 def _thread_window(plan, workers):
