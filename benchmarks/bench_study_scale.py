@@ -293,17 +293,33 @@ escape_rate = {{tracers = 20, periods = {periods}}}
 """
 
 
+def _seconds_per_tracer_period():
+    """escape_rate's cost here and now: one point of 20 tracers x 20000 periods, in this process."""
+    import numpy as np
+
+    sys.path.insert(0, ROOT)
+    from tumblerstudy.scenes.escape import ESCAPE_RATE
+
+    P = {"eps_z": np.array([0.15]), "eps_x": np.array([0.16]), "theta_z": np.array([np.pi]),
+         "theta_x": np.array([np.pi]), "rbar": np.array([0.8])}
+    ESCAPE_RATE.compute_chunk(P, {"tracers": 20, "periods": 10}, None)        # cache load
+    t0 = time.perf_counter()
+    ESCAPE_RATE.compute_chunk(P, {"tracers": 20, "periods": 20000}, None)
+    return (time.perf_counter() - t0) / (20 * 20000)
+
+
 def case_workers(tmp, args):
-    # ~80 ns per tracer-period on the lane kernels (measured: 1.5e8 tracer-periods in 11.7 s of
-    # task_seconds); the kernel time actually spent is printed beside the result
-    periods = max(100, int(args.seconds / (120 * 20 * 8e-8)))
+    # the periods that give --seconds of kernel time at the cost measured just now
+    periods = max(100, int(args.seconds / (120 * 20 * _seconds_per_tracer_period())))
     study = write(tmp, "workers.toml", ESCAPE.format(periods=periods))
     out = os.path.join(tmp, "w.nc")
     w1, r1 = engine(study, out, workers=1)
     w2, r2 = engine(study, out, workers=2)
     print(f"workers ({load()}): 120 points x 20 tracers x {periods} periods; kernel "
-          f"{r1['task_seconds']:.1f} s; 1 worker {r1['run']:.1f} s, 2 workers {r2['run']:.1f} s -> "
-          f"speed-up {r1['run'] / r2['run']:.2f} (target >= 1.8)")
+          f"{r1['task_seconds']:.1f} s on 1 worker, {r2['task_seconds']:.1f} s summed over 2 "
+          f"(a kernel slower when both cores compute shows here); 1 worker {r1['run']:.1f} s, "
+          f"2 workers {r2['run']:.1f} s -> speed-up {r1['run'] / r2['run']:.2f} (target >= 1.8); "
+          f"ideal with the 2-worker kernel time: {r1['run'] / (r2['task_seconds'] / 2 + r1['run'] - r1['task_seconds']):.2f}")
 
 
 def case_planning(tmp, args):
