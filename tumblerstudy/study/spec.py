@@ -816,8 +816,8 @@ def run_executor(run, label):
 #: ``[run] compression``: ``"fast"`` (default) compresses the integer and flag variables
 #: (zlib level 1 + shuffle) and stores floating-point data uncompressed; ``"zlib"`` also
 #: compresses floating-point records of at least ``archive.ZLIB_MIN_RECORD`` values per
-#: point (measured on Poincare positions: 0.87x the size at ~1/14 the client's write
-#: speed, ``benchmarks/bench_study_scale.py compression``); ``"none"`` compresses nothing.
+#: point (on a Poincare study: 0.67x the archive of ``"fast"`` for 3.1x the client's CPU,
+#: ``benchmarks/bench_study_scale.py compression``); ``"none"`` compresses nothing.
 COMPRESSION_CHOICES = ("fast", "zlib", "none")
 
 
