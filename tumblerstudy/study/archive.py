@@ -298,7 +298,7 @@ class Layout:
                                         f"{out.name}", "units": "1"})
                 self.vars[f"{out.name}_part_status"] = dict(
                     dims=gdims + (pdim,), dtype=np.dtype("i1"), fill=None, output=out.name,
-                    zlib=True, init=-1,
+                    zlib=compression != "none", init=-1,
                     attrs={"long_name": f"computation status of each part of output {out.name}",
                            "units": "1", "flag_values": STATUS_FLAGS,
                            "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
@@ -309,7 +309,7 @@ class Layout:
                                           f"data, the point's status once every part has one",
                            **({"coordinates": aux} if aux else {})})
             self.vars[f"{out.name}_status"] = dict(
-                dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=True, init=-1,
+                dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=compression != "none", init=-1,
                 attrs={"long_name": f"computation status of output {out.name}", "units": "1",
                        "flag_values": STATUS_FLAGS, "flag_meanings": STATUS_MEANINGS,
                        "description": "-1: not computed yet (only in an unfinished work file); "
@@ -317,7 +317,7 @@ class Layout:
                        "output_fingerprint": op.fingerprint,
                        **({"coordinates": aux} if aux else {})})
             self.vars[f"{out.name}_error"] = dict(
-                dims=gdims, dtype=np.dtype("i4"), fill=None, output=out.name, zlib=True, init=0,
+                dims=gdims, dtype=np.dtype("i4"), fill=None, output=out.name, zlib=compression != "none", init=0,
                 attrs={"long_name": f"error code of output {out.name}", "units": "1",
                        "description": "0: no error; else a code of the error text (a hash of it, "
                                       "the same in every archive): the attribute error_table "
