@@ -309,8 +309,10 @@ def _seconds_per_tracer_period():
 
 
 def case_workers(tmp, args):
-    # the periods that give --seconds of kernel time at the cost measured just now
-    periods = max(100, int(args.seconds / (120 * 20 * _seconds_per_tracer_period())))
+    # the periods that give --seconds of kernel time at the cost measured just now on one
+    # point (x 1.4: the study's points are cheaper on average than the calibration point;
+    # the kernel time actually spent is printed)
+    periods = max(100, int(1.4 * args.seconds / (120 * 20 * _seconds_per_tracer_period())))
     study = write(tmp, "workers.toml", ESCAPE.format(periods=periods))
     out = os.path.join(tmp, "w.nc")
     w1, r1 = engine(study, out, workers=1)
