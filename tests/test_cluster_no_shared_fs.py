@@ -8,18 +8,15 @@ the archive must equal an in-process run.  A positive control shows that the rec
 does see a worker opening such a file, so the test can fail.
 """
 
-import json
 import os
-import signal
-import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 import xarray as xr
 
 import tumblerstudy
+from engine_helpers import dask_processes
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -75,55 +72,17 @@ RECORDER = textwrap.dedent('''
 ''')
 
 
-def _wait(cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     client_only = tmp_path_factory.mktemp("client_only")      # the study and the archive
     side = tmp_path_factory.mktemp("workers")                  # the workers' own directory
     (side / "ts_open_recorder.py").write_text(RECORDER)
     log = side / "opens.log"
-    sfile = side / "scheduler.json"
     pp = os.pathsep.join([str(side)] + sys.path)
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", DASK_DISTRIBUTED__WORKER__DAEMON="False",
-               PYTHONPATH=pp, TS_CLIENT_ONLY=str(client_only), TS_OPEN_LOG=str(log))
-    procs = []
-
-    def start(args, name):
-        fh = open(side / name, "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=fh, stderr=fh,
-                                      env=env, cwd=str(side), start_new_session=True))
-
-    try:
-        start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-               "--scheduler-file", str(sfile)], "scheduler.log")
-        _wait(lambda: sfile.exists() and "address" in sfile.read_text(), 60, "the scheduler")
-        addr = json.loads(sfile.read_text())["address"]
-        for i in range(2):
-            start(["worker", addr, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
-                   "--preload", "ts_open_recorder"], f"worker{i}.log")
-        from distributed import Client
-
-        with Client(addr, timeout=30) as c:
-            c.wait_for_workers(2, timeout=60)
+    env = dict(os.environ, PYTHONPATH=pp, TS_CLIENT_ONLY=str(client_only), TS_OPEN_LOG=str(log))
+    with dask_processes(side, env=env, worker_args=("--preload", "ts_open_recorder"),
+                        cwd=str(side)) as (addr, _):
         yield addr, client_only, log
-    finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
 
 
 def test_recorder_sees_a_worker_open_a_client_file(cluster):

@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 
 import tumblerstudy
+from engine_helpers import Stop, interrupt_after
 from tumblerstudy.scenes import Knob, Output, Variable, register_output, unregister_output
 from tumblerstudy.scenes.poincare import POINCARE
 from tumblerstudy.study import archive, describe_plan, load_spec, make_plan, plan, runner
@@ -115,32 +116,14 @@ def test_split_with_an_integrator_a_sweep_and_cases(tmp_path, monkeypatch):
     xr.testing.assert_identical(unsplit(cds), cref.drop_attrs())
 
 
-class _Stop(BaseException):
-    pass
-
-
-def _interrupt_after(monkeypatch, n):
-    real = runner.compute_task
-    count = {"n": 0}
-
-    def fake(*a, **k):
-        if count["n"] >= n:
-            raise _Stop()
-        count["n"] += 1
-        return real(*a, **k)
-
-    monkeypatch.setattr(runner, "compute_task", fake)
-    return lambda: monkeypatch.setattr(runner, "compute_task", real)
-
-
 def test_resume_mid_point_computes_only_the_missing_parts(tmp_path, monkeypatch, small_parts):
     study = write(tmp_path)
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", executor="inline")
     real = runner.compute_task
     for name, fake_rest in (("a.nc", False), ("b.nc", True)):
         out = tmp_path / name
-        restore = _interrupt_after(monkeypatch, 6)     # point 0 whole, 2 of the 4 parts of point 1
-        with pytest.raises(_Stop):
+        restore = interrupt_after(monkeypatch, 6)     # point 0 whole, 2 of the 4 parts of point 1
+        with pytest.raises(Stop):
             tumblerstudy.run_study(study, out, executor="inline")
         restore()
         work = tmp_path / (name + ".parts") / "work.nc"
@@ -206,8 +189,8 @@ def test_damaged_part_is_detected_and_recomputed(tmp_path, monkeypatch, small_pa
     study = write(tmp_path, extra=f'[run]\ncompression = "{compression}"')
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", executor="inline")
     out = tmp_path / "a.nc"
-    restore = _interrupt_after(monkeypatch, 15)    # every part but the last one
-    with pytest.raises(_Stop):
+    restore = interrupt_after(monkeypatch, 15)    # every part but the last one
+    with pytest.raises(Stop):
         tumblerstudy.run_study(study, out, executor="inline")
     restore()
     work = tmp_path / "a.nc.parts" / "work.nc"

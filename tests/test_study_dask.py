@@ -9,13 +9,13 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import numpy as np
 import pytest
 import xarray as xr
 
 import tumblerstudy
+from engine_helpers import dask_processes, wait_for
 from tumblerstudy.study import runner
 
 pytestmark = pytest.mark.timeout(180)
@@ -36,15 +36,6 @@ escape_rate = {tracers = 10, periods = 80000}
 chunk_size = 1
 """
 N = 16
-
-
-def wait_for(cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def n_parts(out):
@@ -119,40 +110,8 @@ def test_embedded_cluster_default(study, tmp_path, reference):
 @pytest.fixture(scope="module")
 def external(tmp_path_factory):
     """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
-    d = tmp_path_factory.mktemp("cluster")
-    sfile = d / "scheduler.json"
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", DASK_DISTRIBUTED__WORKER__DAEMON="False")
-    procs = []
-
-    def start(args, log):
-        fh = open(d / log, "w")
-        procs.append(subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=fh, stderr=fh,
-                                      env=env, start_new_session=True))
-        return procs[-1]
-
-    try:
-        start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-               "--scheduler-file", str(sfile)], "scheduler.log")
-        wait_for(sfile.exists, 60, "the scheduler file")
-        wait_for(lambda: "address" in sfile.read_text(), 30, "the scheduler address")
-        addr = json.loads(sfile.read_text())["address"]
-        workers = [start(["worker", addr, "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
-                          "--no-dashboard"], f"worker{i}.log") for i in range(2)]
-        from distributed import Client
-
-        with Client(addr, timeout=30) as c:
-            c.wait_for_workers(2, timeout=60)
+    with dask_processes(tmp_path_factory.mktemp("cluster")) as (addr, workers):
         yield addr, workers
-    finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
 
 
 def test_external_scheduler_via_cli(external, study, reference, tmp_path):

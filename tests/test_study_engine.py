@@ -9,6 +9,7 @@ import pytest
 import xarray as xr
 
 import tumblerstudy
+from engine_helpers import Stop, interrupt_after
 from tumblerstudy import cli
 from tumblerstudy.scenes import Knob, Output, Variable, register_output, unregister_output
 from tumblerstudy.scenes import escape
@@ -219,33 +220,14 @@ def test_failed_points_are_marked_and_others_complete(tmp_path, forbid_dask):
         assert back["test_analytic_error"].dtype.kind == "i"      # codes, not vlen strings
 
 
-class _Stop(BaseException):
-    pass
-
-
-def _interrupt_after(monkeypatch, n):
-    """Make the runner's compute_task raise (like Ctrl-C) after ``n`` tasks."""
-    real = runner.compute_task
-    count = {"n": 0}
-
-    def fake(*a, **k):
-        if count["n"] >= n:
-            raise _Stop()
-        count["n"] += 1
-        return real(*a, **k)
-
-    monkeypatch.setattr(runner, "compute_task", fake)
-    return lambda: monkeypatch.setattr(runner, "compute_task", real)
-
-
 def test_resume_reuses_finished_tasks_and_recomputes_damaged(tmp_path, forbid_dask, monkeypatch):
     text = STUDY.replace("[outputs]", "[run]\nchunk_size = 1\n[outputs]")
     study = write(tmp_path, text)
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", client="inline")
     out = tmp_path / "a.nc"
     # interrupted after 2 of 4 tasks: no archive, a work file with 2 done points
-    restore = _interrupt_after(monkeypatch, 2)
-    with pytest.raises(_Stop):
+    restore = interrupt_after(monkeypatch, 2)
+    with pytest.raises(Stop):
         tumblerstudy.run_study(study, out, client="inline")
     restore()
     assert not out.exists() and (tmp_path / "a.nc.parts" / "work.nc").exists()
@@ -260,8 +242,8 @@ def test_resume_reuses_finished_tasks_and_recomputes_damaged(tmp_path, forbid_da
     xr.testing.assert_identical(again.drop_attrs(), ref.drop_attrs())
     # damage: interrupt again, then overwrite the data chunk of the work file
     out2 = tmp_path / "b.nc"
-    restore = _interrupt_after(monkeypatch, 3)
-    with pytest.raises(_Stop):
+    restore = interrupt_after(monkeypatch, 3)
+    with pytest.raises(Stop):
         tumblerstudy.run_study(study, out2, client="inline")
     restore()
     work = tmp_path / "b.nc.parts" / "work.nc"
