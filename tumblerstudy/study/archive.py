@@ -56,6 +56,7 @@ import numpy as np
 from .. import __version__
 from ..scenes.base import PARAM_ATTRS, PARAMS
 from .spec import canonical, tied_dims
+from .store import fsync_path
 
 STATUS_FLAGS = np.array([-1, 0, 1], dtype=np.int8)
 STATUS_MEANINGS = "not_computed done failed"
@@ -697,18 +698,15 @@ class ArchiveWriter:
                         self.nc[name][kn] = var_old[ko]
                         continue
                     _copy_region(self.nc[name], var_old, kn, ko)     # bounded blocks
-                self.nc.sync()
-                _fsync_path(self.path)
+                self._sync()
                 st = np.where(ok, np.int8(0), np.int8(-1))
                 psname = f"{op.name}_part_status"
                 if psname in self.layout.vars:       # a split output: its parts are done too
                     self.nc[psname][tuple(maps[d][0] for d in gdims)] = np.repeat(
                         st[..., None], self.nc[psname].shape[-1], axis=-1)
-                    self.nc.sync()
-                    _fsync_path(self.path)
+                    self._sync()
                 self.nc[sname][tuple(maps[d][0] for d in gdims)] = st
-                self.nc.sync()
-                _fsync_path(self.path)
+                self._sync()
                 total += int(ok.sum())
         finally:
             old.close()
@@ -717,7 +715,7 @@ class ArchiveWriter:
     # ---- region writes
     def _sync(self):
         self.nc.sync()
-        _fsync_path(self.path)
+        fsync_path(self.path)
 
     def write_task(self, op, idx, res, part=None, defer=False):
         """Write one finished task (``res`` from ``compute_task``); data, sync, then status.
@@ -1001,19 +999,6 @@ def _fill_var(var, shape, value, dtype):
     for i in range(0, lead, step):
         n = min(step, lead - i)
         var[i:i + n] = np.full((n,) + tuple(shape[1:]), value, dtype=dtype)
-
-
-def _fsync_path(path):
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
 
 
 def plan_format():

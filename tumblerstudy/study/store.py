@@ -50,7 +50,8 @@ import uuid
 from .spec import StudyError
 
 
-def _fsync_dir(path):
+def fsync_path(path):
+    """fsync a file or a directory by path (errors ignored: some filesystems refuse)."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:  # pragma: no cover
@@ -85,7 +86,7 @@ def atomic_write_bytes(path, data: bytes, durable: bool = True):
             pass
         raise
     if durable:
-        _fsync_dir(os.path.dirname(os.path.abspath(path)))
+        fsync_path(os.path.dirname(os.path.abspath(path)))
 
 
 def check_writable(path, label):
@@ -168,7 +169,7 @@ class WorkDir:
         with open(self.work, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(self.work, self.archive)
-        _fsync_dir(os.path.dirname(self.archive))
+        fsync_path(os.path.dirname(self.archive))
 
     def remove(self):
         """Remove the work directory (after completion; the lock file goes last)."""
@@ -191,7 +192,7 @@ def write_archive(ds, path):
         except OSError:
             pass
         raise
-    _fsync_dir(os.path.dirname(ap))
+    fsync_path(os.path.dirname(ap))
 
 
 # older name, kept for importers
