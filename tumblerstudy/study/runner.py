@@ -193,33 +193,30 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
             log.info("executor: %s (%s)", kind, why)
             progress = Progress(sum(op.todo.size for op in plan.outputs if op.output.needs_kernel),
                                 enabled=not quiet, auto=quiet is None)
+            def commit():
+                # the deferred tasks' statuses, after one sync of their data; only then do
+                # they count as finished in the progress record
+                writer.commit()
+                wd.progress(finished + computed, total)
+                return time.monotonic()
+
             last_commit = time.monotonic()
-            unsaved = 0                       # points written whose status waits for a commit
             try:
                 for task, res in stream:
                     op = plan.output_plan(task.output)
                     # a part of a split point completes the point only with its last part;
-                    # statuses are committed (one sync for the data of several tasks, then
-                    # the statuses) at most every COMMIT_SECONDS
+                    # statuses are committed at most every COMMIT_SECONDS
                     n_done, n_failed = writer.write_task(op, task.index, res, task.part,
                                                          defer=True)
                     computed += n_done
-                    unsaved += n_done
                     failed += n_failed
                     task_seconds += float(res["seconds"])
                     progress.update(n_done)
                     del res                   # one task's results in the client at a time
                     written += 1
                     if time.monotonic() - last_commit >= COMMIT_SECONDS:
-                        writer.commit()
-                        finished += unsaved
-                        unsaved = 0
-                        wd.progress(finished, total)
-                        last_commit = time.monotonic()
-                writer.commit()
-                finished += unsaved
-                unsaved = 0
-                wd.progress(finished, total)
+                        last_commit = commit()
+                commit()
             except BaseException as exc:
                 # Ctrl-C, or an error in this process: the tasks whose data are written are
                 # kept for the resume (their statuses after a sync); a second error while
