@@ -455,31 +455,38 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     return out
 
 
-def _compute_chunk(params, knobs, method):
-    knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}   # callers may pass a few
+def _chunk_inputs(params, knobs):
+    """Knobs with defaults filled (callers may pass a few), the ``(m, 5)`` points and the
+    window (a run shorter than a window is one window)."""
+    knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    w = min(knobs["window"], knobs["periods"])       # a run shorter than a window is one window
+    return knobs, P, min(knobs["window"], knobs["periods"])
+
+
+def _with_estimator(knobs, out):
+    """``out`` plus ``escape_rate`` and its stderr: the estimator the knob names."""
+    est = {"window": "escape_window_rate", "slope": "escape_slope_rate"}[knobs["estimator"]]
+    return {"escape_rate": out[est], "escape_rate_stderr": out[est + "_stderr"], **out}
+
+
+def _compute_chunk(params, knobs, method):
+    knobs, P, w = _chunk_inputs(params, knobs)
     r = chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
                          knobs["band"], knobs["dispersion_periods"], knobs["tolerance"], method)
-    est = {"window": "escape_window_rate", "slope": "escape_slope_rate"}[knobs["estimator"]]
-    return {"escape_rate": r[est], "escape_rate_stderr": r[est + "_stderr"], **r}
+    return _with_estimator(knobs, r)
 
 
 def _compute_chunk_numpy(params, knobs, method):
     """:func:`_compute_chunk` as it was before :func:`finish_rows`: the lanes, then the numpy
     reference :func:`finish_numpy` row by row (holding the GIL).  For the tests and
     benchmarks/bench_escape_finish.py."""
-    knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}
-    P = np.column_stack([np.asarray(params[p], dtype=float)
-                         for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    w = min(knobs["window"], knobs["periods"])
+    knobs, P, w = _chunk_inputs(params, knobs)
     r = _raw_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
                         knobs["band"], knobs["dispersion_periods"], method)
-    out = finish_numpy(r["slope"], r["stderr"], r["maxdev"], r["fpt"], r["hist"], r["msd"], w,
-                       knobs["tolerance"], knobs["dispersion_periods"])
-    est = {"window": "escape_window_rate", "slope": "escape_slope_rate"}[knobs["estimator"]]
-    return {"escape_rate": out[est], "escape_rate_stderr": out[est + "_stderr"], **out}
+    return _with_estimator(knobs, finish_numpy(r["slope"], r["stderr"], r["maxdev"], r["fpt"],
+                                               r["hist"], r["msd"], w, knobs["tolerance"],
+                                               knobs["dispersion_periods"]))
 
 
 ESTIMATORS = ("window", "slope")
