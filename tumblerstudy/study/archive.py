@@ -229,6 +229,7 @@ class Layout:
         self.dims = {}
         self.coords = {}        # name -> (dims, values, attrs)
         self.vars = {}          # name -> dict(dims, dtype, fill, attrs, zlib, output)
+        self.output_fps = {op.name: op.fingerprint for op in plan.outputs}
         ties = dict(spec.extra.get("ties") or {}) if spec.is_product else {}
         self.ties = ties
         compression = spec.extra.get("compression", "fast")
@@ -345,6 +346,11 @@ class Layout:
             h.update(np.ascontiguousarray(vals).tobytes())
         for k, v in self.vars.items():
             h.update(f"{k}{v['dims']}{v['dtype'].str}{v['attrs'].get('output_knobs', '')}".encode())
+        # What produced each output's values (knobs, the method and its settings, sweeps,
+        # ties, the output's version): without it a changed [method] would reopen the
+        # old work file or finished archive and report the old method's numbers as new.
+        for name, fp in self.output_fps.items():
+            h.update(f"{name}:{fp};".encode())
         return h.hexdigest()
 
 
