@@ -32,6 +32,8 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
+from tumblerstudy.dynamics.actions import bulk_action  # noqa: E402
+from tumblerstudy.dynamics.seeds import seed_points  # noqa: E402
 from tumblerstudy.model.exact import period_map  # noqa: E402
 from tumblerstudy.model.integrators import get_method  # noqa: E402
 from tumblerstudy.scenes import escape, poincare  # noqa: E402
@@ -51,7 +53,7 @@ def plain_escape(P, seeds, n_periods, slope):
         k, mn, md, cnd, m2n, m2d, dmax = 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         for n in range(1, n_periods + 1):
             x, y, z = period_map(x, y, z, ez, ex, tz, tx)
-            d = escape.bulk_action(x, y, z, ez) - r0
+            d = bulk_action(x, y, z, ez) - r0
             k, mn, md, cnd, m2n, m2d, dmax = escape._welford(k, mn, md, cnd, m2n, m2d, dmax, n, d)
         slope[t] = cnd / m2n
 
@@ -88,7 +90,7 @@ def main(argv=None):
     P = np.array([[0.15, 0.15 * q, math.pi, math.pi, 0.9] for q in ratios])
     seeds = np.empty((args.rows * nt, 3))
     for j in range(args.rows):
-        escape.seed_points(0.9, P[j, 1], nt, 0, seeds[j * nt:(j + 1) * nt])
+        seed_points(0.9, P[j, 1], nt, 0, seeds[j * nt:(j + 1) * nt])
     protos = [ts.Protocol(*P[j, :4]) for j in range(args.rows)]
     rowseeds = [seeds[j * nt:(j + 1) * nt] for j in range(args.rows)]
     e32 = get_method("exact32")

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.dynamics.lyapunov import lyapunov  # noqa: E402
-from tumblerstudy.scenes.escape import seed_points  # noqa: E402
+from tumblerstudy.dynamics.seeds import seed_points  # noqa: E402
 
 
 def _median_time(fn, repeats):

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from tumblerstudy.dynamics.seeds import seed_points
 from tumblerstudy.model.exact import BLOCK, period_map, streamline_state
 from tumblerstudy.scenes import escape, poincare
 
@@ -56,7 +57,7 @@ def plain_orbits(P, seeds_of_row, nper):
 
 def transect(j, n=NT):
     out = np.empty((n, 3))
-    escape.seed_points(P[j, 4], max(P[j, 0], P[j, 1]), n, 0, out)
+    seed_points(P[j, 4], max(P[j, 0], P[j, 1]), n, 0, out)
     return out
 
 

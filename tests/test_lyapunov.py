@@ -14,7 +14,7 @@ import pytest
 import tumblerstudy as ts
 from tumblerstudy import analytic
 from tumblerstudy.dynamics.lyapunov import linear_map_lyapunov, lyapunov
-from tumblerstudy.scenes.escape import seed_points
+from tumblerstudy.dynamics.seeds import seed_points
 
 SYM = ts.Protocol(eps_z=0.15, eps_x=0.15, theta_z=math.pi, theta_x=math.pi)
 

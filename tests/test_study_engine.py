@@ -11,6 +11,7 @@ import xarray as xr
 import tumblerstudy
 from engine_helpers import Stop, interrupt_after
 from tumblerstudy import cli
+from tumblerstudy.dynamics.seeds import seed_points
 from tumblerstudy.scenes import Knob, Output, Variable, register_output, unregister_output
 from tumblerstudy.scenes import escape
 from tumblerstudy.study import executors, runner
@@ -191,7 +192,7 @@ def test_escape_streamed_slope_matches_orbit_regression():
     P = np.array([[0.15, 0.1515, math.pi, math.pi, 0.9]])
     slope, se, dev = escape.tracer_statistics(P, 3, 30)
     seeds = np.empty((3, 3))
-    escape.seed_points(0.9, 0.1515, 3, 0, seeds)
+    seed_points(0.9, 0.1515, 3, 0, seeds)
     orb = tumblerstudy.orbit(seeds, tumblerstudy.Protocol(0.15, 0.1515, math.pi, math.pi), 30)
     for i in range(3):
         r = tumblerstudy.bulk_radius(orb[i], 0.15, "z")

@@ -116,7 +116,7 @@ def _bulk_radius_orbit(m, seeds, prot, periods):
 
 
 def escape_seeds(case, n):
-    from .scenes.escape import seed_points
+    from .dynamics.seeds import seed_points
 
     ez, ex, tz, tx, rb = case
     s = np.empty((n, 3))

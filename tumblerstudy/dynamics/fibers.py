@@ -47,7 +47,7 @@ __all__ = ["curve_point", "fiber_data", "fiber", "section_trace"]
 
 
 def _jacobian(X, p, h):
-    from ..scenes.fixed_points import classify
+    from .classify import classify
 
     cl = classify(X[None], p.eps_z, p.eps_x, p.theta_z, p.theta_x, h=h)
     return cl["jacobian"][0], cl["eigenvalues"][0], cl

@@ -11,7 +11,7 @@ Method
    ``Phi(X) - X`` in the surface's ``(x, z)`` chart); it must move less than ``max_shift``
    and end with ``|Phi X - X| <= fixed_tol``.
 2. ``D Phi`` by central differences (Appendix C, ``h = 1e-6``, one Richardson step, the step
-   reduced near a layer interface: :func:`tumblerstudy.scenes.fixed_points.classify`).  The
+   reduced near a layer interface: :func:`tumblerstudy.dynamics.classify.classify`).  The
    eigenvalue closest to 1 belongs to the period-one curve (transverse to the surface); the
    other two must be real with ``|lambda_u| > 1 + hyperbolic_tol`` or the point is refused
    (:class:`NotHyperbolicError`).  The eigenvector of ``lambda_u`` (``W^u``, grown with
@@ -119,7 +119,7 @@ def hyperbolic_data(point, protocol, *, fixed_tol=1e-9, hyperbolic_tol=1e-6, jac
     residual``.  Raises :class:`NotHyperbolicError` or ``ValueError`` with the reason.
     """
     from ..model.api import as_points
-    from ..scenes.fixed_points import classify
+    from .classify import classify
 
     p = _protocol(protocol)
     if p.eps_z != p.eps_x:

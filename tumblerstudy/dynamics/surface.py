@@ -133,3 +133,34 @@ def project(points, rbar, eps):
     out = np.empty_like(p)
     _project_kernel(p, surface_label(float(rbar), float(eps)), float(eps), out)
     return out
+
+
+# --- the two sheets as graphs over the disk (fixed-point searches and classification) ----
+
+@numba.njit(**_JIT)
+def _shell_y(x, z, rbar):
+    w = (rbar - math.sqrt(x * x + z * z)) * (rbar + math.sqrt(x * x + z * z))
+    if w < 0.0:
+        w = 0.0
+    return -math.sqrt(w)
+
+
+@numba.njit(**_JIT)
+def _surf_y(x, z, rbar, eps_s, sheet):
+    """``y`` on the bulk shell (sheet 0) or on the cap of the surface ``rbar`` (sheet 1)."""
+    if sheet == 0:
+        return _shell_y(x, z, rbar)
+    return sheet_y(x, z, rbar, eps_s, 1)
+
+
+def bulk_disk_radius2(rbar, eps_z, eps_x):
+    """``rho_max^2`` of the bulk part of the shell (<= 0: the bulk part is empty)."""
+    e = max(eps_z, eps_x)
+    return (rbar - e) * (rbar + e) / ((1.0 - e) * (1.0 + e))
+
+
+def _to_points(xz, rbar, eps=0.0, sheet=0):
+    pts = np.empty((len(xz), 3))
+    for i, (x, z) in enumerate(xz):
+        pts[i] = (x, _surf_y(x, z, rbar, eps, sheet), z)
+    return pts

@@ -13,15 +13,11 @@ import math
 import numba
 import numpy as np
 
-from ..dynamics.surface import sheet_y
+from ..dynamics.surface import _surf_y, _to_points, bulk_disk_radius2
 from ..model.exact import advance, period_map, streamline_state
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PI = math.pi
-
-KIND_NONE, KIND_HYPERBOLIC, KIND_ELLIPTIC, KIND_PARABOLIC, KIND_UNRESOLVED = 0, 1, 2, 3, 4
-KIND_NAMES = {KIND_HYPERBOLIC: "hyperbolic", KIND_ELLIPTIC: "elliptic",
-              KIND_PARABOLIC: "parabolic", KIND_UNRESOLVED: "unresolved"}
 
 DEFAULTS = dict(n_seeds=24, n_seeds_other=40, kmax=4, period_tol=1e-13, map_tol=1e-12,
                 verify_tol=1e-10, dedupe_tol=1e-6, parabolic_tol=1e-6, jacobian_h=1e-6,
@@ -29,22 +25,6 @@ DEFAULTS = dict(n_seeds=24, n_seeds_other=40, kmax=4, period_tol=1e-13, map_tol=
 
 
 # --------------------------------------------------------------------------- kernels
-
-@numba.njit(**_JIT)
-def _shell_y(x, z, rbar):
-    w = (rbar - math.sqrt(x * x + z * z)) * (rbar + math.sqrt(x * x + z * z))
-    if w < 0.0:
-        w = 0.0
-    return -math.sqrt(w)
-
-
-@numba.njit(**_JIT)
-def _surf_y(x, z, rbar, eps_s, sheet):
-    """``y`` on the bulk shell (sheet 0) or on the cap of the surface ``rbar`` (sheet 1)."""
-    if sheet == 0:
-        return _shell_y(x, z, rbar)
-    return sheet_y(x, z, rbar, eps_s, 1)
-
 
 @numba.njit(**_JIT)
 def _period_residual(x, z, rbar, eps_z, eps_x, tz, tx, sheet):
@@ -209,12 +189,6 @@ class ContinuumError(ValueError):
 
 # --------------------------------------------------------------------------- helpers
 
-def bulk_disk_radius2(rbar, eps_z, eps_x):
-    """``rho_max^2`` of the bulk part of the shell (<= 0: the bulk part is empty)."""
-    e = max(eps_z, eps_x)
-    return (rbar - e) * (rbar + e) / ((1.0 - e) * (1.0 + e))
-
-
 def seed_grid(rho2max, n):
     """Nodes of an ``n x n`` cell-centred grid on ``[-rho, rho]^2`` inside the disk."""
     rho = math.sqrt(max(rho2max, 0.0))
@@ -279,12 +253,6 @@ def _admissible(eps, theta, kmax):
             ks.append(k)
     return ks
 
-
-def _to_points(xz, rbar, eps=0.0, sheet=0):
-    pts = np.empty((len(xz), 3))
-    for i, (x, z) in enumerate(xz):
-        pts[i] = (x, _surf_y(x, z, rbar, eps, sheet), z)
-    return pts
 
 
 

@@ -5,7 +5,7 @@ is two graphs over one disk: the bulk shell (sheet 0) and the cap through the fl
 (sheet 1).  On each sheet both searches of :mod:`._fp_search` run: the period equations
 (points fixed by both rotations, ``k, m <= kmax``) and the multi-start Gauss-Newton on
 ``Phi(X) - X`` (other period-one points, a lower bound).  Every point found is classified
-with the Appendix-C Jacobian (:func:`._fp_classify.classify`), which also gives its three
+with the Appendix-C Jacobian (:func:`tumblerstudy.dynamics.classify.classify`), which also gives its three
 eigenvalues.  The paper constructs only the bulk points (§4.2) and draws the manifolds of the
 two hyperbolic points in the layer of ``rbar = 0.62`` (Fig. 3d_manifolds a, b); this is the
 search that finds them.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._fp_classify import classify
+from ..dynamics.classify import KIND_HYPERBOLIC, classify
 from ._fp_search import ContinuumError, constructed_fixed_points, other_fixed_points
 
 #: ``surface_fixed_point_origin`` codes.
@@ -31,7 +31,7 @@ def surface_fixed_points(eps, theta_z, theta_x, rbar, *, n_seeds=24, n_seeds_oth
     Returns a dict of arrays over the points (sorted by region, then ``x``, then ``z``):
     ``points (n, 3)``, ``region`` (0 bulk, 1 layer), ``origin`` (0 fixed by both rotations
     with ``k = m = 1``, 1 resonant ``(k, m) != (1, 1)``, 2 fixed by ``Phi`` only),
-    ``kind`` (:data:`KIND_*`), ``eigenvalues (n, 3)`` complex, ``residual`` (``|Phi X - X|``),
+    ``kind`` (:data:`tumblerstudy.dynamics.classify.KIND_*`), ``eigenvalues (n, 3)`` complex, ``residual`` (``|Phi X - X|``),
     ``jacobian (n, 3, 3)``.  Raises :class:`ContinuumError` where the fixed set is a continuum.
     """
     pts, region, origin, resid = [], [], [], []
@@ -69,8 +69,6 @@ def surface_fixed_points(eps, theta_z, theta_x, rbar, *, n_seeds=24, n_seeds_oth
 
 def surface_outputs(params, knobs, meth):
     """The ``surface_*`` variables of ``fixed_points`` for one grid point."""
-    from ._fp_search import KIND_HYPERBOLIC
-
     ez, ex = float(params["eps_z"]), float(params["eps_x"])
     tz, tx = float(params["theta_z"]), float(params["theta_x"])
     rbar = float(params["rbar"])

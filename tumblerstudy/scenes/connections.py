@@ -45,7 +45,8 @@ SHAPE = (2, 2, 2, 2, 2)
 
 def hyperbolic_points(eps, theta_z, theta_x, rbar):
     """``{(region, role): point}`` of the constructed hyperbolic points on the surface."""
-    from .fixed_points import KIND_HYPERBOLIC, classify, constructed_fixed_points
+    from ..dynamics.classify import KIND_HYPERBOLIC, classify
+    from ._fp_search import constructed_fixed_points
 
     out = {}
     for reg in (0, 1):

@@ -1,6 +1,6 @@
 """``escape_rate``: how fast tracers leave the shell they start on (paper §4.3, Fig. escape_rates).
 
-Seeds
+Seeds (:mod:`tumblerstudy.dynamics.seeds`)
     ``tracers`` points on the bulk part of the shell ``|X| = rbar``, strictly in the
     bulk of *both* rotations: ``y < -max(eps_z, eps_x) sqrt(1 - x^2 - z^2)``.  On the
     shell that is ``q = x^2 + z^2 < q_max = (rbar^2 - e^2) / (1 - e^2)`` with
@@ -20,7 +20,8 @@ Action recorded per period
     rotation: ``|X_n|`` when ``X_n`` is in the bulk, else the bulk radius of its
     z-streamline, ``sqrt(1 - (1 - eps_z^2) D)`` with ``D = L^2 - A^2`` from
     :func:`tumblerstudy.model.exact.streamline_state` (the semantics of
-    :func:`tumblerstudy.bulk_radius` with ``axis="z"``).  In the symmetric case this
+    :func:`tumblerstudy.bulk_radius` with ``axis="z"``; :func:`tumblerstudy.dynamics.actions.
+    bulk_action`).  In the symmetric case this
     action is conserved by the whole map (paper §3), so every slope is zero to
     round-off.
 
@@ -64,7 +65,8 @@ import math
 import numba
 import numpy as np
 
-from ..model.exact import BLOCK, streamline_state
+from ..dynamics.seeds import SEEDINGS, seed_points
+from ..model.exact import BLOCK
 from ..model.fastmath import select
 from ..model.lanes import (block_arrays, flat_rows, lane_bulk, lane_radius, lane_step,
                            load_block)
@@ -78,48 +80,9 @@ from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # 
                                 window_rate)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
-SEEDINGS = ("transect", "uniform")
 
 #: Number of kernel invocations in this process (tests use it to prove what ran).
 KERNEL_CALLS = 0
-
-
-@numba.njit(**_JIT)
-def _q_max(rbar, emax):
-    return (rbar - emax) * (rbar + emax) / ((1.0 - emax) * (1.0 + emax))
-
-
-@numba.njit(**_JIT)
-def seed_points(rbar, emax, n, mode, out):
-    """Fill ``out[:n]`` with seeds (``mode`` 0: transect z = -x, 1: uniform on the cap)."""
-    qlim = _q_max(rbar, emax) * (1.0 - 1e-6)
-    for k in range(n):
-        t = (k + 0.5) / n
-        if mode == 0:
-            x = math.sqrt(0.5 * qlim) * (2.0 * t - 1.0)
-            z = -x
-            q = 2.0 * x * x
-        else:
-            cmin = math.sqrt(max(0.0, 1.0 - qlim / (rbar * rbar)))
-            c = 1.0 - t * (1.0 - cmin)
-            sphi = math.sqrt(max(0.0, (1.0 - c) * (1.0 + c)))
-            psi = k * _GOLDEN
-            x = rbar * sphi * math.cos(psi)
-            z = rbar * sphi * math.sin(psi)
-            q = x * x + z * z
-        out[k, 0] = x
-        out[k, 1] = -math.sqrt(max(0.0, (rbar - math.sqrt(q)) * (rbar + math.sqrt(q))))
-        out[k, 2] = z
-
-
-@numba.njit(**_JIT)
-def bulk_action(x, y, z, ez):
-    """Radius in the bulk of the coming z rotation: ``|X|`` in the bulk, else from ``D``."""
-    A, D, L2, s, T, lay = streamline_state(x, y, z, ez)
-    if lay:
-        return math.sqrt(max(0.0, 1.0 - (1.0 - ez * ez) * D))
-    return math.sqrt(x * x + y * y + z * z)
 
 
 @numba.njit(**_JIT)

@@ -3,7 +3,7 @@
 Seeds
     ``tracers`` points on the bulk part of the shell ``|X| = rbar`` that lies in the bulk
     of *both* rotations (the seeds of ``escape_rate``,
-    :func:`tumblerstudy.scenes.escape.seed_points`): ``seeding = "uniform"`` (default,
+    :func:`tumblerstudy.dynamics.seeds.seed_points`): ``seeding = "uniform"`` (default,
     area-uniform, deterministic golden-angle spiral) or ``"transect"`` (along ``z = -x``).
     ``rbar > max(eps_z, eps_x)`` is required.  In the symmetric case ``eps_z = eps_x``
     the shell is (the bulk part of) an invariant surface and every tracer stays on it.
@@ -46,8 +46,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.lyapunov import H_DEFAULT, _checkpoints, _start_vectors, lyapunov_kernel
+from ..dynamics.seeds import SEEDINGS, seed_points
 from .base import Knob, Output, Variable, register_output
-from .escape import SEEDINGS, seed_points
 
 KERNEL_CALLS = 0
 

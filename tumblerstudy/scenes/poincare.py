@@ -49,11 +49,12 @@ import math
 import numba
 import numpy as np
 
+from ..dynamics.actions import bulk_action
+from ..dynamics.seeds import seed_points
 from ..model.exact import BLOCK
 from ..protocol import rbar_message, rbar_violation
 from ..model.lanes import block_arrays, flat_rows, lane_radius, lane_step, load_block
 from .base import Knob, KnobError, Output, Variable, all_methods, register_output, resolve_method
-from .escape import bulk_action, seed_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 SEEDINGS = ("transect", "uniform", "points")

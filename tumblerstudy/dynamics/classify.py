@@ -1,11 +1,19 @@
-"""Classification of period-one points (Appendix C) and the ``[method]`` refinement."""
+"""Classification of period-one points (Appendix C) and the ``[method]`` refinement.
+
+Shared by the ``fixed_points`` output (:mod:`tumblerstudy.scenes.fixed_points`), the
+manifolds and fibres (:mod:`tumblerstudy.dynamics.manifolds`, :mod:`.fibers`) and the
+``connections`` output.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._fp_search import (KIND_ELLIPTIC, KIND_HYPERBOLIC, KIND_PARABOLIC, KIND_UNRESOLVED,
-                         _to_points, bulk_disk_radius2)
+from .surface import _to_points, bulk_disk_radius2
+
+KIND_NONE, KIND_HYPERBOLIC, KIND_ELLIPTIC, KIND_PARABOLIC, KIND_UNRESOLVED = 0, 1, 2, 3, 4
+KIND_NAMES = {KIND_HYPERBOLIC: "hyperbolic", KIND_ELLIPTIC: "elliptic",
+              KIND_PARABOLIC: "parabolic", KIND_UNRESOLVED: "unresolved"}
 
 def _interface_margin(pts, eps_z, eps_x, theta_z):
     """Smallest vertical distance from the layer interfaces of the point and of ``P_z X``.

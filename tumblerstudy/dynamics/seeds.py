@@ -1,0 +1,51 @@
+"""Seeds on the bulk part of the shell ``|X| = rbar`` (shared by escape_rate, poincare, lyapunov).
+
+A seed is strictly in the bulk of *both* rotations: ``y < -max(eps_z, eps_x) sqrt(1 - x^2 -
+z^2)``.  On the shell that is ``q = x^2 + z^2 < q_max = (rbar^2 - e^2) / (1 - e^2)`` with
+``e = max(eps_z, eps_x)``, so ``rbar > e`` is required.
+
+* ``"transect"`` (mode 0, as in the paper): uniformly along the transect ``z = -x``, at the
+  midpoints of ``n`` equal intervals of ``x in [-x_lim, x_lim]``, ``x_lim = sqrt(q_max
+  (1 - 1e-6) / 2)`` -- the outermost seed is half an interval inside the interface.
+* ``"uniform"`` (mode 1): area-uniform over the same cap, deterministic (a golden-angle
+  spiral in ``cos`` of the polar angle from ``(0, -1, 0)``, midpoint rule), so results are
+  reproducible without a random seed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+SEEDINGS = ("transect", "uniform")
+
+
+@numba.njit(**_JIT)
+def _q_max(rbar, emax):
+    return (rbar - emax) * (rbar + emax) / ((1.0 - emax) * (1.0 + emax))
+
+
+@numba.njit(**_JIT)
+def seed_points(rbar, emax, n, mode, out):
+    """Fill ``out[:n]`` with seeds (``mode`` 0: transect z = -x, 1: uniform on the cap)."""
+    qlim = _q_max(rbar, emax) * (1.0 - 1e-6)
+    for k in range(n):
+        t = (k + 0.5) / n
+        if mode == 0:
+            x = math.sqrt(0.5 * qlim) * (2.0 * t - 1.0)
+            z = -x
+            q = 2.0 * x * x
+        else:
+            cmin = math.sqrt(max(0.0, 1.0 - qlim / (rbar * rbar)))
+            c = 1.0 - t * (1.0 - cmin)
+            sphi = math.sqrt(max(0.0, (1.0 - c) * (1.0 + c)))
+            psi = k * _GOLDEN
+            x = rbar * sphi * math.cos(psi)
+            z = rbar * sphi * math.sin(psi)
+            q = x * x + z * z
+        out[k, 0] = x
+        out[k, 1] = -math.sqrt(max(0.0, (rbar - math.sqrt(q)) * (rbar + math.sqrt(q))))
+        out[k, 2] = z
