@@ -24,14 +24,15 @@ SEEDINGS = ("transect", "uniform")
 
 
 @numba.njit(**_JIT)
-def _q_max(rbar, emax):
+def q_max(rbar, emax):
+    """``x^2 + z^2`` where the shell ``rbar`` meets the interface (``emax = max(eps_z, eps_x)``)."""
     return (rbar - emax) * (rbar + emax) / ((1.0 - emax) * (1.0 + emax))
 
 
 @numba.njit(**_JIT)
 def seed_points(rbar, emax, n, mode, out):
     """Fill ``out[:n]`` with seeds (``mode`` 0: transect z = -x, 1: uniform on the cap)."""
-    qlim = _q_max(rbar, emax) * (1.0 - 1e-6)
+    qlim = q_max(rbar, emax) * (1.0 - 1e-6)
     for k in range(n):
         t = (k + 0.5) / n
         if mode == 0:
