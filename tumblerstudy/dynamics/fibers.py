@@ -36,11 +36,10 @@ agreement with :func:`~tumblerstudy.manifold`).
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
-from .grow import grow_branch, polyline_distance
+from .grow import check_curve_args, grow_curve
 from .manifolds import NotHyperbolicError, _maps, _protocol, branches_dataset
 
 __all__ = ["curve_point", "fiber_data", "fiber", "section_trace"]
@@ -151,12 +150,7 @@ def fiber(point, protocol, kind="unstable", *, periods=40, arc_length=3.0, alpha
     volume error ``det_error`` and the protocol.
     """
 
-    if kind not in ("unstable", "stable"):
-        raise ValueError(f"fiber: kind must be 'unstable' or 'stable', got {kind!r}")
-    if int(periods) != periods or periods < 1:
-        raise ValueError(f"fiber: periods must be an integer >= 1, got {periods!r}")
-    if not (0 < alpha < 0.1):
-        raise ValueError(f"fiber: alpha must be in (0, 0.1), got {alpha!r}")
+    check_curve_args("fiber", kind, periods, alpha)
     hd = fiber_data(point, protocol, fixed_tol=fixed_tol, hyperbolic_tol=hyperbolic_tol,
                     max_shift=max_shift)
     p, X0 = hd["protocol"], hd["point"]
@@ -164,31 +158,11 @@ def fiber(point, protocol, kind="unstable", *, periods=40, arc_length=3.0, alpha
     g1 = fwd if kind == "unstable" else inv
     lam = hd["lambda_u"] if kind == "unstable" else 1.0 / hd["lambda_s"]
     v = hd["v_u"] if kind == "unstable" else hd["v_s"]
-    step = 2 if lam < 0 else 1
-    lam_g = abs(lam) ** step
-    g = g1 if step == 1 else (lambda q, n: g1(q, 2 * n))
-    branches = []
-    for sign in (1.0, -1.0):
-        def seed(tau, sign=sign):
-            return X0[None, :] + (sign * alpha * lam_g ** np.asarray(tau, float))[:, None] * v
-        branches.append(grow_branch(g, seed, levels=int(periods) // step,
-                                    arc_length=float(arc_length), dmax=dmax, amax=amax,
-                                    chord_tol=chord_tol, dmin=dmin,
-                                    max_vertices=int(max_vertices),
-                                    max_evaluations=max_evaluations / step))
-    W = np.vstack([branches[1].points[::-1], X0[None, :], branches[0].points])
-    for b in branches:
-        L, tend = b.level[-1], b.tau[-1]
-        tm = 0.5 * (b.tau[:-1] + b.tau[1:])
-        lv = b.level[:-1]
-        same = b.level[:-1] == b.level[1:]
-        ok = same & ((lv < L - 1) | ((lv == L - 1) & (tm < tend) & (step == 1)))
-        mids = 0.5 * (b.points[:-1] + b.points[1:])[ok]
-        if len(mids):
-            d = polyline_distance(g1(mids, 1), W)
-            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
-        else:
-            b.info["inv_max"] = b.info["inv_med"] = math.nan
+    # in 3D, no projection; the curve W runs through the curve point
+    branches, step = grow_curve(g1, X0, v, lam, periods=periods, arc_length=arc_length,
+                                alpha=alpha, dmax=dmax, amax=amax, chord_tol=chord_tol,
+                                dmin=dmin, max_vertices=max_vertices,
+                                max_evaluations=max_evaluations, through_point=True)
     lam3 = hd["eigenvalues"]
     return branches_dataset(branches, step, "fibre vertex", "arc length from the first vertex",
                             "max distance of Phi(W) from W (Phi^-1 for W^ss)",

@@ -156,6 +156,66 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
                   levels_reached=int(lev[-1]), stopped_by=stopped, n_kinks=kinks)
 
 
+def grow_curve(g1, X0, v, lam, *, periods, arc_length, alpha, dmax, amax, chord_tol, dmin,
+               max_vertices, max_evaluations, project=None, through_point=False):
+    """Both branches (``+``, ``-`` along ``v``) of the invariant curve of the fixed point ``X0``
+    of the map ``g1`` tangent to its eigenvector ``v`` with eigenvalue ``lam`` (``|lam| > 1``).
+
+    The one grower of 1D manifolds (:func:`tumblerstudy.dynamics.manifolds.manifold`) and of
+    strong fibres (:func:`tumblerstudy.dynamics.fibers.fiber`).  ``g1(points, n)``: ``n``
+    applications of the map (``Phi`` for an unstable curve, ``Phi^{-1}`` for a stable one);
+    ``lam < 0`` (orientation reversing) grows each branch with ``g1^2``.  The fundamental
+    domain is ``s(tau) = X0 +- alpha |lam_g|^tau v`` (``lam_g`` the multiplier of the map
+    grown with), put through ``project`` (e.g. onto an invariant surface; ``None``: as is),
+    and :func:`grow_branch` grows it for at most ``periods`` applications of ``g1``.
+
+    Invariance error, per branch in ``info["inv_max"]``, ``info["inv_med"]``: the midpoints of
+    segments whose image lies inside the grown part (vertices of levels below the last),
+    projected, mapped once by ``g1``, and their distance from the whole curve ``W`` (the
+    reversed ``-`` branch, ``X0`` if ``through_point``, the ``+`` branch).  Returns
+    ``(branches, step)``, ``step`` the number of ``g1`` applications per level.
+    """
+    step = 2 if lam < 0 else 1
+    lam_g = abs(lam) ** step
+    g = g1 if step == 1 else (lambda q, n: g1(q, 2 * n))
+    proj = (lambda q: q) if project is None else project
+    branches = []
+    for sign in (1.0, -1.0):
+        def seed(tau, sign=sign):
+            return proj(X0[None, :] + (sign * alpha * lam_g ** np.asarray(tau, float))[:, None]
+                        * v)
+        branches.append(grow_branch(g, seed, levels=int(periods) // step,
+                                    arc_length=float(arc_length), dmax=dmax, amax=amax,
+                                    chord_tol=chord_tol, dmin=dmin,
+                                    max_vertices=int(max_vertices),
+                                    max_evaluations=max_evaluations / step))
+    middle = [X0[None, :]] if through_point else []
+    W = np.vstack([branches[1].points[::-1], *middle, branches[0].points])
+    for b in branches:
+        L, tend = b.level[-1], b.tau[-1]
+        tm = 0.5 * (b.tau[:-1] + b.tau[1:])
+        lv = b.level[:-1]
+        same = b.level[:-1] == b.level[1:]
+        ok = same & ((lv < L - 1) | ((lv == L - 1) & (tm < tend) & (step == 1)))
+        mids = 0.5 * (b.points[:-1] + b.points[1:])[ok]
+        if len(mids):
+            d = polyline_distance(g1(proj(mids), 1), W)
+            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
+        else:
+            b.info["inv_max"] = b.info["inv_med"] = math.nan
+    return branches, step
+
+
+def check_curve_args(who, kind, periods, alpha):
+    """One-line errors for the arguments :func:`grow_curve`'s callers share."""
+    if kind not in ("unstable", "stable"):
+        raise ValueError(f"{who}: kind must be 'unstable' or 'stable', got {kind!r}")
+    if int(periods) != periods or periods < 1:
+        raise ValueError(f"{who}: periods must be an integer >= 1, got {periods!r}")
+    if not (0 < alpha < 0.1):
+        raise ValueError(f"{who}: alpha must be in (0, 0.1), got {alpha!r}")
+
+
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _BLOCK = 32
 

@@ -40,13 +40,12 @@ and sampled section traces are :mod:`tumblerstudy.dynamics.fibers` (docs/manifol
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 
 from . import surface as S
-from .grow import grow_branch, polyline_distance
+from .grow import check_curve_args, grow_curve
 
 __all__ = ["manifold", "NotHyperbolicError", "hyperbolic_data"]
 
@@ -189,12 +188,7 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     ``map_evaluations``, ``n_kinks``, ``stopped_by``; attributes: the point, eigenvalues,
     ``rbar``, region and settings.
     """
-    if kind not in ("unstable", "stable"):
-        raise ValueError(f"manifold: kind must be 'unstable' or 'stable', got {kind!r}")
-    if int(periods) != periods or periods < 1:
-        raise ValueError(f"manifold: periods must be an integer >= 1, got {periods!r}")
-    if not (0 < alpha < 0.1):
-        raise ValueError(f"manifold: alpha must be in (0, 0.1), got {alpha!r}")
+    check_curve_args("manifold", kind, periods, alpha)
     hd = hyperbolic_data(point, protocol, fixed_tol=fixed_tol, hyperbolic_tol=hyperbolic_tol,
                          max_shift=max_shift)
     p = hd["protocol"]
@@ -203,34 +197,13 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     g1 = fwd if kind == "unstable" else inv
     lam = hd["lambda_u"] if kind == "unstable" else 1.0 / hd["lambda_s"]
     v = hd["v_u"] if kind == "unstable" else hd["v_s"]
-    step = 2 if lam < 0 else 1
-    lam_g = abs(lam) ** step
-    g = g1 if step == 1 else (lambda q, n: g1(q, 2 * n))
-    branches = []
-    for sign in (1.0, -1.0):
-        def seed(tau, sign=sign):
-            q = X0[None, :] + (sign * alpha * lam_g ** np.asarray(tau, float))[:, None] * v
-            return S.project(q, rbar, eps)
-        b = grow_branch(g, seed, levels=int(periods) // step, arc_length=float(arc_length),
-                        dmax=dmax, amax=amax, chord_tol=chord_tol, dmin=dmin,
-                        max_vertices=int(max_vertices), max_evaluations=max_evaluations / step)
-        branches.append(b)
-    # invariance: the whole curve W = reversed(W-) + W+ (through the fixed point: Phi maps a
-    # branch onto the other where lambda < 0); midpoints of segments whose image lies in
-    # the grown part, projected on the surface, mapped once by Phi (Phi^-1 for W^s)
-    W = np.vstack([branches[1].points[::-1], branches[0].points])
-    for b in branches:
-        L, tend = b.level[-1], b.tau[-1]
-        tm = 0.5 * (b.tau[:-1] + b.tau[1:])
-        lv = b.level[:-1]
-        same = b.level[:-1] == b.level[1:]
-        ok = same & ((lv < L - 1) | ((lv == L - 1) & (tm < tend) & (step == 1)))
-        mids = 0.5 * (b.points[:-1] + b.points[1:])[ok]
-        if len(mids):
-            d = polyline_distance(g1(S.project(mids, rbar, eps), 1), W)
-            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
-        else:
-            b.info["inv_max"] = b.info["inv_med"] = math.nan
+    # the seed and the midpoints of the invariance check are put on the surface; the curve
+    # W = reversed(W-) + W+ (Phi maps a branch onto the other where lambda < 0)
+    branches, step = grow_curve(g1, X0, v, lam, periods=periods, arc_length=arc_length,
+                                alpha=alpha, dmax=dmax, amax=amax, chord_tol=chord_tol,
+                                dmin=dmin, max_vertices=max_vertices,
+                                max_evaluations=max_evaluations,
+                                project=lambda q: S.project(q, rbar, eps))
     return branches_dataset(branches, step, "manifold vertex",
                             "arc length from the fixed point's first vertex",
                             "max distance of Phi(W) from W (Phi^-1 for W^s)",
