@@ -227,6 +227,64 @@ def _edges(ok_seed, n_rays, n_seeds):
     return first - 1
 
 
+def orbit_settings(E, hyp, rbar, eps, theta_z, theta_x, birkhoff_periods, birkhoff_turns, reach,
+                   diagnostics):
+    """Birkhoff weights and ray length ``r_max`` for the elliptic point ``E``.
+
+    The Birkhoff window runs at least ``birkhoff_turns`` linearised turns about ``E``
+    (at most :data:`BIRKHOFF_MAX` periods); ``r_max`` is ``reach`` times the geodesic
+    distance (on the sphere ``rbar``) to the nearest of the hyperbolic points ``hyp``, at
+    most a quarter great circle.  Appends ``rotation_number`` and ``birkhoff_periods`` to
+    ``diagnostics``.
+    """
+    omega = rotation_number(E, eps, theta_z, theta_x)
+    pb = birkhoff_periods
+    if omega > 0:
+        pb = int(min(BIRKHOFF_MAX, max(pb, math.ceil(birkhoff_turns / omega))))
+    w = birkhoff_weights(pb)
+    diagnostics.setdefault("rotation_number", []).append(omega)
+    diagnostics.setdefault("birkhoff_periods", []).append(pb)
+    chord = np.linalg.norm(hyp - E, axis=1).min() if hyp.shape[0] else rbar * math.sqrt(2.0)
+    r_max = min(reach * 2.0 * rbar * math.asin(min(1.0, chord / (2.0 * rbar))),
+                0.5 * math.pi * rbar)
+    return w, r_max
+
+
+def islands_of(E, verdicts, blocked, dr, r_max, phi, shape):
+    """The criteria loop: one :class:`Island` per criterion of :data:`CRITERIA`.
+
+    ``verdicts``: per criterion the ``(rays, seeds)`` regular/chaotic verdicts of the seeds;
+    along each ray the edge is the last seed before the first failing one (index ``k``,
+    -1: none), at ``r* = (k + 1) dr`` (0: none); ``truncated`` where that first failing
+    seed is ``blocked`` (e.g. outside the bulk) or the ray ended with every seed regular.
+    ``shape(crit, k, r*)`` gives ``(boundary, area, area_fraction)`` of the region.
+    Returns ``{criterion: Island}``.
+    """
+    out = {}
+    for crit, ok in zip(CRITERIA, verdicts):
+        rays, seeds = ok.shape
+        k = _edges(ok.reshape(-1), rays, seeds)
+        rstar = np.where(k >= 0, (k + 1) * dr, 0.0)
+        nxt = np.minimum(k + 1, seeds - 1)
+        truncated = ((k + 1 < seeds) & blocked[np.arange(rays), nxt]) | (k + 1 == seeds)
+        bnd, area, frac = shape(crit, k, rstar)
+        out[crit] = Island(E.copy(), bnd, rstar, area, frac, crit, dr, r_max, phi, truncated)
+    return out
+
+
+def sphere_shape(E, e1, e2, rbar, phi):
+    """``shape`` of :func:`islands_of` on the sphere ``|X| = rbar``: the boundary points at
+    geodesic distance ``r*`` along the rays ``phi`` (frame ``e1, e2`` at ``E``) and the area
+    ``sum_rays rbar^2 (1 - cos(r*/rbar)) dphi``, as a fraction of ``2 pi rbar^2``."""
+    n = E / rbar
+    dphi = 2.0 * np.pi / phi.size
+
+    def shape(crit, k, rstar):
+        area = float(np.sum(rbar * rbar * (1.0 - np.cos(rstar / rbar))) * dphi)
+        return _on_sphere(n, e1, e2, rbar, rstar, phi), area, area / (2.0 * np.pi * rbar * rbar)
+    return shape
+
+
 def criteria(X, track, r, E, eps, theta_z, theta_x, periods, w, jump, digits):
     """Both island criteria on the ``(rays, seeds)`` seeds ``X`` (flattened ``(rays*seeds, 3)``)
     whose ``track`` is set: ``(mean distance, Birkhoff digits, ok_divergence, ok_birkhoff)``.
@@ -280,22 +338,10 @@ def shell_islands(eps, theta_z, theta_x, rbar, rays=32, seeds=48, periods=200, j
     if ell.shape[0] == 0:
         return res
     phi = 2.0 * np.pi * np.arange(rays) / rays
-    dphi = 2.0 * np.pi / rays
     for E in ell:
         n, e1, e2 = _frame(E, rbar)
-        omega = rotation_number(E, eps, theta_z, theta_x)
-        pb = birkhoff_periods
-        if omega > 0:
-            pb = int(min(BIRKHOFF_MAX, max(pb, math.ceil(birkhoff_turns / omega))))
-        w = birkhoff_weights(pb)
-        res.diagnostics.setdefault("rotation_number", []).append(omega)
-        res.diagnostics.setdefault("birkhoff_periods", []).append(pb)
-        if hyp.shape[0]:
-            chord = np.linalg.norm(hyp - E, axis=1).min()
-        else:
-            chord = rbar * math.sqrt(2.0)
-        r_max = min(reach * 2.0 * rbar * math.asin(min(1.0, chord / (2.0 * rbar))),
-                    0.5 * math.pi * rbar)
+        w, r_max = orbit_settings(E, hyp, rbar, eps, theta_z, theta_x, birkhoff_periods,
+                                  birkhoff_turns, reach, res.diagnostics)
         dr = r_max / seeds
         r = dr * np.arange(1, seeds + 1)
         X = _on_sphere(n, e1, e2, rbar, r[None, :], phi[:, None]).reshape(-1, 3)
@@ -308,17 +354,11 @@ def shell_islands(eps, theta_z, theta_x, rbar, rays=32, seeds=48, periods=200, j
         res.diagnostics.setdefault("birkhoff_digits", []).append(dig)
         res.diagnostics.setdefault("in_bulk", []).append(bulk)
         res.diagnostics.setdefault("r", []).append(r)
-        for crit, ok in (("divergence", ok_div), ("birkhoff", ok_wb)):
-            k = _edges(ok.reshape(-1), rays, seeds)
-            rstar = np.where(k >= 0, (k + 1) * dr, 0.0)
-            # a ray whose first failing seed is outside the bulk: the island is cut there
-            nxt = np.minimum(k + 1, seeds - 1)
-            truncated = ((k + 1 < seeds) & ~bulk[np.arange(rays), nxt]) | (k + 1 == seeds)
-            bnd = _on_sphere(n, e1, e2, rbar, rstar, phi)
-            area = float(np.sum(rbar * rbar * (1.0 - np.cos(rstar / rbar))) * dphi)
-            res.islands[crit].append(Island(E.copy(), bnd, rstar, area,
-                                            area / (2.0 * np.pi * rbar * rbar), crit, dr, r_max,
-                                            phi, truncated))
+        # a ray whose first failing seed is outside the bulk is truncated: the island is cut
+        # there
+        cap = sphere_shape(E, e1, e2, rbar, phi)
+        for crit, isl in islands_of(E, (ok_div, ok_wb), ~bulk, dr, r_max, phi, cap).items():
+            res.islands[crit].append(isl)
     return res
 
 

@@ -38,8 +38,8 @@ import numba
 import numpy as np
 
 from . import surface as sf
-from .islands import (BIRKHOFF_MAX, BIRKHOFF_TURNS, CRITERIA, Island, _check, _edges, _frame,
-                      _on_sphere, birkhoff_weights, criteria, rotation_number, shell_points)
+from .islands import (BIRKHOFF_TURNS, CRITERIA, _check, _edges, _frame, _on_sphere, criteria,
+                      islands_of, orbit_settings, shell_points, sphere_shape)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 SUBSTEPS = 8
@@ -256,16 +256,8 @@ def surface_islands(eps, theta_z, theta_x, rbar, rays=32, seeds=48, periods=200,
             n, e1, e2 = _frame(E, rbar)
         else:
             n, e1, e2 = _tangent_frame(E, eps)
-        omega = rotation_number(E, eps, theta_z, theta_x)
-        pb = birkhoff_periods
-        if omega > 0:
-            pb = int(min(BIRKHOFF_MAX, max(pb, math.ceil(birkhoff_turns / omega))))
-        w = birkhoff_weights(pb)
-        res.diagnostics.setdefault("rotation_number", []).append(omega)
-        res.diagnostics.setdefault("birkhoff_periods", []).append(pb)
-        chord = np.linalg.norm(hyp - E, axis=1).min() if hyp.shape[0] else rbar * math.sqrt(2.0)
-        r_max = min(reach * 2.0 * rbar * math.asin(min(1.0, chord / (2.0 * rbar))),
-                    0.5 * math.pi * rbar)
+        w, r_max = orbit_settings(E, hyp, rbar, eps, theta_z, theta_x, birkhoff_periods,
+                                  birkhoff_turns, reach, res.diagnostics)
         for attempt in range(2):
             dr = r_max / seeds
             r = dr * np.arange(1, seeds + 1)
@@ -286,30 +278,24 @@ def surface_islands(eps, theta_z, theta_x, rbar, rays=32, seeds=48, periods=200,
         d.setdefault("seeds", []).append(X)
         d.setdefault("r", []).append(r)
         d.setdefault("r_max", []).append(r_max)
-        for crit, ok in (("divergence", ok_div), ("birkhoff", ok_wb)):
-            if reg == sf.BULK:
-                # the same orbits, rays cut at the first layer seed: shell_islands' island
-                kc = _edges((ok & ~lay).reshape(-1), rays, seeds)
-                rc = np.where(kc >= 0, (kc + 1) * dr, 0.0)
-                nx = np.minimum(kc + 1, seeds - 1)
-                tc = ((kc + 1 < seeds) & lay[np.arange(rays), nx]) | (kc + 1 == seeds)
-                ac = float(np.sum(rbar * rbar * (1.0 - np.cos(rc / rbar))) * dphi)
-                bc = _on_sphere(E / rbar, e1, e2, rbar, rc, phi)
-                res.cut[crit].append(Island(E.copy(), bc, rc, ac, ac / (2.0 * np.pi * rbar * rbar),
-                                            crit, dr, r_max, phi, tc))
-            k = _edges(ok.reshape(-1), rays, seeds)
-            rstar = np.where(k >= 0, (k + 1) * dr, 0.0)
-            nxt = np.minimum(k + 1, seeds - 1)
-            truncated = ((k + 1 < seeds) & ~track[np.arange(rays), nxt]) | (k + 1 == seeds)
+        if reg == sf.BULK:
+            # the same orbits, rays cut at the first layer seed: shell_islands' island
+            cut = sphere_shape(E, e1, e2, rbar, phi)
+            for crit, isl in islands_of(E, (ok_div & ~lay, ok_wb & ~lay), lay, dr, r_max, phi,
+                                        cut).items():
+                res.cut[crit].append(isl)
+
+        def fan(crit, k, rstar, X=X, crossed=crossed, lay=lay, r=r, E=E):
             bnd = np.where((k >= 0)[:, None], X[np.arange(rays), np.maximum(k, 0)], E[None, :])
             area = fan_area(X, crossed, r, rstar, rbar, dphi)
             # the part of the island in the layer: the fan area beyond each ray's first
             # layer seed (to one seed spacing)
             inside = (np.arange(seeds)[None, :] <= k[:, None])
-            la = fan_layer_area(X, crossed, lay & inside, r, rbar, dphi)
-            isl = Island(E.copy(), bnd, rstar, area, area / total, crit, dr, r_max, phi, truncated)
+            d["layer_area"][crit].append(fan_layer_area(X, crossed, lay & inside, r, rbar, dphi))
+            return bnd, area, area / total
+
+        for crit, isl in islands_of(E, (ok_div, ok_wb), ~track, dr, r_max, phi, fan).items():
             res.islands[crit].append(isl)
-            d["layer_area"][crit].append(la)
     return res
 
 
