@@ -144,7 +144,7 @@ def main(argv=None):
     if a.fibres:
         return fibres(a.arc if a.arc != 3.0 else 2.0)
     prot = ts.Protocol(EPS, EPS, math.pi, math.pi)
-    ts.manifold(points()["layer"][0], prot, periods=5, arc_length=0.01)  # compile / warm
+    ts.manifold(points()["layer"][0], prot, periods=5, arc_length=1e-3)  # compile / warm
     print(f"unstable manifolds, rbar = {R}, theta = pi, eps = {EPS}, arc = {a.arc} per branch")
     print(f"{'point':6s} {'vertices':>9s} {'evals/len':>10s} {'s/len':>9s} {'baseline s/len':>15s}"
           f" {'ratio':>7s} {'inv. error':>10s}")

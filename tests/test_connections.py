@@ -7,6 +7,7 @@ coincidence shown to shrink with the grower's tolerances while the layer splitti
 """
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ import pytest
 from tumblerstudy import Protocol
 from tumblerstudy.dynamics.connections import (BROKEN, INTACT, NO_APPROACH, NO_DOMAIN,
                                                 splitting)
+from tumblerstudy.dynamics.grow import GrowthStoppedWarning
 from tumblerstudy.dynamics.manifolds import _maps, manifold
 from tumblerstudy.dynamics import surface as S
 from tumblerstudy.scenes import get_output
@@ -93,8 +95,11 @@ def test_paper_claim_at_theta_pi(at_pi):
 
 def _pair(X_u, X_s, bu, bs, prot, chord_tol, dmax, alpha):
     kw = dict(periods=300, arc_length=1.6, alpha=alpha, chord_tol=chord_tol, dmax=dmax)
-    U = manifold(X_u, prot, "unstable", **kw)
-    Sm = manifold(X_s, prot, "stable", **kw)
+    with warnings.catch_warnings():
+        # the branches of a connection crawl to the other saddle and stop at max_evaluations
+        warnings.simplefilter("ignore", GrowthStoppedWarning)
+        U = manifold(X_u, prot, "unstable", **kw)
+        Sm = manifold(X_s, prot, "stable", **kw)
     fwd, inv = _maps(prot)
     nu, ns = int(U.n_vertices.sel(branch=bu)), int(Sm.n_vertices.sel(branch=bs))
     b, c = U.sel(branch=bu), Sm.sel(branch=bs)

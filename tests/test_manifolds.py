@@ -145,6 +145,7 @@ def test_polyline_distance_matches_brute_force():
 SURFACES = [0.58, 0.62, 0.66]
 
 
+@pytest.mark.filterwarnings("ignore::tumblerstudy.dynamics.grow.GrowthStoppedWarning")
 @pytest.mark.parametrize("R", SURFACES)
 @pytest.mark.parametrize("where", ["layer", "bulk"])
 @pytest.mark.parametrize("kind", ["unstable", "stable"])
@@ -156,9 +157,10 @@ def test_invariance_on_every_branch(R, where, kind):
     assert float(ds.attrs["rbar"]) == pytest.approx(R, abs=1e-9)
     D0 = (1 - R * R) / (1 - EPS ** 2)
     forward = 1 if kind == "unstable" else -1
+    X0 = np.array(ds.attrs["fixed_point"])
     W = np.vstack([ds.position.sel(branch="-").values[:int(ds.n_vertices.sel(branch="-"))][::-1],
-                   ds.position.sel(branch="+").values[:int(ds.n_vertices.sel(branch="+"))]])
-    rng = np.random.default_rng(7)
+                   X0[None], ds.position.sel(branch="+").values[:int(ds.n_vertices.sel(branch="+"))]])
+    assert ds.attrs["map_step"] == 1
     for br in ("+", "-"):
         b = ds.sel(branch=br)
         n = int(b.n_vertices)
@@ -167,21 +169,20 @@ def test_invariance_on_every_branch(R, where, kind):
         assert np.abs(label(P) - D0).max() < 1e-12
         err = float(b.invariance_error)
         assert 0 <= err < 1e-4
-        # independent re-measurement: random points of segments below the last level,
-        # put on the surface by the closed-form sheets, mapped by the public iterate
+        # independent re-measurement: the midpoint of every chord of the polyline (from the
+        # fixed point on), as it is, mapped by the public iterate; distance by brute force
+        Q = np.vstack([X0[None], P])
+        d = brute_distance(iterate(0.5 * (Q[1:] + Q[:-1]), PROT, forward), W)
         lev = b.period.values[:n]
-        ok = np.flatnonzero((lev[:-1] == lev[1:]) & (lev[:-1] < lev[-1] - 1))
-        i = rng.choice(ok, size=min(60, ok.size), replace=False)
-        t = rng.uniform(0.2, 0.8, size=i.size)[:, None]
-        Q = P[i] * (1 - t) + P[i + 1] * t
-        rho2 = Q[:, 0] ** 2 + Q[:, 2] ** 2
-        lay = label(Q) != (1 - (Q ** 2).sum(1)) / (1 - EPS ** 2)
-        ycap = -EPS * D0 / (np.sqrt(1 - rho2) + np.sqrt(np.clip(1 - rho2 - D0, 0, None)))
-        Q[:, 1] = np.where(lay, ycap, -np.sqrt(np.clip(R * R - rho2, 0, None)))
-        d = brute_distance(iterate(Q, PROT, forward), W)
-        assert d.max() <= 4 * err + 1e-9
+        below = lev <= lev[-1] - 2               # chord ends two levels below the last
+        assert below.sum() > 50
+        # the stored error is the true maximum: no chord well inside exceeds it, and it is
+        # the error of one of the chords (not a bound, not a projected stand-in)
+        assert d[below].max() <= err * (1 + 1e-9)
+        assert np.abs(d - err).min() <= 1e-9 * err
 
 
+@pytest.mark.filterwarnings("ignore::tumblerstudy.dynamics.grow.GrowthStoppedWarning")
 @pytest.mark.parametrize("where", ["layer", "bulk"])
 def test_first_segment_is_tangent_to_the_appendix_c_eigenvector(where):
     R = 0.62

@@ -40,7 +40,8 @@ from __future__ import annotations
 import numpy as np
 
 from .grow import check_curve_args, grow_curve
-from .manifolds import NotHyperbolicError, _maps, _protocol, branches_dataset
+from . import surface as S
+from .manifolds import PERIODS, NotHyperbolicError, _maps, _protocol, branches_dataset
 
 __all__ = ["curve_point", "fiber_data", "fiber", "section_trace"]
 
@@ -135,7 +136,7 @@ def fiber_data(point, protocol, *, fixed_tol=1e-10, hyperbolic_tol=1e-6, jacobia
                 unit_error=float(cl["unit_error"][0]), jacobian=J, protocol=p)
 
 
-def fiber(point, protocol, kind="unstable", *, periods=40, arc_length=3.0, alpha=1e-6,
+def fiber(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=3.0, alpha=1e-6,
           dmax=0.01, amax=0.3, chord_tol=1e-5, dmin=1e-7, max_vertices=200_000,
           max_evaluations=5_000_000, fixed_tol=1e-10, hyperbolic_tol=1e-6, max_shift=1e-3):
     """Both branches of the strong unstable (or stable) fibre of a curve point.
@@ -158,11 +159,13 @@ def fiber(point, protocol, kind="unstable", *, periods=40, arc_length=3.0, alpha
     g1 = fwd if kind == "unstable" else inv
     lam = hd["lambda_u"] if kind == "unstable" else 1.0 / hd["lambda_s"]
     v = hd["v_u"] if kind == "unstable" else hd["v_s"]
-    # in 3D, no projection; the curve W runs through the curve point
+    # in 3D, no projection; chords across either layer interface are split down to dmin
     branches, step = grow_curve(g1, X0, v, lam, periods=periods, arc_length=arc_length,
                                 alpha=alpha, dmax=dmax, amax=amax, chord_tol=chord_tol,
                                 dmin=dmin, max_vertices=max_vertices,
-                                max_evaluations=max_evaluations, through_point=True)
+                                max_evaluations=max_evaluations,
+                                crease=lambda P: S.interface_crossings(P, p.eps_z, p.eps_x),
+                                who="fiber")
     lam3 = hd["eigenvalues"]
     return branches_dataset(branches, step, "fibre vertex", "arc length from the first vertex",
                             "max distance of Phi(W) from W (Phi^-1 for W^ss)",

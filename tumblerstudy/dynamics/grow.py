@@ -29,6 +29,7 @@ reaches the target.  :func:`polyline_distance` gives the distance of points from
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numba
@@ -46,15 +47,18 @@ class Branch:
     evaluations: int = 0               # map evaluations spent (single applications of g)
     levels_reached: int = 0
     stopped_by: str = ""               # "arc_length", "levels", "max_vertices", "max_evaluations"
+    #                                    (grow_curve names "levels" "periods")
     n_kinks: int = 0                   # vertices left unrefined because of dmin / tau_min
     info: dict = field(default_factory=dict)
 
 
-def _criteria(P, dmax, amax, chord_tol, dmin):
+def _criteria(P, dmax, amax, chord_tol, dmin, crease=None):
     """Indices ``i`` of the intervals ``(i, i + 1)`` to split, and the kink count."""
     seg = np.diff(P, axis=0)
     d = np.sqrt((seg * seg).sum(axis=1))
     split = d > dmax
+    if crease is not None:
+        split |= np.asarray(crease(P), bool) & (d > dmin)
     kinks = 0
     if len(d) >= 2:
         a, b = seg[:-1], seg[1:]
@@ -77,8 +81,13 @@ def _length(P):
 
 def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, chord_tol=1e-4,
                 dmin=1e-8, tau_min=1e-13, max_vertices=200_000, n_initial=9, max_passes=60,
-                max_evaluations=math.inf):
+                max_evaluations=math.inf, crease=None):
     """Grow one branch (see the module docstring).  Returns a :class:`Branch`.
+
+    ``crease(P)``: optional, ``(len(P) - 1,)`` booleans, True for the intervals that cross a
+    crease of the space the curve lies in (where a smooth curve gets a corner that the
+    turning angles at the interval's ends need not show): those are split like a kink,
+    until shorter than ``dmin``.
 
     ``g(points, n)``: the map applied ``n >= 1`` times to an ``(m, d)`` array;
     ``seed(tau)``: ``(m, d)`` points of the fundamental domain for ``tau`` in ``[0, 1]``;
@@ -108,7 +117,7 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
         # refine level n
         k_level = 0
         for _ in range(max_passes):
-            idx, k_level = _criteria(P, dmax, amax, chord_tol, dmin)
+            idx, k_level = _criteria(P, dmax, amax, chord_tol, dmin, crease)
             if idx.size:
                 idx = idx[np.diff(tau)[idx] > tau_min]
             if idx.size == 0:
@@ -156,8 +165,54 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
                   levels_reached=int(lev[-1]), stopped_by=stopped, n_kinks=kinks)
 
 
+class GrowthStoppedWarning(UserWarning):
+    """A branch stopped at a limit (periods, evaluations, vertices) before its arc length."""
+
+
+#: ``stopped_by`` of :func:`grow_curve`'s branches: the limit's name as its caller spells it.
+LIMITS = {"levels": "periods", "max_vertices": "max_vertices",
+          "max_evaluations": "max_evaluations", "arc_length": "arc_length"}
+
+
+def _image_inside(lev, tau, step, end):
+    """Whether ``g1`` of the vertices ``(lev, tau)`` of a branch lies in the grown part.
+
+    ``step = 1``: vertex ``(n, tau)`` maps onto vertex ``(n + 1, tau)`` of its own branch;
+    ``step = 2`` (``lam < 0``): onto the other branch at ``(n, tau + 1/2)`` or, past
+    ``tau = 1``, ``(n + 1, tau - 1/2)`` (to first order in ``alpha``).  ``end = (L, tau)``:
+    the last vertex of the branch the images fall on.
+    """
+    if step == 1:
+        il, it = lev + 1, tau
+    else:
+        t2 = tau + 0.5
+        il, it = np.where(t2 > 1.0, lev + 1, lev), np.where(t2 > 1.0, t2 - 1.0, t2)
+    return (il < end[0]) | ((il == end[0]) & (it <= end[1]))
+
+
+def invariance_error(g1, X0, branches, step):
+    """Max and median over the chords of the curve ``W`` (the reversed ``-`` branch, ``X0``,
+    the ``+`` branch) whose images lie in the grown part: the distance from ``W`` of ``g1``
+    of the chord's midpoint (the midpoint itself, a point of the polyline, not put on any
+    surface).  Per branch: the chords from ``X0`` to its last vertex.  Sets
+    ``info["inv_max"]``, ``info["inv_med"]`` and ``info["inv_chords"]`` (how many)."""
+    W = np.vstack([branches[1].points[::-1], X0[None, :], branches[0].points])
+    for i, b in enumerate(branches):
+        target = branches[i] if step == 1 else branches[1 - i]
+        end = (target.level[-1], target.tau[-1])
+        P = np.vstack([X0[None, :], b.points])
+        ok = _image_inside(b.level, b.tau, step, end)      # chord j ends at vertex j
+        mids = 0.5 * (P[:-1] + P[1:])[ok]
+        b.info["inv_chords"] = int(ok.sum())
+        if len(mids):
+            d = polyline_distance(g1(mids, 1), W)
+            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
+        else:
+            b.info["inv_max"] = b.info["inv_med"] = math.nan
+
+
 def grow_curve(g1, X0, v, lam, *, periods, arc_length, alpha, dmax, amax, chord_tol, dmin,
-               max_vertices, max_evaluations, project=None, through_point=False):
+               max_vertices, max_evaluations, project=None, crease=None, who="grow_curve"):
     """Both branches (``+``, ``-`` along ``v``) of the invariant curve of the fixed point ``X0``
     of the map ``g1`` tangent to its eigenvector ``v`` with eigenvalue ``lam`` (``|lam| > 1``).
 
@@ -167,13 +222,14 @@ def grow_curve(g1, X0, v, lam, *, periods, arc_length, alpha, dmax, amax, chord_
     ``lam < 0`` (orientation reversing) grows each branch with ``g1^2``.  The fundamental
     domain is ``s(tau) = X0 +- alpha |lam_g|^tau v`` (``lam_g`` the multiplier of the map
     grown with), put through ``project`` (e.g. onto an invariant surface; ``None``: as is),
-    and :func:`grow_branch` grows it for at most ``periods`` applications of ``g1``.
+    and :func:`grow_branch` grows it for at most ``periods`` applications of ``g1``, with
+    ``crease`` (intervals split down to ``dmin``, see :func:`grow_branch`).
 
-    Invariance error, per branch in ``info["inv_max"]``, ``info["inv_med"]``: the midpoints of
-    segments whose image lies inside the grown part (vertices of levels below the last),
-    projected, mapped once by ``g1``, and their distance from the whole curve ``W`` (the
-    reversed ``-`` branch, ``X0`` if ``through_point``, the ``+`` branch).  Returns
-    ``(branches, step)``, ``step`` the number of ``g1`` applications per level.
+    Each branch's ``stopped_by`` is one of :data:`LIMITS`' values; a branch stopped by
+    ``periods``, ``max_evaluations`` or ``max_vertices`` before ``arc_length`` also raises a
+    :class:`GrowthStoppedWarning` (``who`` names the caller).  The invariance error is
+    :func:`invariance_error`'s.  Returns ``(branches, step)``, ``step`` the number of ``g1``
+    applications per level.
     """
     step = 2 if lam < 0 else 1
     lam_g = abs(lam) ** step
@@ -184,25 +240,20 @@ def grow_curve(g1, X0, v, lam, *, periods, arc_length, alpha, dmax, amax, chord_
         def seed(tau, sign=sign):
             return proj(X0[None, :] + (sign * alpha * lam_g ** np.asarray(tau, float))[:, None]
                         * v)
-        branches.append(grow_branch(g, seed, levels=int(periods) // step,
-                                    arc_length=float(arc_length), dmax=dmax, amax=amax,
-                                    chord_tol=chord_tol, dmin=dmin,
-                                    max_vertices=int(max_vertices),
-                                    max_evaluations=max_evaluations / step))
-    middle = [X0[None, :]] if through_point else []
-    W = np.vstack([branches[1].points[::-1], *middle, branches[0].points])
-    for b in branches:
-        L, tend = b.level[-1], b.tau[-1]
-        tm = 0.5 * (b.tau[:-1] + b.tau[1:])
-        lv = b.level[:-1]
-        same = b.level[:-1] == b.level[1:]
-        ok = same & ((lv < L - 1) | ((lv == L - 1) & (tm < tend) & (step == 1)))
-        mids = 0.5 * (b.points[:-1] + b.points[1:])[ok]
-        if len(mids):
-            d = polyline_distance(g1(proj(mids), 1), W)
-            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
-        else:
-            b.info["inv_max"] = b.info["inv_med"] = math.nan
+        b = grow_branch(g, seed, levels=int(periods) // step, arc_length=float(arc_length),
+                        dmax=dmax, amax=amax, chord_tol=chord_tol, dmin=dmin,
+                        max_vertices=int(max_vertices), max_evaluations=max_evaluations / step,
+                        crease=crease)
+        b.stopped_by = LIMITS[b.stopped_by]
+        branches.append(b)
+    for name, b in zip("+-", branches):
+        if b.stopped_by != "arc_length":
+            value = dict(periods=periods, max_vertices=max_vertices,
+                         max_evaluations=max_evaluations)[b.stopped_by]
+            warnings.warn(f"{who}: branch {name} stopped at arc length {b.arc_length[-1]:.4g} of "
+                          f"{float(arc_length):g} by {b.stopped_by} = {value:g} (raise it)",
+                          GrowthStoppedWarning, stacklevel=3)
+    invariance_error(g1, X0, branches, step)
     return branches, step
 
 

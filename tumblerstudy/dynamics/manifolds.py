@@ -22,11 +22,22 @@ Method
    an orientation-reversing point (``lambda < 0``) is grown with ``Phi^2`` (each branch is
    invariant under it).  Growth, insertion criteria and the treatment of the kinks at the
    layer interface: :mod:`tumblerstudy.dynamics.grow`.
+   Chords that cross the crease of the surface (the layer interface, where the bulk sheet
+   meets the cap) are split down to ``dmin`` like a kink: the curve has a corner there that
+   the turning angles at the chord's ends need not show.
 4. Accuracy, measured and stored: ``invariance_error`` is the one-sided distance of
-   ``Phi(W)`` from ``W`` (``Phi^{-1}`` for ``W^s``): the midpoints of all segments whose image
-   lies inside the grown part (vertices of levels below the last), projected on the surface,
-   mapped once, and their distance from the polyline ``W`` (max and median).  It measures
-   how far the polyline is from an invariant curve; vertices themselves are exact images.
+   ``Phi(W)`` from ``W`` (``Phi^{-1}`` for ``W^s``), ``W`` the whole polyline through the
+   fixed point: the midpoint of every chord whose image lies inside the grown part
+   (:func:`tumblerstudy.dynamics.grow.invariance_error`), mapped once as it is (a point of
+   the polyline, not put on the surface), and its distance from ``W`` (max and median; the
+   chords counted in ``invariance_chords``).  Vertices themselves are exact images; a
+   chord's midpoint is off the surface by its sagitta, and the map can stretch that offset
+   (by ~40 near the rim of the cap), so this is the error of the polyline as drawn.
+5. Limits: a branch stops at ``arc_length`` or at the first limit it reaches (``periods``,
+   ``max_evaluations``, ``max_vertices``); ``stopped_by`` names it, and a limit before
+   ``arc_length`` also raises a :class:`~tumblerstudy.dynamics.grow.GrowthStoppedWarning`.
+   A branch that follows a connection to another saddle crawls there (each level adds
+   little length) and is stopped by ``max_evaluations``.
 
 The paper reports (Appendix C) that its adaptive algorithm failed at the interface, where the
 manifolds are continuous but not differentiable; here a corner is accepted once its segments
@@ -48,6 +59,11 @@ from . import surface as S
 from .grow import check_curve_args, grow_curve
 
 __all__ = ["manifold", "NotHyperbolicError", "hyperbolic_data"]
+
+#: Default most periods per vertex: the bulk points of the paper (``lambda_u = 1.27``) need
+#: about 60 to grow from ``alpha = 1e-6`` to arc length 10; ``max_evaluations`` bounds the
+#: cost of a branch that crawls along a connection to another saddle instead.
+PERIODS = 200
 
 
 class NotHyperbolicError(ValueError):
@@ -169,7 +185,7 @@ def hyperbolic_data(point, protocol, *, fixed_tol=1e-9, hyperbolic_tol=1e-6, jac
                 v_u=tangent(lu), v_s=tangent(ls), eigenvalues=lam, residual=res, protocol=p)
 
 
-def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, alpha=1e-6,
+def manifold(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=10.0, alpha=1e-6,
              dmax=0.01, amax=0.3, chord_tol=1e-5, dmin=1e-7, max_vertices=200_000,
              max_evaluations=5_000_000, fixed_tol=1e-9, hyperbolic_tol=1e-6, max_shift=1e-4):
     """Both branches of the stable or unstable manifold of a hyperbolic period-one point.
@@ -180,12 +196,15 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     ``alpha``: distance of the first vertex from the point (the fundamental domain starts there);
     ``dmax`` / ``amax`` (radian) / ``chord_tol``: insertion tolerances; ``dmin``: shortest
     segment that is still split (corners at the layer interface); ``max_vertices`` and
-    ``max_evaluations`` (map evaluations) per branch.  Returns an :class:`xarray.Dataset`
+    ``max_evaluations`` (map evaluations) per branch (a branch stopped by one of them before
+    ``arc_length`` warns, :class:`~tumblerstudy.dynamics.grow.GrowthStoppedWarning`).
+    Returns an :class:`xarray.Dataset`
     with dims ``branch`` (``+``/``-`` along the
     eigenvector), ``vertex``, ``coord``: ``position``, ``arc_length``, ``period`` (periods of
     ``Phi`` that produced the vertex), ``tau``, per branch ``n_vertices``,
     ``periods_reached``, ``invariance_error`` (max), ``invariance_error_median``,
-    ``map_evaluations``, ``n_kinks``, ``stopped_by``; attributes: the point, eigenvalues,
+    ``invariance_chords``, ``map_evaluations``, ``n_kinks``, ``stopped_by`` (``arc_length``,
+    ``periods``, ``max_evaluations`` or ``max_vertices``); attributes: the point, eigenvalues,
     ``rbar``, region and settings.
     """
     check_curve_args("manifold", kind, periods, alpha)
@@ -197,13 +216,14 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     g1 = fwd if kind == "unstable" else inv
     lam = hd["lambda_u"] if kind == "unstable" else 1.0 / hd["lambda_s"]
     v = hd["v_u"] if kind == "unstable" else hd["v_s"]
-    # the seed and the midpoints of the invariance check are put on the surface; the curve
-    # W = reversed(W-) + W+ (Phi maps a branch onto the other where lambda < 0)
+    # the seed is put on the surface; chords across its crease (the layer interface) are
+    # split down to dmin
     branches, step = grow_curve(g1, X0, v, lam, periods=periods, arc_length=arc_length,
                                 alpha=alpha, dmax=dmax, amax=amax, chord_tol=chord_tol,
                                 dmin=dmin, max_vertices=max_vertices,
                                 max_evaluations=max_evaluations,
-                                project=lambda q: S.project(q, rbar, eps))
+                                project=lambda q: S.project(q, rbar, eps),
+                                crease=lambda P: S.interface_crossings(P, eps), who="manifold")
     return branches_dataset(branches, step, "manifold vertex",
                             "arc length from the fixed point's first vertex",
                             "max distance of Phi(W) from W (Phi^-1 for W^s)",
@@ -250,7 +270,11 @@ def branches_dataset(branches, step, what, arc_what, inv_what, attrs):
                               {"long_name": inv_what, "units": "1"}),
          "invariance_error_median": (("branch",),
                                      np.array([b.info["inv_med"] for b in branches])),
+         "invariance_chords": (("branch",), np.array([b.info["inv_chords"] for b in branches]),
+                               {"long_name": "chords whose midpoint's image is measured"}),
          "map_evaluations": (("branch",), np.array([b.evaluations * step for b in branches])),
          "n_kinks": (("branch",), np.array([b.n_kinks for b in branches])),
-         "stopped_by": (("branch",), np.array([b.stopped_by for b in branches]))},
+         "stopped_by": (("branch",), np.array([b.stopped_by for b in branches]),
+                        {"long_name": "what stopped the branch: arc_length (reached), or the "
+                                      "limit periods, max_evaluations or max_vertices"})},
         coords={"branch": ["+", "-"], "coord": ["x", "y", "z"]}, attrs=attrs)

@@ -78,6 +78,17 @@ def region(points, eps):
     return np.where(p[:, 1] + eps * w > 0.0, LAYER, BULK)
 
 
+def interface_crossings(P, *eps):
+    """Per segment of the polyline ``P``: True where its ends lie on two sides of the layer
+    interface ``y = -e sqrt(1 - x^2 - z^2)`` of any ``e`` in ``eps`` (on an invariant surface
+    of the symmetric case: the crease between the bulk sheet and the cap)."""
+    out = np.zeros(max(len(P) - 1, 0), bool)
+    for e in eps:
+        r = region(P, e)
+        out |= r[:-1] != r[1:]
+    return out
+
+
 def labels(points, eps):
     """``D`` of each row of ``points``."""
     p = np.asarray(points, float).reshape(-1, 3)

@@ -75,6 +75,7 @@ def _branch(ds, br):
 def _compute(params, knobs, method):
     from ..dynamics import surface as S
     from ..dynamics.connections import ABSENT, splitting
+    from ..dynamics.grow import GrowthStoppedWarning
     from ..dynamics.manifolds import _maps, manifold
     from ..protocol import Protocol
     import warnings
@@ -106,8 +107,12 @@ def _compute(params, knobs, method):
     for (reg, role), X in pts.items():
         alpha = knobs["alpha_bulk"] if reg == 0 else knobs["alpha_layer"]
         try:
-            u = manifold(X, prot, "unstable", alpha=alpha, **grow)
-            s = manifold(X, prot, "stable", alpha=alpha, **grow)
+            with warnings.catch_warnings():
+                # a branch along a connection crawls to the other saddle and stops at a
+                # limit (stopped_by); that is what this output measures, not a failure
+                warnings.simplefilter("ignore", GrowthStoppedWarning)
+                u = manifold(X, prot, "unstable", alpha=alpha, **grow)
+                s = manifold(X, prot, "stable", alpha=alpha, **grow)
         except ValueError:
             continue
         Wu[reg, role], Ws[reg, role] = u, s
@@ -189,7 +194,8 @@ def _variables():
         V("connection_lambda_u", "unstable eigenvalue of the point", "1",
           "Appendix-C FD Jacobian", dims=("region", "role")),
         V("connection_invariance_error", "largest invariance error of the point's manifolds",
-          "1", "max over W^u, W^s and branches of the distance of Phi(W) from W",
+          "1", "max over W^u, W^s and branches of the distance of Phi(W) from W (chord "
+          "midpoints of the polyline W mapped once)",
           dims=("region", "role")),
     ]
     for r in REGIONS:
@@ -241,5 +247,7 @@ CONNECTIONS = register_output(Output(
     cost_unit="manifold-arc",
     seconds_per_unit=0.04,  # benchmarks/bench_plan.py: 0.66 s at arc 2 (default), 0.26 s at 0.5
     compute=_compute,
-    version="2",
+    # 3: the manifolds refine chords across the crease and report the invariance error of
+    # the chord midpoints as they are (tumblerstudy.dynamics.grow.invariance_error)
+    version="3",
 ))
