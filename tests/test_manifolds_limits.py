@@ -154,3 +154,25 @@ def test_reported_invariance_error_is_the_chord_midpoint_maximum(readme, kind):
         assert np.abs(d - err).min() <= 1e-9 * err
         assert int(ds.invariance_chords.sel(branch=b)) >= below.sum()
         assert err < 2e-5
+
+
+def test_level_joins_and_unresolved_intervals_are_reported():
+    # a linear saddle: the seed alpha lam^tau v on the eigenline is exact, so level n's end
+    # (tau = 1) is level n + 1's start to round-off; intervals that need a split below
+    # tau_min are counted, not silently left
+    from tumblerstudy.dynamics.grow import grow_branch
+    lam, v = 2.5, np.array([0.6, 0.8])              # g = lam * identity on the plane
+
+    def g(P, n):
+        return P * lam ** n
+
+    def seed(tau):
+        return (1e-3 * lam ** np.asarray(tau))[:, None] * v
+
+    b = grow_branch(g, seed, levels=6, arc_length=10.0, dmax=0.05)
+    assert 0 <= b.join_gap < 1e-15 and b.n_unresolved == 0
+    b = grow_branch(g, seed, levels=3, dmax=1e-4, tau_min=0.2, n_initial=9)
+    assert b.n_unresolved > 0
+    assert len(b.points) == 4 * 8 + 1                 # nothing inserted: tau gaps are 1/8
+    ds, _ = grown(README_POINT, PROT, kind="unstable", arc_length=0.5)
+    assert np.all(ds.join_gap.values >= 0) and np.all(ds.n_unresolved.values == 0)

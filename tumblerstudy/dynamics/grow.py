@@ -48,7 +48,9 @@ class Branch:
     levels_reached: int = 0
     stopped_by: str = ""               # "arc_length", "levels", "max_vertices", "max_evaluations"
     #                                    (grow_curve names "levels" "periods")
-    n_kinks: int = 0                   # vertices left unrefined because of dmin / tau_min
+    n_kinks: int = 0                   # vertices left unrefined because of dmin
+    n_unresolved: int = 0              # intervals the criteria would split, tau gap <= tau_min
+    join_gap: float = 0.0              # max |level n at tau = 1 - level n + 1 at tau = 0|
     info: dict = field(default_factory=dict)
 
 
@@ -107,19 +109,28 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
     out_tau, out_P, out_lev = [], [], []
     total = 0
     kinks = 0
+    unresolved = 0
+    join = 0.0
     arc = 0.0
     stopped = "levels"
     n = 0
     while True:
         if n > 0:
+            end = P[-1].copy()                 # level n - 1 at tau = 1 (dropped in the join)
             P = np.asarray(g(P, 1), float)
             evals += len(P)
+            join = max(join, float(np.sqrt(((P[0] - end) ** 2).sum())))
         # refine level n
         k_level = 0
+        u_level = 0
         for _ in range(max_passes):
             idx, k_level = _criteria(P, dmax, amax, chord_tol, dmin, crease)
             if idx.size:
-                idx = idx[np.diff(tau)[idx] > tau_min]
+                wide = np.diff(tau)[idx] > tau_min
+                u_level = int(idx.size - wide.sum())
+                idx = idx[wide]
+            else:
+                u_level = 0
             if idx.size == 0:
                 break
             if total + len(P) + idx.size > max_vertices:
@@ -138,6 +149,7 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
             tau = np.insert(tau, idx + 1, tm)
             P = np.insert(P, idx + 1, Q, axis=0)
         kinks += k_level
+        unresolved += u_level
         keep = slice(0, len(P) - 1)
         out_tau.append(tau[keep].copy())
         out_P.append(P[keep].copy())
@@ -162,7 +174,8 @@ def grow_branch(g, seed, *, levels, arc_length=math.inf, dmax=0.01, amax=0.3, ch
         m = int(np.searchsorted(s, arc_length, side="left")) + 1
         Pall, s, lev, ta = Pall[:m], s[:m], lev[:m], ta[:m]
     return Branch(points=Pall, level=lev, tau=ta, arc_length=s, evaluations=evals,
-                  levels_reached=int(lev[-1]), stopped_by=stopped, n_kinks=kinks)
+                  levels_reached=int(lev[-1]), stopped_by=stopped, n_kinks=kinks,
+                  n_unresolved=unresolved, join_gap=join)
 
 
 class GrowthStoppedWarning(UserWarning):

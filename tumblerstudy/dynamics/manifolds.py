@@ -203,7 +203,7 @@ def manifold(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=10
     eigenvector), ``vertex``, ``coord``: ``position``, ``arc_length``, ``period`` (periods of
     ``Phi`` that produced the vertex), ``tau``, per branch ``n_vertices``,
     ``periods_reached``, ``invariance_error`` (max), ``invariance_error_median``,
-    ``invariance_chords``, ``map_evaluations``, ``n_kinks``, ``stopped_by`` (``arc_length``,
+    ``invariance_chords``, ``map_evaluations``, ``n_kinks``, ``n_unresolved``, ``join_gap``, ``stopped_by`` (``arc_length``,
     ``periods``, ``max_evaluations`` or ``max_vertices``); attributes: the point, eigenvalues,
     ``rbar``, region and settings.
     """
@@ -274,6 +274,13 @@ def branches_dataset(branches, step, what, arc_what, inv_what, attrs):
                                {"long_name": "chords whose midpoint's image is measured"}),
          "map_evaluations": (("branch",), np.array([b.evaluations * step for b in branches])),
          "n_kinks": (("branch",), np.array([b.n_kinks for b in branches])),
+         "join_gap": (("branch",), np.array([b.join_gap for b in branches]),
+                      {"long_name": "largest gap where one level joins the next (the seed's "
+                                    "O(alpha^2) error, stretched along the branch)",
+                       "units": "1"}),
+         "n_unresolved": (("branch",), np.array([b.n_unresolved for b in branches]),
+                          {"long_name": "intervals left unsplit at the tau_min limit (the map "
+                                        "amplifies round-off there; accuracy lost)"}),
          "stopped_by": (("branch",), np.array([b.stopped_by for b in branches]),
                         {"long_name": "what stopped the branch: arc_length (reached), or the "
                                       "limit periods, max_evaluations or max_vertices"})},
