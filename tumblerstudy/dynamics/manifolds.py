@@ -11,7 +11,7 @@ Method
    ``Phi(X) - X`` in the surface's ``(x, z)`` chart); it must move less than ``max_shift``
    and end with ``|Phi X - X| <= fixed_tol``.
 2. ``D Phi`` by central differences (Appendix C, ``h = 1e-6``, one Richardson step, the step
-   reduced near a layer interface: :func:`tumblerstudy.scenes.fixed_points.classify`).  The
+   reduced near a layer interface: :func:`tumblerstudy.dynamics.classify.classify`).  The
    eigenvalue closest to 1 belongs to the period-one curve (transverse to the surface); the
    other two must be real with ``|lambda_u| > 1 + hyperbolic_tol`` or the point is refused
    (:class:`NotHyperbolicError`).  The eigenvector of ``lambda_u`` (``W^u``, grown with
@@ -22,11 +22,22 @@ Method
    an orientation-reversing point (``lambda < 0``) is grown with ``Phi^2`` (each branch is
    invariant under it).  Growth, insertion criteria and the treatment of the kinks at the
    layer interface: :mod:`tumblerstudy.dynamics.grow`.
+   Chords that cross the crease of the surface (the layer interface, where the bulk sheet
+   meets the cap) are split down to ``dmin`` like a kink: the curve has a corner there that
+   the turning angles at the chord's ends need not show.
 4. Accuracy, measured and stored: ``invariance_error`` is the one-sided distance of
-   ``Phi(W)`` from ``W`` (``Phi^{-1}`` for ``W^s``): the midpoints of all segments whose image
-   lies inside the grown part (vertices of levels below the last), projected on the surface,
-   mapped once, and their distance from the polyline ``W`` (max and median).  It measures
-   how far the polyline is from an invariant curve; vertices themselves are exact images.
+   ``Phi(W)`` from ``W`` (``Phi^{-1}`` for ``W^s``), ``W`` the whole polyline through the
+   fixed point: the midpoint of every chord whose image lies inside the grown part
+   (:func:`tumblerstudy.dynamics.grow.invariance_error`), mapped once as it is (a point of
+   the polyline, not put on the surface), and its distance from ``W`` (max and median; the
+   chords counted in ``invariance_chords``).  Vertices themselves are exact images; a
+   chord's midpoint is off the surface by its sagitta, and the map can stretch that offset
+   (by ~40 near the rim of the cap), so this is the error of the polyline as drawn.
+5. Limits: a branch stops at ``arc_length`` or at the first limit it reaches (``periods``,
+   ``max_evaluations``, ``max_vertices``); ``stopped_by`` names it, and a limit before
+   ``arc_length`` also raises a :class:`~tumblerstudy.dynamics.grow.GrowthStoppedWarning`.
+   A branch that follows a connection to another saddle crawls there (each level adds
+   little length) and is stopped by ``max_evaluations``.
 
 The paper reports (Appendix C) that its adaptive algorithm failed at the interface, where the
 manifolds are continuous but not differentiable; here a corner is accepted once its segments
@@ -40,15 +51,19 @@ and sampled section traces are :mod:`tumblerstudy.dynamics.fibers` (docs/manifol
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 
 from . import surface as S
-from .grow import grow_branch, polyline_distance
+from .grow import check_curve_args, grow_curve
 
 __all__ = ["manifold", "NotHyperbolicError", "hyperbolic_data"]
+
+#: Default most periods per vertex: the bulk points of the paper (``lambda_u = 1.27``) need
+#: about 60 to grow from ``alpha = 1e-6`` to arc length 10; ``max_evaluations`` bounds the
+#: cost of a branch that crawls along a connection to another saddle instead.
+PERIODS = 200
 
 
 class NotHyperbolicError(ValueError):
@@ -119,7 +134,7 @@ def hyperbolic_data(point, protocol, *, fixed_tol=1e-9, hyperbolic_tol=1e-6, jac
     residual``.  Raises :class:`NotHyperbolicError` or ``ValueError`` with the reason.
     """
     from ..model.api import as_points
-    from ..scenes.fixed_points import classify
+    from .classify import classify
 
     p = _protocol(protocol)
     if p.eps_z != p.eps_x:
@@ -170,7 +185,7 @@ def hyperbolic_data(point, protocol, *, fixed_tol=1e-9, hyperbolic_tol=1e-6, jac
                 v_u=tangent(lu), v_s=tangent(ls), eigenvalues=lam, residual=res, protocol=p)
 
 
-def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, alpha=1e-6,
+def manifold(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=10.0, alpha=1e-6,
              dmax=0.01, amax=0.3, chord_tol=1e-5, dmin=1e-7, max_vertices=200_000,
              max_evaluations=5_000_000, fixed_tol=1e-9, hyperbolic_tol=1e-6, max_shift=1e-4):
     """Both branches of the stable or unstable manifold of a hyperbolic period-one point.
@@ -181,20 +196,18 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     ``alpha``: distance of the first vertex from the point (the fundamental domain starts there);
     ``dmax`` / ``amax`` (radian) / ``chord_tol``: insertion tolerances; ``dmin``: shortest
     segment that is still split (corners at the layer interface); ``max_vertices`` and
-    ``max_evaluations`` (map evaluations) per branch.  Returns an :class:`xarray.Dataset`
+    ``max_evaluations`` (map evaluations) per branch (a branch stopped by one of them before
+    ``arc_length`` warns, :class:`~tumblerstudy.dynamics.grow.GrowthStoppedWarning`).
+    Returns an :class:`xarray.Dataset`
     with dims ``branch`` (``+``/``-`` along the
     eigenvector), ``vertex``, ``coord``: ``position``, ``arc_length``, ``period`` (periods of
     ``Phi`` that produced the vertex), ``tau``, per branch ``n_vertices``,
     ``periods_reached``, ``invariance_error`` (max), ``invariance_error_median``,
-    ``map_evaluations``, ``n_kinks``, ``stopped_by``; attributes: the point, eigenvalues,
+    ``invariance_chords``, ``map_evaluations``, ``n_kinks``, ``n_unresolved``, ``join_gap``, ``stopped_by`` (``arc_length``,
+    ``periods``, ``max_evaluations`` or ``max_vertices``); attributes: the point, eigenvalues,
     ``rbar``, region and settings.
     """
-    if kind not in ("unstable", "stable"):
-        raise ValueError(f"manifold: kind must be 'unstable' or 'stable', got {kind!r}")
-    if int(periods) != periods or periods < 1:
-        raise ValueError(f"manifold: periods must be an integer >= 1, got {periods!r}")
-    if not (0 < alpha < 0.1):
-        raise ValueError(f"manifold: alpha must be in (0, 0.1), got {alpha!r}")
+    check_curve_args("manifold", kind, periods, alpha)
     hd = hyperbolic_data(point, protocol, fixed_tol=fixed_tol, hyperbolic_tol=hyperbolic_tol,
                          max_shift=max_shift)
     p = hd["protocol"]
@@ -203,34 +216,14 @@ def manifold(point, protocol, kind="unstable", *, periods=40, arc_length=10.0, a
     g1 = fwd if kind == "unstable" else inv
     lam = hd["lambda_u"] if kind == "unstable" else 1.0 / hd["lambda_s"]
     v = hd["v_u"] if kind == "unstable" else hd["v_s"]
-    step = 2 if lam < 0 else 1
-    lam_g = abs(lam) ** step
-    g = g1 if step == 1 else (lambda q, n: g1(q, 2 * n))
-    branches = []
-    for sign in (1.0, -1.0):
-        def seed(tau, sign=sign):
-            q = X0[None, :] + (sign * alpha * lam_g ** np.asarray(tau, float))[:, None] * v
-            return S.project(q, rbar, eps)
-        b = grow_branch(g, seed, levels=int(periods) // step, arc_length=float(arc_length),
-                        dmax=dmax, amax=amax, chord_tol=chord_tol, dmin=dmin,
-                        max_vertices=int(max_vertices), max_evaluations=max_evaluations / step)
-        branches.append(b)
-    # invariance: the whole curve W = reversed(W-) + W+ (through the fixed point: Phi maps a
-    # branch onto the other where lambda < 0); midpoints of segments whose image lies in
-    # the grown part, projected on the surface, mapped once by Phi (Phi^-1 for W^s)
-    W = np.vstack([branches[1].points[::-1], branches[0].points])
-    for b in branches:
-        L, tend = b.level[-1], b.tau[-1]
-        tm = 0.5 * (b.tau[:-1] + b.tau[1:])
-        lv = b.level[:-1]
-        same = b.level[:-1] == b.level[1:]
-        ok = same & ((lv < L - 1) | ((lv == L - 1) & (tm < tend) & (step == 1)))
-        mids = 0.5 * (b.points[:-1] + b.points[1:])[ok]
-        if len(mids):
-            d = polyline_distance(g1(S.project(mids, rbar, eps), 1), W)
-            b.info["inv_max"], b.info["inv_med"] = float(d.max()), float(np.median(d))
-        else:
-            b.info["inv_max"] = b.info["inv_med"] = math.nan
+    # the seed is put on the surface; chords across its crease (the layer interface) are
+    # split down to dmin
+    branches, step = grow_curve(g1, X0, v, lam, periods=periods, arc_length=arc_length,
+                                alpha=alpha, dmax=dmax, amax=amax, chord_tol=chord_tol,
+                                dmin=dmin, max_vertices=max_vertices,
+                                max_evaluations=max_evaluations,
+                                project=lambda q: S.project(q, rbar, eps),
+                                crease=lambda P: S.interface_crossings(P, eps), who="manifold")
     return branches_dataset(branches, step, "manifold vertex",
                             "arc length from the fixed point's first vertex",
                             "max distance of Phi(W) from W (Phi^-1 for W^s)",
@@ -277,7 +270,18 @@ def branches_dataset(branches, step, what, arc_what, inv_what, attrs):
                               {"long_name": inv_what, "units": "1"}),
          "invariance_error_median": (("branch",),
                                      np.array([b.info["inv_med"] for b in branches])),
+         "invariance_chords": (("branch",), np.array([b.info["inv_chords"] for b in branches]),
+                               {"long_name": "chords whose midpoint's image is measured"}),
          "map_evaluations": (("branch",), np.array([b.evaluations * step for b in branches])),
          "n_kinks": (("branch",), np.array([b.n_kinks for b in branches])),
-         "stopped_by": (("branch",), np.array([b.stopped_by for b in branches]))},
+         "join_gap": (("branch",), np.array([b.join_gap for b in branches]),
+                      {"long_name": "largest gap where one level joins the next (the seed's "
+                                    "O(alpha^2) error, stretched along the branch)",
+                       "units": "1"}),
+         "n_unresolved": (("branch",), np.array([b.n_unresolved for b in branches]),
+                          {"long_name": "intervals left unsplit at the tau_min limit (the map "
+                                        "amplifies round-off there; accuracy lost)"}),
+         "stopped_by": (("branch",), np.array([b.stopped_by for b in branches]),
+                        {"long_name": "what stopped the branch: arc_length (reached), or the "
+                                      "limit periods, max_evaluations or max_vertices"})},
         coords={"branch": ["+", "-"], "coord": ["x", "y", "z"]}, attrs=attrs)
