@@ -25,7 +25,7 @@ not included).
   float64 results), on 2 workers.  Targets: client peak < 0.5 GB; each byte
   written once: the client's ``wchar`` (bytes handed to ``write``, from
   ``/proc/self/io``) against the archive size and the uncompressed data size.
-  Each point (320 MB) is split into parts along ``tracer`` (``plan.SPLIT_TASK_BYTES``);
+  Each point (320 MB) is split into parts along ``tracer`` (``plan.tasks.SPLIT_TASK_BYTES``);
   the baseline beside it is the same study with splitting switched off (one task per
   point), run first (``--no-baseline`` skips it).
 * **workers** -- one escape_rate study of >= 60 s of kernel time (``--seconds``),
@@ -63,8 +63,8 @@ PROBE = textwrap.dedent("""
     kw = json.loads(sys.argv[3])
     split = kw.pop("split_task_bytes", None)
     if split is not None:                  # the poincare case's unsplit baseline
-        from tumblerstudy.study import plan
-        plan.SPLIT_TASK_BYTES = int(split)
+        from tumblerstudy.study.plan import tasks as plan_tasks
+        plan_tasks.SPLIT_TASK_BYTES = int(split)
     ds = run_study(sys.argv[1], sys.argv[2], **kw)
     t2 = time.perf_counter()
     io = {}

@@ -11,7 +11,8 @@ import xarray as xr
 
 import tumblerstudy
 from tumblerstudy.study import archive
-from tumblerstudy.study.archive import _slabs, error_text, open_family
+from tumblerstudy.study.archive import error_text, open_family
+from tumblerstudy.study.archive import slabs as _slabs
 
 BASE = """
 [study]

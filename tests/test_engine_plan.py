@@ -8,7 +8,7 @@ import xarray as xr
 import tumblerstudy
 from tumblerstudy import cli
 from tumblerstudy.study import load_spec, make_plan, runner
-from tumblerstudy.study.plan import (AUTO_CLUSTER_SECONDS, TASK_OVERHEAD_SECONDS, check_fits,
+from tumblerstudy.study.plan import (AUTO_CLUSTER_SECONDS, TASK_OVERHEAD_SECONDS, check_budget,
                                      describe_plan, memory_report)
 from tumblerstudy.study.spec import ProductPoints, StudyError, spec_from_text
 
@@ -126,7 +126,7 @@ max_task_seconds = 1e9     # past the time limit: the memory limit of one point 
     p.write_text(text + "max_memory_gb = 0.5\n")
     with pytest.raises(StudyError, match=r"outputs.poincare: one part of a point \(1 of its 100000 "
                                          r"tracer values\) needs ~916 MiB of memory, over 512 MiB"):
-        check_fits(make_plan(load_spec(p), 2))
+        check_budget(make_plan(load_spec(p), 2))
     assert cli.main(["plan", str(p), "--no-pilot"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "916 MiB" in err

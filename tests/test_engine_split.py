@@ -1,6 +1,6 @@
 """Points split along their tracer dimension: parts as tasks, per-part status, resume.
 
-The split threshold (:data:`tumblerstudy.study.plan.SPLIT_TASK_BYTES`) is patched so that
+The split threshold (:data:`tumblerstudy.study.plan.tasks.SPLIT_TASK_BYTES`) is patched so that
 points of a few tracers are split; the reference is the same study run unsplit.
 """
 
@@ -40,7 +40,7 @@ def write(tmp_path, name="s.toml", periods=6, extra=""):
 @pytest.fixture()
 def small_parts(monkeypatch):
     """Points of 23 tracers x 7 stored periods (5 KiB) split into parts of 6 tracers."""
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1500)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 1500)
 
 
 def unsplit(ds):
@@ -74,14 +74,14 @@ def test_part_layout_is_deterministic_and_chunks_divide_parts():
         k = POINCARE.validate_knobs({"tracers": tr, "periods": per})
         parts, length, chunk = plan.part_layout(POINCARE, [k])
         assert parts == -(-tr // length) and length % chunk == 0
-        assert plan._part_bytes(POINCARE, k, length) <= plan.SPLIT_TASK_BYTES + 32 * (per + 1) * chunk
+        assert plan._part_bytes(POINCARE, k, length) <= plan.tasks.SPLIT_TASK_BYTES + 32 * (per + 1) * chunk
 
 
 def test_split_archive_is_bit_identical_to_the_unsplit_one(tmp_path, monkeypatch):
     study = write(tmp_path)
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", executor="inline")
     assert "poincare_part_status" not in ref
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1500)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 1500)
     calls = counting(monkeypatch)
     ds = tumblerstudy.run_study(study, tmp_path / "a.nc", executor="inline")
     assert calls == [(0, 6), (6, 12), (12, 18), (18, 23)] * 4
@@ -107,7 +107,7 @@ def test_split_with_an_integrator_a_sweep_and_cases(tmp_path, monkeypatch):
                      'eps_x = 0.155\ntheta_z = "pi"\ntheta_x = 3.0\nrbar = 0.9\n'
                      '[outputs]\npoincare = {tracers = 23, periods = 5}\n' + extra)
     cref = tumblerstudy.run_study(cases, tmp_path / "cref.nc", executor="inline")
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1000)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 1000)
     ds = tumblerstudy.run_study(study, tmp_path / "a.nc", executor="inline")
     assert ds.sizes["poincare_part"] > 1 and ds["poincare_part_status"].dims[0] == "dt"
     xr.testing.assert_identical(unsplit(ds), ref.drop_attrs())
@@ -225,9 +225,9 @@ def test_damaged_part_is_detected_and_recomputed(tmp_path, monkeypatch, small_pa
 def test_a_failing_part_fails_its_point_with_its_message(tmp_path, monkeypatch, small_parts):
     # rk4 with a step too large for the layer: every part fails, as the unsplit point does
     study = write(tmp_path, extra='[method]\nkind = "rk4"\ndt = 0.5\n')
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 10**9)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 10**9)
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", executor="inline")
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1500)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 1500)
     ds = tumblerstudy.run_study(study, tmp_path / "a.nc", executor="inline")
     assert ds.sizes["poincare_part"] == 4
     xr.testing.assert_identical(unsplit(ds), ref.drop_attrs())
@@ -340,7 +340,7 @@ def test_grown_grid_reuses_split_points_in_bounded_copies(tmp_path, monkeypatch,
     study = write(tmp_path)
     out = tmp_path / "a.nc"
     tumblerstudy.run_study(study, out, executor="inline")
-    monkeypatch.setattr(archive, "READ_BLOCK_BYTES", 2000)
+    monkeypatch.setattr(archive.regions, "READ_BLOCK_BYTES", 2000)
     big = tmp_path / "b.toml"
     big.write_text(study.read_text().replace("eps_x = [0.15, 0.16]", "eps_x = [0.15, 0.155, 0.16]"))
     ref = tumblerstudy.run_study(big, tmp_path / "ref.nc", executor="inline")

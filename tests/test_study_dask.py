@@ -207,7 +207,9 @@ def test_runner_does_not_start_dask_when_everything_is_cached(study, reference, 
     def no(*a, **k):
         raise AssertionError("dask started although nothing was left to compute")
 
-    monkeypatch.setattr(runner, "local_cluster", no)
+    from tumblerstudy.study.executors import cluster
+
+    monkeypatch.setattr(cluster, "local_cluster", no)
     ds = tumblerstudy.run_study(study, out)
     assert ds.attrs["points_computed"] == 0 and ds.attrs["points_reused"] == N
     np.testing.assert_array_equal(ds["escape_rate"].values, reference["escape_rate"].values)
@@ -254,7 +256,7 @@ def test_split_points_on_the_cluster_match_the_unsplit_run(local_client, tmp_pat
     p.write_text('[grid]\neps_z = 0.15\neps_x = [0.15, 0.16]\ntheta_z = "pi"\ntheta_x = "pi"\n'
                  'rbar = 0.9\n[outputs]\npoincare = {tracers = 17, periods = 5}\n')
     ref = tumblerstudy.run_study(p, tmp_path / "ref.nc", executor="inline")
-    monkeypatch.setattr(plan, "SPLIT_TASK_BYTES", 1000)
+    monkeypatch.setattr(plan.tasks, "SPLIT_TASK_BYTES", 1000)
     ds = tumblerstudy.run_study(p, tmp_path / "d.nc", client=local_client)
     assert ds.sizes["poincare_part"] > 1 and ds.attrs["tasks"] == 2 * ds.sizes["poincare_part"]
     assert (ds["poincare_part_status"].values == 0).all()

@@ -79,8 +79,10 @@ def no_dask(*a, **k):
 
 @pytest.fixture()
 def forbid_dask(monkeypatch):
-    monkeypatch.setattr(runner, "local_cluster", no_dask)
-    monkeypatch.setattr(runner, "connect", no_dask)
+    from tumblerstudy.study.executors import cluster
+
+    monkeypatch.setattr(cluster, "local_cluster", no_dask)
+    monkeypatch.setattr(cluster, "connect", no_dask)
 
 
 def test_archive_round_trip(tmp_path, forbid_dask):

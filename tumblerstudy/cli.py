@@ -134,8 +134,7 @@ def cmd_run(args) -> int:
 
 def cmd_plan(args) -> int:
     from .study import describe_plan, load_spec, make_plan
-
-    from .study.plan import check_fits
+    from .study.plan import check_budget
 
     _load_plugins(args)
     spec = load_spec(args.study, max_points=args.max_points)
@@ -144,7 +143,7 @@ def cmd_plan(args) -> int:
         plan = _bounded_pilot(spec, args.workers, args.pilot_timeout, args.executor)
     if plan is None:
         plan = make_plan(spec, args.workers, pilot=False, executor=args.executor)
-    check_fits(plan)                 # a task that cannot fit a worker: one line, exit 2
+    check_budget(plan)               # a task that cannot fit a worker: one line, exit 2
     print(describe_plan(plan))
     return 0
 
@@ -292,6 +291,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .study.executors import executor_choices
+
+    executors = executor_choices()     # the executor registry
     p = _Parser(prog="tumblerstudy", description="Parameter studies of the blinking spherical tumbler. "
                 "Add --debug to any command for a traceback instead of the one-line error.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -303,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=_workers, help="worker processes of the embedded cluster (default: CPUs)")
     r.add_argument("--quiet", action="store_true", help="no progress, no summary")
     r.add_argument("--max-points", type=_points, help="override [run] max_points")
-    r.add_argument("--executor", choices=("auto", "threads", "cluster", "inline"), default=None,
+    r.add_argument("--executor", choices=executors, default=None,
                    help="threads: a thread pool in this process; cluster: dask (embedded LocalCluster "
                         "or --scheduler); inline: serial; auto (default, or [run] executor): threads "
                         "when the estimated kernel time is short, else cluster")
@@ -323,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--workers", type=_workers)
     pl.add_argument("--max-points", type=_points)
     pl.add_argument("--no-pilot", action="store_true", help="estimate from the calibrated cost model only")
-    pl.add_argument("--executor", choices=("auto", "threads", "cluster", "inline"), default=None,
+    pl.add_argument("--executor", choices=executors, default=None,
                     help="as for run")
     pl.add_argument("--pilot-timeout", type=_timeout, default=60.0, metavar="SECONDS",
                     help="give up the pilot after this long and use the cost model (default 60)")

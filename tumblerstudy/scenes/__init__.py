@@ -11,13 +11,12 @@ import importlib
 import pkgutil
 import warnings
 
-from .base import (METHODS, PARAMS, PARAM_ATTRS, Knob, KnobError, Output, Variable,
-                   available_outputs, get_output, register_method, register_output,
-                   unregister_output)
+from .base import (PARAMS, PARAM_ATTRS, Knob, KnobError, Output, Variable, available_outputs,
+                   get_output, register_output, unregister_output)
 
-__all__ = ["METHODS", "PARAMS", "PARAM_ATTRS", "Knob", "KnobError", "Output", "Variable",
-           "available_outputs", "get_output", "register_method", "register_output",
-           "unregister_output", "load_builtin_outputs"]
+__all__ = ["PARAMS", "PARAM_ATTRS", "Knob", "KnobError", "Output", "Variable",
+           "available_outputs", "get_output", "register_output", "unregister_output",
+           "load_builtin_outputs"]
 
 _loaded = False
 

@@ -100,7 +100,7 @@ functions: the engine runs one thread per dask worker process.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -120,7 +120,7 @@ class Comparison:
 
     ``hook(ds, rows, tol)`` adds its agreement variables to the archive ``ds`` (in place,
     only where ``ds`` holds its output's variables) and appends summary rows
-    (:class:`tumblerstudy.study.compare.Row`, built with its ``_rows_for`` helper);
+    (:class:`tumblerstudy.scenes.comparing.Row`, built with :func:`~.comparing.rows_for`);
     ``tolerance`` is the keyword of :func:`tumblerstudy.study.compare.compare_dataset`
     that sets ``tol`` (``default`` otherwise).  ``order`` sorts the hooks.
     """
@@ -301,7 +301,6 @@ class Output:
     compute: Callable[[dict, dict, dict], dict] | None = None
     compute_chunk: Callable[[dict, dict, dict], dict] | None = None
     version: str = "1"
-    extra: dict = field(default_factory=dict)
     #: ``needs_bulk_shell(knobs) -> bool``: the output seeds tracers on the bulk part of the
     #: shell ``rbar`` with these knobs, so the study needs the strict R-bar rule
     #: (:data:`tumblerstudy.protocol.RBAR_RULE_STRICT`, checked at validation).
@@ -404,10 +403,6 @@ class Output:
         return extra
 
 
-#: ``[method]`` kinds and their settings (knobs).  Other modules (alternative
-#: integrators) add theirs with :func:`register_method`.
-METHODS: dict[str, tuple[Knob, ...]] = {"exact": ()}
-
 _REGISTRY: dict[str, Output] = {}
 
 
@@ -418,11 +413,6 @@ def all_methods() -> tuple[str, ...]:
     except ImportError:  # pragma: no cover
         return ("exact",)
     return tuple(available_methods())
-
-
-def register_method(kind: str, knobs: tuple[Knob, ...] = ()) -> None:
-    """Declare a ``[method] kind`` and its settings (e.g. ``rk4`` with ``dt``)."""
-    METHODS[kind] = tuple(knobs)
 
 
 def register_output(output: Output, *, replace: bool = False) -> Output:

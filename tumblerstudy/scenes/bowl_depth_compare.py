@@ -9,12 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Comparison, register_comparison
+from .comparing import AGREE_ATTRS, rows_for, set_variable
 
 
 def _compare_bowls(ds, rows, bowl_tol):
     import xarray as xr
-
-    from ..study.compare import AGREE_ATTRS, _rows_for, _set
 
     for ax in ("z", "x"):
         num, an = f"bowl_depth_{ax}", f"bowl_depth_{ax}_analytic"
@@ -29,14 +28,14 @@ def _compare_bowls(ds, rows, bowl_tol):
         above = theta > (1 + eps) * np.pi
         agree = xr.where(ok, 1, 0).astype(np.int8)
         agree, ok, fin = xr.broadcast(agree, ok, fin)
-        _set(ds, f"bowl_depth_{ax}_abs_error", err,
+        set_variable(ds, f"bowl_depth_{ax}_abs_error", err,
              {"long_name": f"|bowl_depth_{ax} - bowl_depth_{ax}_analytic|", "units": "1",
               "description": "NaN where the numerics find no streamline with period theta"})
-        _set(ds, f"bowl_{ax}_agree", agree,
+        set_variable(ds, f"bowl_{ax}_agree", agree,
              dict(AGREE_ATTRS, long_name=f"numeric and analytic {ax} bowl depth agree",
                   description=f"1 if both finite and |difference| <= {bowl_tol:g}, else 0"))
         nan_num = ~np.isfinite(d) & np.isfinite(a)
-        rows += _rows_for(ds, f"bowl_{ax}", agree, [
+        rows += rows_for(ds, f"bowl_{ax}", agree, [
             ("agree", ok, "agree"),
             ("no streamline of period theta (theta < eps*pi)", nan_num & below, "differ"),
             ("no streamline of period theta (theta > (1+eps)*pi)", nan_num & above, "differ"),
@@ -46,10 +45,10 @@ def _compare_bowls(ds, rows, bowl_tol):
         res = f"bowl_depth_{ax}_resonant"
         if res in ds:
             cnt = np.isfinite(ds[res]).sum("resonance").astype(np.int32)
-            _set(ds, f"bowl_{ax}_resonant_count", cnt,
+            set_variable(ds, f"bowl_{ax}_resonant_count", cnt,
                  {"long_name": f"number of resonant {ax} bowls (period theta/k, k >= 2)",
                   "units": "1", "description": "fixed by the rotation, not described by the paper"})
-            rows += _rows_for(ds, f"resonant_bowls_{ax}", cnt, [
+            rows += rows_for(ds, f"resonant_bowls_{ax}", cnt, [
                 ("none (k = 2..kmax)", cnt == 0, "agree"),
                 ("resonant bowls the analytic result misses", cnt > 0, "differ"),
             ])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Comparison, register_comparison
+from .comparing import AGREE_ATTRS, rows_for, set_variable
 
 
 def _compare_escape(ds, rows, escape_tol):
@@ -16,19 +17,17 @@ def _compare_escape(ds, rows, escape_tol):
     (paper §3), so ``escape_rate`` must be zero to round-off; elsewhere no prediction."""
     import xarray as xr
 
-    from ..study.compare import AGREE_ATTRS, _rows_for, _set
-
     if "escape_rate" not in ds:
         return
     er = ds["escape_rate"]
     sym = xr.broadcast(ds["eps_z"] == ds["eps_x"], er)[0]
     ok = sym & (er <= escape_tol)
     agree = xr.where(sym, xr.where(ok, 1, 0), -1).astype(np.int8)
-    _set(ds, "escape_rate_agree", agree,
+    set_variable(ds, "escape_rate_agree", agree,
          dict(AGREE_ATTRS, long_name="symmetric-case escape rate is zero (paper section 3)",
               description=f"1 if eps_z == eps_x and escape_rate <= {escape_tol:g}; -1 where "
                           "non-symmetric (no analytic prediction)"))
-    rows += _rows_for(ds, "escape_rate", agree, [
+    rows += rows_for(ds, "escape_rate", agree, [
         ("symmetric, zero to round-off (section 3)", ok, "agree"),
         ("DISAGREE: symmetric but nonzero", sym & ~ok & np.isfinite(er), "differ"),
         ("non-symmetric (no analytic prediction)", ~sym & np.isfinite(er), "info"),

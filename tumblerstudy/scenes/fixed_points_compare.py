@@ -9,12 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Comparison, register_comparison
+from .comparing import AGREE_ATTRS, rows_for, set_variable
 
 
 def _compare_fixed_points(ds, rows, position_tol):
     import xarray as xr
-
-    from ..study.compare import AGREE_ATTRS, _rows_for, _set
 
     if "n_fixed_points" not in ds or "n_fixed_points_analytic" not in ds:
         return
@@ -37,7 +36,7 @@ def _compare_fixed_points(ds, rows, position_tol):
             "fixed_points_all_count_agree"
         what = ("n_fixed_points" if label == "fixed_points"
                 else "n_fixed_points + n_fixed_points_resonant")
-        _set(ds, vname, agree, dict(AGREE_ATTRS, long_name=f"{what} equals n_fixed_points_analytic",
+        set_variable(ds, vname, agree, dict(AGREE_ATTRS, long_name=f"{what} equals n_fixed_points_analytic",
                                     description="-1 where either is NaN (non-symmetric case: "
                                                 "no analytic result; zero angle: continuum)"))
         extra = "" if label == "fixed_points" else \
@@ -52,14 +51,14 @@ def _compare_fixed_points(ds, rows, position_tol):
             ("non-symmetric: the paper has no result", ~sym & np.isfinite(num), "uncovered"),
             ("numeric undefined (the fixed set is a continuum)", ~np.isfinite(num), "info"),
         ]
-        rows += _rows_for(ds, label, agree, cats)
+        rows += rows_for(ds, label, agree, cats)
         if label == "fixed_points" and "fixed_points_position_error" in ds:
             pe = ds["fixed_points_position_error"]
             okp = eq & np.isfinite(pe)
             bad = okp & (pe > position_tol)
             tangent = (ds["fixed_point_kind_analytic"] == 3).any("analytic_fixed_point") \
                 if "fixed_point_kind_analytic" in ds else xr.zeros_like(bad)
-            rows += _rows_for(ds, "fixed_point_positions", pe, [
+            rows += rows_for(ds, "fixed_point_positions", pe, [
                 (f"positions within {position_tol:g}", okp & ~bad, "agree"),
                 (f"positions off by more than {position_tol:g}", bad & ~tangent, "differ"),
                 (f"positions off by more than {position_tol:g} on a tangent shell (double "
@@ -73,13 +72,13 @@ def _compare_fixed_points(ds, rows, position_tol):
         for kind, code in (("hyperbolic", 1), ("elliptic", 2), ("parabolic", 3)):
             same = same & (ds[f"n_fixed_points_{kind}"] == (ka == code).sum("analytic_fixed_point"))
         tag = xr.where(comparable & (num == an), xr.where(same, 1, 0), -1).astype(np.int8)
-        _set(ds, "fixed_points_types_agree", tag,
+        set_variable(ds, "fixed_points_types_agree", tag,
              dict(AGREE_ATTRS, long_name="numeric stability types match the analytic ones",
                   description="hyperbolic, elliptic and parabolic counts equal where the total "
                               "counts agree; -1 where not comparable"))
         unres = ds["n_fixed_points_unresolved"] > 0 if "n_fixed_points_unresolved" in ds \
             else xr.zeros_like(tag, dtype=bool)
-        rows += _rows_for(ds, "fixed_point_types", tag, [
+        rows += rows_for(ds, "fixed_point_types", tag, [
             ("types agree (where counts agree)", tag == 1, "agree"),
             ("types differ (FD-Jacobian vs xz-sign rule)", (tag == 0) & ~unres, "differ"),
             ("types unresolved (FD Jacobian fails the volume check near an interface)",
@@ -87,7 +86,7 @@ def _compare_fixed_points(ds, rows, position_tol):
         ])
     if "n_fixed_points_other" in ds:
         oth = ds["n_fixed_points_other"]
-        rows += _rows_for(ds, "other_fixed_points (lower bound)", oth, [
+        rows += rows_for(ds, "other_fixed_points (lower bound)", oth, [
             ("none found", oth == 0, "info"),
             ("found (not of the constructed type; the paper leaves them aside)", oth > 0, "info"),
         ])

@@ -1,9 +1,11 @@
 """The study engine: study files -> plan -> dask -> labelled dataset -> netCDF archive.
 
-Modules: :mod:`.spec` (TOML parsing, validation), :mod:`.plan` (kernels, tasks,
-fingerprints), :mod:`.executors` (dask), :mod:`.store` (part files, resume, atomic
-archive), :mod:`.archive` (dataset layout, ``open_archive``, ``info``),
-:mod:`.runner` (``run_study``), :mod:`.progress`.
+Modules: :mod:`.spec` (the study file: a parser and one module per section),
+:mod:`.plan` (tasks, cost model, budget), :mod:`.fingerprint` (what identifies a stored
+result), :mod:`.executors` (inline, threads, dask: one contract, registered by name),
+:mod:`.store` (the work directory, resume, atomic archive), :mod:`.archive` (layout,
+writer, provenance, reading), :mod:`.runner` (``run_study``), :mod:`.progress`,
+:mod:`.errors`.
 """
 
 from .archive import describe_archive, open_archive

@@ -46,79 +46,11 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-import xarray as xr
-
-from ..scenes.base import PARAMS
+from ..scenes.comparing import AGREE_ATTRS, VERDICTS, Row, rows_for, set_variable  # noqa: F401
 
 BOWL_TOL = 1e-10
 ESCAPE_TOL = 1e-12
 POSITION_TOL = 1e-9
-
-AGREE_ATTRS = {"units": "1", "flag_values": np.array([-1, 0, 1], dtype=np.int8),
-               "flag_meanings": "not_comparable disagree agree"}
-
-
-#: verdicts of a summary row: agreement, disagreement, a region the analytic results do
-#: not cover (counts as disagreement for --strict), information only
-VERDICTS = ("agree", "differ", "uncovered", "info")
-
-
-class Row:
-    """One line of the summary table."""
-
-    def __init__(self, comparison, category, verdict, n, ranges):
-        if verdict not in VERDICTS:
-            raise ValueError(verdict)
-        self.comparison = comparison
-        self.category = category
-        self.verdict = verdict
-        self.n = int(n)
-        self.ranges = ranges
-
-    def as_dict(self):
-        return {"comparison": self.comparison, "category": self.category,
-                "verdict": self.verdict, "n": self.n, "ranges": self.ranges}
-
-
-def _param_values(ds, da):
-    """Parameter values broadcast to ``da``'s shape: ``{param: ndarray}``."""
-    out = {}
-    for p in PARAMS:
-        if p in ds.coords and set(ds.coords[p].dims) <= set(da.dims):
-            out[p] = xr.broadcast(ds.coords[p], da)[0].transpose(*da.dims).values
-    return out
-
-
-def _ranges(ds, mask):
-    vals = _param_values(ds, mask)
-    m = np.asarray(mask.values, bool)
-    r = {}
-    for p, v in vals.items():
-        sel = np.asarray(v)[m]
-        if sel.size == 0:
-            continue
-        lo, hi = float(sel.min()), float(sel.max())
-        n = np.unique(sel).size
-        r[p] = (lo, hi, n)
-    return r
-
-
-def _rows_for(ds, name, agree_da, categories):
-    """``categories``: list of (label, mask DataArray, agree flag)."""
-    rows = []
-    for label, mask, flag in categories:
-        mask = mask.fillna(False).astype(bool) if mask.dtype.kind == "f" else mask.astype(bool)
-        n = int(mask.sum())
-        if n:
-            rows.append(Row(name, label, flag, n, _ranges(ds, mask)))
-    return rows
-
-
-def _set(ds, name, da, attrs):
-    da = da.copy()
-    da.attrs = dict(attrs)
-    ds[name] = da
 
 
 def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_tol=POSITION_TOL,

@@ -21,7 +21,7 @@ import os
 import stat
 import sys
 
-from .spec import StudyError
+from .errors import StudyError
 
 #: Bytes of memory a dask worker process takes before any work (measured ~150 MB).
 WORKER_BYTES = 150 * 2**20

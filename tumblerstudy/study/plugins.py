@@ -29,7 +29,7 @@ import os
 import sys
 import warnings
 
-from .spec import StudyError
+from .errors import StudyError
 
 ENTRY_POINT_GROUP = "tumblerstudy.outputs"
 _entry_points_loaded = False

@@ -1,5 +1,10 @@
 """``run_study``: spec -> plan -> (reused points | tasks) streamed into the work file -> archive.
 
+The run in named steps: :func:`_prepare` (the study, the output path, the executor),
+:func:`_open_or_resume` (the work file: reopened, copied from the finished archive, or
+created), :func:`_todo` (what is left), :func:`_analytic_outputs`, :func:`_stream` (the
+tasks on an executor of the registry, :mod:`.executors`) and :func:`_finish`.
+
 The client is the only writer: tasks (inline, on a thread pool, or on dask workers
 that need not share its filesystem) return plain arrays, and the client writes each
 finished task into its region of the work file (:mod:`.store`, :mod:`.archive`).  At
@@ -18,12 +23,15 @@ import time
 
 import numpy as np
 
+from dataclasses import dataclass
+
 from .archive import ArchiveWriter, Layout, global_attrs, open_archive, package_version, same_layout
-from .executors import (compute_task, connect, describe_exception, failed_task, local_cluster,
-                        thread_pool, warm_outputs)
-from .plan import EXECUTORS, Task, check_budget, default_workers, make_plan, study_fingerprint
+from .errors import StudyError
+from .executors import RunContext, compute_task, executor_choices, get_executor
+from .fingerprint import study_fingerprint
+from .plan import Task, check_budget, default_workers, make_plan, memory_report_task
 from .progress import Progress
-from .spec import StudyError, StudySpec, load_spec
+from .spec import StudySpec, load_spec
 from .store import WorkDir, check_writable
 
 log = logging.getLogger("tumblerstudy.study")
@@ -87,11 +95,60 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     :data:`LOAD_RESULT_BYTES` come back loaded, larger ones opened lazily.
     """
     start = _now()
+    spec, output, executor, client = _prepare(study, output, client, scheduler, workers,
+                                              max_points, executor, plugins, overwrite)
+    n_workers = int(workers) if workers else default_workers()
+    plan = make_plan(spec, n_workers, pilot=pilot, executor=executor, probe=True)
+    wd = WorkDir(output, spec.label)
+    # the disk check only for a fresh archive (a resumed work file holds its space already)
+    check_budget(plan, None if os.path.exists(wd.work) else os.path.dirname(wd.archive))
+    wd.lock()
+    run = _Run()
+    writer = None
+    study_fp = study_fingerprint(spec)
+    try:
+        writer = _open_or_resume(wd, plan, output, study_fp)
+        _todo(writer, plan, run)
+        wd.progress(run.finished, run.total)
+        run.failed += _analytic_outputs(writer, plan)
+        ctx = RunContext(plan, n_workers, compute_task, label=spec.label, client=client,
+                         scheduler=scheduler, connect_timeout=connect_timeout, quiet=quiet,
+                         task_bytes=memory_report_task(plan))
+        _stream(run, writer, plan, wd, ctx, output)
+        _finish(run, writer, spec, wd, start, study_fp, output)
+        writer = None
+    finally:
+        if writer is not None:
+            writer.close()
+        wd.unlock()
+        if run.executor is not None:
+            run.executor.close()
+    return _result(output, result)
+
+
+@dataclass
+class _Run:
+    """The counts of a run (recorded in the archive) and its executor."""
+
+    reused: int = 0             # kernel points found done (reused)
+    computed: int = 0           # points completed by this run's tasks
+    failed: int = 0
+    total: int = 0              # points of all outputs
+    finished: int = 0           # of which done before the tasks (reused and analytic)
+    tasks: int = 0
+    written: int = 0            # tasks written
+    task_seconds: float = 0.0
+    scheduler: str = "none (nothing to compute)"
+    executor: object = None
+
+
+def _prepare(study, output, client, scheduler, workers, max_points, executor, plugins, overwrite):
+    """Plugins, the validated study, the checked output path and the executor choice:
+    ``(spec, output, executor, client)``."""
     from . import guard
+    from .plugins import load_plugin
 
     for mod in plugins or ():
-        from .plugins import load_plugin
-
         load_plugin(mod)
     spec = load_spec(study, max_points=max_points)
     explicit = output is not None
@@ -99,161 +156,164 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     guard.check_run_output(output, spec, overwrite=overwrite, explicit=explicit)
     check_writable(output, spec.label)
     guard.check_workers(workers, spec.label)
-    if executor is not None and executor not in EXECUTORS:
-        raise StudyError(spec.label, "--executor", f"got {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    choices = executor_choices()
+    if executor is not None and executor not in choices:
+        raise StudyError(spec.label, "--executor", f"got {executor!r}; allowed: {', '.join(choices)}")
     if isinstance(client, str):
         if client not in ("inline", "threads"):
             raise StudyError(spec.label, "client", f"got {client!r}; expected a dask Client, "
                              "'inline' or 'threads'")
-        executor, client = client, None
-    elif client is not None or scheduler:
-        executor = "cluster"
-    elif executor in (None, "auto") and guard.unguarded_script_call():
+        return spec, output, client, None
+    if client is not None or scheduler:
+        return spec, output, "cluster", client
+    if executor in (None, "auto") and guard.unguarded_script_call():
         # dask's spawned workers would re-run a script without a __main__ guard
-        executor = "threads"
-    n_workers = int(workers) if workers else default_workers()
-    plan = make_plan(spec, n_workers, pilot=pilot, executor=executor, probe=True)
-    wd = WorkDir(output, spec.label)
-    # the disk check only for a fresh archive (a resumed work file holds its space already)
-    check_budget(plan, None if os.path.exists(wd.work) else os.path.dirname(wd.archive))
-    wd.lock()
+        return spec, output, "threads", client
+    return spec, output, executor, client
+
+
+def _open_or_resume(wd, plan, output, study_fp) -> ArchiveWriter:
+    """The work file: the unfinished one reopened if it has this layout and reads back
+    intact, else a copy of the finished archive of this layout (the archive is the cache),
+    else a new one (into which the done points of an older archive are copied)."""
+    layout = Layout(plan)
     writer = None
-    own_client = own_cluster = None
-    study_fp = study_fingerprint(spec)
-    try:
-        layout = Layout(plan)
-        if os.path.exists(wd.work):
-            writer = ArchiveWriter.open(wd.work, plan, layout)
-            if writer is not None and not writer.verify():
-                # a damaged work file (bit rot, a foreign write): its chunks cannot be
-                # trusted for read-modify-write; start it again
-                writer.close()
-                writer = None
-            if writer is None:
-                wd.rejected.append("work.nc")
-                log.warning("discarded a damaged, unreadable or outdated work file %s", wd.work)
-                os.unlink(wd.work)
-        if writer is None and os.path.exists(output) and same_layout(output, layout):
-            shutil.copyfile(output, wd.work)          # the finished archive is the cache
-            writer = ArchiveWriter.open(wd.work, plan, layout)
-            if writer is not None and not writer.verify():
-                writer.close()
-                writer = None
-                wd.rejected.append(os.path.basename(output))
+    if os.path.exists(wd.work):
+        writer = _reopen(wd.work, plan, layout)
         if writer is None:
-            writer = ArchiveWriter.create(wd.work, plan, layout, study_fp)
-            if os.path.exists(output):
-                writer.import_from(output)
-        reused = computed = failed = 0
-        for op in plan.outputs:
-            done = writer.done_mask(op)
-            if op.split:              # points computed in parts: which parts are left
-                done, op.part_todo = writer.prepare_parts(op, done)
-            op.todo = np.flatnonzero(~done).astype(np.int64)
-            if op.output.needs_kernel:        # the counts are of kernel work (as before)
-                reused += int(done.sum())
-        total = sum(op.n for op in plan.outputs)
-        finished = total - sum(op.todo.size for op in plan.outputs)
-        wd.progress(finished, total)
+            wd.rejected.append("work.nc")
+            log.warning("discarded a damaged, unreadable or outdated work file %s", wd.work)
+            os.unlink(wd.work)
+    if writer is None and os.path.exists(output) and same_layout(output, layout):
+        shutil.copyfile(output, wd.work)          # the finished archive is the cache
+        writer = _reopen(wd.work, plan, layout)
+        if writer is None:
+            wd.rejected.append(os.path.basename(output))
+    if writer is None:
+        writer = ArchiveWriter.create(wd.work, plan, layout, study_fp)
+        if os.path.exists(output):
+            writer.import_from(output)
+    return writer
 
-        # analytic outputs: vectorised, in this process, in bounded chunks
-        for op in plan.outputs:
-            if op.output.needs_kernel or op.todo.size == 0:
-                continue
-            for t in _analytic_tasks(op):
-                knobs, method = op.combo(int(t.index[0] // op.n_param))
-                res = compute_task(op.name, op.columns(t.index), knobs, method)
-                failed += writer.write_task(op, t.index, res)[1]
-        tasks = plan.tasks()
-        sched_desc = "none (nothing to compute)"
-        task_seconds = 0.0
-        written = 0
-        if tasks:
-            kind, why = plan.choose_executor()
-            if kind == "cluster":
-                if client is None:
-                    if scheduler:
-                        own_client = client = connect(scheduler, spec.label, connect_timeout)
-                        sched_desc = f"dask scheduler {scheduler}"
-                    else:
-                        own_client, own_cluster = local_cluster(n_workers)
-                        client = own_client
-                        sched_desc = f"embedded LocalCluster ({n_workers} worker processes, 1 thread each)"
-                        guard.announce_dashboard(client, quiet)
-                else:
-                    sched_desc = f"dask client {getattr(client, 'scheduler', None) and client.scheduler.address}"
-                _warm(client, plan, tasks, spec.label)
-                stream = _run_dask(client, plan, tasks, n_workers)
-            elif kind == "threads":
-                sched_desc = f"thread pool ({n_workers} threads in the client process)"
-                stream = _run_threads(plan, tasks, n_workers)
-            else:
-                sched_desc = "inline (serial, in the client process)"
-                stream = _run_inline(plan, tasks)
-            log.info("executor: %s (%s)", kind, why)
-            progress = Progress(sum(op.todo.size for op in plan.outputs if op.output.needs_kernel),
-                                enabled=not quiet, auto=quiet is None)
-            def commit():
-                # the deferred tasks' statuses, after one sync of their data; only then do
-                # they count as finished in the progress record
-                writer.commit()
-                wd.progress(finished + computed, total)
-                return time.monotonic()
 
-            last_commit = time.monotonic()
-            try:
-                for task, res in stream:
-                    op = plan.output_plan(task.output)
-                    # a part of a split point completes the point only with its last part;
-                    # statuses are committed at most every COMMIT_SECONDS
-                    n_done, n_failed = writer.write_task(op, task.index, res, task.part,
-                                                         defer=True)
-                    computed += n_done
-                    failed += n_failed
-                    task_seconds += float(res["seconds"])
-                    progress.update(n_done)
-                    del res                   # one task's results in the client at a time
-                    written += 1
-                    if time.monotonic() - last_commit >= COMMIT_SECONDS:
-                        last_commit = commit()
-                commit()
-            except BaseException as exc:
-                # Ctrl-C, or an error in this process: the tasks whose data are written are
-                # kept for the resume (their statuses after a sync); a second error while
-                # doing so (e.g. the disk is full) must not hide the first
-                try:
-                    writer.commit()
-                except Exception:
-                    log.warning("could not save the last %d tasks' statuses", writer.pending)
-                if isinstance(exc, KeyboardInterrupt):
-                    raise StudyInterrupted(output, written, computed) from None
-                raise
-            finally:
-                progress.close()
-                stream.close()
-        end = _now()
-        attrs = global_attrs(spec, study_fp)
-        attrs.update(start_time=start, end_time=end, scheduler=sched_desc,
-                     history=f"{end} tumblerstudy {package_version()} run "
-                             f"{os.path.basename(spec.label)} ({sched_desc})",
-                     points_total=int(spec.n_points), points_computed=int(computed),
-                     points_reused=int(reused), points_failed=int(failed), tasks=len(tasks),
-                     parts_rejected=len(wd.rejected), task_seconds=round(task_seconds, 6))
-        writer.finish(attrs)
+def _reopen(path, plan, layout):
+    """The work file at ``path`` reopened, or ``None`` when it does not open, has another
+    layout, or is damaged (bit rot, a foreign write: its chunks cannot be trusted for
+    read-modify-write)."""
+    writer = ArchiveWriter.open(path, plan, layout)
+    if writer is not None and not writer.verify():
         writer.close()
         writer = None
-        wd.complete()
-        wd.remove()
-        log.info("wrote %s: %d grid points, %d computed, %d reused, %d failed", output,
-                 spec.n_points, computed, reused, failed)
+    return writer
+
+
+def _todo(writer, plan, run):
+    """Set each output's ``todo`` (and a split output's ``part_todo``) from what the work
+    file holds; count the reused kernel points, the total and the finished points."""
+    for op in plan.outputs:
+        done = writer.done_mask(op)
+        if op.split:              # points computed in parts: which parts are left
+            done, op.part_todo = writer.prepare_parts(op, done)
+        op.todo = np.flatnonzero(~done).astype(np.int64)
+        if op.output.needs_kernel:        # the counts are of kernel work (as before)
+            run.reused += int(done.sum())
+    run.total = sum(op.n for op in plan.outputs)
+    run.finished = run.total - sum(op.todo.size for op in plan.outputs)
+
+
+def _analytic_outputs(writer, plan) -> int:
+    """The analytic outputs: vectorised, in this process, in bounded chunks; returns the
+    number of failed points."""
+    failed = 0
+    for op in plan.outputs:
+        if op.output.needs_kernel or op.todo.size == 0:
+            continue
+        for t in _analytic_tasks(op):
+            knobs, method = op.combo(int(t.index[0] // op.n_param))
+            res = compute_task(op.name, op.columns(t.index), knobs, method)
+            failed += writer.write_task(op, t.index, res)[1]
+    return failed
+
+
+def _stream(run, writer, plan, wd, ctx, output):
+    """The kernel tasks on the executor the plan chooses, written as they finish.  On
+    Ctrl-C or an error the finished tasks are kept for the resume."""
+    tasks = plan.tasks()
+    run.tasks = len(tasks)
+    if not tasks:
+        return
+    kind, why = plan.choose_executor()
+    run.executor = get_executor(kind)(ctx)
+    run.scheduler = run.executor.start(tasks)
+    log.info("executor: %s (%s)", kind, why)
+    progress = Progress(sum(op.todo.size for op in plan.outputs if op.output.needs_kernel),
+                        enabled=not ctx.quiet, auto=ctx.quiet is None)
+    stream = run.executor.stream(tasks)
+    try:
+        _write_results(run, writer, plan, wd, stream, progress)
+    except BaseException as exc:
+        # Ctrl-C, or an error in this process: the tasks whose data are written are
+        # kept for the resume (their statuses after a sync); a second error while
+        # doing so (e.g. the disk is full) must not hide the first
+        try:
+            writer.commit()
+        except Exception:
+            log.warning("could not save the last %d tasks' statuses", writer.pending)
+        if isinstance(exc, KeyboardInterrupt):
+            raise StudyInterrupted(output, run.written, run.computed) from None
+        raise
     finally:
-        if writer is not None:
-            writer.close()
-        wd.unlock()
-        if own_client is not None:
-            own_client.close()
-        if own_cluster is not None:
-            own_cluster.close()
+        progress.close()
+        stream.close()
+
+
+def _write_results(run, writer, plan, wd, stream, progress):
+    """Write each finished task into the work file; statuses are committed at most every
+    :data:`COMMIT_SECONDS` (and at the end)."""
+    def commit():
+        # the deferred tasks' statuses, after one sync of their data; only then do
+        # they count as finished in the progress record
+        writer.commit()
+        wd.progress(run.finished + run.computed, run.total)
+        return time.monotonic()
+
+    last_commit = time.monotonic()
+    for task, res in stream:
+        op = plan.output_plan(task.output)
+        # a part of a split point completes the point only with its last part
+        n_done, n_failed = writer.write_task(op, task.index, res, task.part, defer=True)
+        run.computed += n_done
+        run.failed += n_failed
+        run.task_seconds += float(res["seconds"])
+        progress.update(n_done)
+        del res                   # one task's results in the client at a time
+        run.written += 1
+        if time.monotonic() - last_commit >= COMMIT_SECONDS:
+            last_commit = commit()
+    commit()
+
+
+def _finish(run, writer, spec, wd, start, study_fp, output):
+    """The run attributes and error tables; the work file becomes the archive."""
+    end = _now()
+    attrs = global_attrs(spec, study_fp)
+    desc = run.scheduler
+    attrs.update(start_time=start, end_time=end, scheduler=desc,
+                 history=f"{end} tumblerstudy {package_version()} run "
+                         f"{os.path.basename(spec.label)} ({desc})",
+                 points_total=int(spec.n_points), points_computed=int(run.computed),
+                 points_reused=int(run.reused), points_failed=int(run.failed), tasks=run.tasks,
+                 parts_rejected=len(wd.rejected), task_seconds=round(run.task_seconds, 6))
+    writer.finish(attrs)
+    writer.close()
+    wd.complete()
+    wd.remove()
+    log.info("wrote %s: %d grid points, %d computed, %d reused, %d failed", output,
+             spec.n_points, run.computed, run.reused, run.failed)
+
+
+def _result(output, result):
+    """What ``run_study`` returns: the attributes, or the dataset (loaded when small)."""
     if result == "attrs":
         import netCDF4
 
@@ -267,145 +327,9 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     return ds
 
 
-def _warm(client, plan, tasks, label):
-    """Warm every worker's kernels (one cheap point per output) before the tasks; an
-    output that a worker cannot find fails the run here, loudly, with its name."""
-    items, seen = [], set()
-    for t in tasks:
-        if t.output in seen:
-            continue
-        seen.add(t.output)
-        from .plugins import worker_payload
-
-        name, cols, knobs, method = _args(plan, Task(t.output, t.index[:1]))
-        items.append((name, cols, knobs, method, worker_payload([name])))
-    try:
-        res = client.run(warm_outputs, items)
-    except Exception as exc:  # a worker died while warming: the tasks will be retried anyway
-        log.warning("warming the workers failed: %s", describe_exception(exc))
-        return
-    for addr, r in res.items():
-        if r["missing"]:
-            name, why = r["missing"][0]
-            raise StudyError(label, f"outputs.{name}", why)
-        log.info("worker %s warmed in %.2f s", addr, r["seconds"])
-
-
 def _analytic_tasks(op):
     blocks = op.todo // max(op.n_param, 1)
     cuts = np.flatnonzero(np.diff(blocks)) + 1
     for seg in np.split(op.todo, cuts):
         for s in range(0, seg.size, ANALYTIC_CHUNK):
             yield Task(op.name, seg[s:s + ANALYTIC_CHUNK])
-
-
-def _args(plan, t):
-    op = plan.output_plan(t.output)
-    knobs, method = op.combo(int(t.index[0] // max(op.n_param, 1)))
-    return op.name, op.columns(t.index), knobs, method
-
-
-def _part(plan, t) -> dict:
-    """``compute_task``'s keyword for a part of a split point (``{}`` otherwise: plugin
-    outputs of the plain contract see the call they always saw)."""
-    if t.part is None:
-        return {}
-    return {"part": plan.output_plan(t.output).part_bounds(t.part)}
-
-
-def _run_inline(plan, tasks):
-    for t in tasks:
-        yield t, compute_task(*_args(plan, t), **_part(plan, t))
-
-
-def _window(workers):
-    return max(8, 3 * workers)
-
-
-#: The thread executor's finished-but-unwritten results live in this process: its window
-#: is cut so that they stay below this (at least one task per thread plus one).
-THREADS_WINDOW_BYTES = 64 * 2**20
-
-
-def _thread_window(plan, workers):
-    from .plan import memory_report_task
-
-    per = max(1, memory_report_task(plan))
-    return int(max(workers + 1, min(_window(workers), THREADS_WINDOW_BYTES // per)))
-
-
-def _run_threads(plan, tasks, workers):
-    from concurrent.futures import FIRST_COMPLETED, wait
-
-    pool = thread_pool(workers)
-    pending = {}
-    it = iter(tasks)
-    nwin = _thread_window(plan, workers)
-    try:
-        for t in it:
-            pending[pool.submit(lambda t=t: compute_task(*_args(plan, t), **_part(plan, t)))] = t
-            if len(pending) >= nwin:
-                break
-        while pending:
-            done = list(wait(list(pending), return_when=FIRST_COMPLETED)[0])
-            while done:
-                f = done.pop()
-                t = pending.pop(f)
-                nxt = next(it, None)
-                if nxt is not None:
-                    pending[pool.submit(lambda t=nxt: compute_task(*_args(plan, t), **_part(plan, t)))] = nxt
-                res = f.result()
-                del f                     # the future would keep its result alive
-                yield t, res
-                del res
-    finally:
-        for f in pending:
-            f.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _run_dask(client, plan, tasks, workers):
-    """Tasks on dask, at most a window in flight; a task that cannot run at all (its
-    workers keep dying) is stored as failed.  A worker lost mid-task is handled by dask:
-    the task is recomputed on another worker."""
-    from distributed import as_completed
-
-    nwin = _window(max(workers, len(client.scheduler_info().get("workers", {})) or 1))
-    futs = {}
-    it = iter(tasks)
-
-    from .plugins import OutputUnavailable, worker_payload
-
-    payloads = {}
-
-    def submit(t):
-        f = client.submit(compute_task, *_args(plan, t),
-                          payloads.setdefault(t.output, worker_payload([t.output])), pure=False,
-                          **_part(plan, t))
-        futs[f] = t
-        return f
-
-    first = [submit(t) for _, t in zip(range(nwin), it)]   # range first: zip must not eat a task
-    ac = as_completed(first)
-    try:
-        for f in ac:
-            t = futs.pop(f)
-            nxt = next(it, None)
-            if nxt is not None:
-                ac.add(submit(nxt))
-            try:
-                res = f.result()
-            except OutputUnavailable as exc:
-                raise StudyError(plan.spec.label, f"outputs.{t.output}", str(exc)) from None
-            except Exception as exc:
-                op = plan.output_plan(t.output)
-                extra = op.output.part_dims(op.combo(int(t.index[0] // max(op.n_param, 1)))[0],
-                                            _part(plan, t).get("part"))
-                shapes = {v.name: tuple(extra[d] for d in v.dims) for v in op.output.variables}
-                res = failed_task(op.name, t.size, op.output.variables, shapes, describe_exception(exc))
-            f.release()
-            yield t, res
-            del res
-    finally:
-        for f in list(futs):
-            f.cancel()

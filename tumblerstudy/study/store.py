@@ -47,7 +47,7 @@ import shutil
 import tempfile
 import uuid
 
-from .spec import StudyError
+from .errors import StudyError
 
 
 def fsync_path(path):

@@ -1,16 +1,12 @@
-"""Dispatch: the dask task function, the embedded cluster, and connecting to one.
+"""The task function and what runs on a worker.
 
-* :func:`compute_task` is what runs on a worker: it looks the output up by name
-  (the worker imports :mod:`tumblerstudy.scenes`), runs the vectorised chunk and,
-  if that raises, retries point by point so that only the failing points are
-  marked failed.  It returns plain numpy arrays; the client writes the part files.
-* :func:`local_cluster` starts an embedded ``LocalCluster`` of worker *processes*,
-  one thread each, with ``NUMBA_NUM_THREADS=1`` (serial kernels; one level of
-  parallelism at a time -- see DESIGN.md).
-* :func:`connect` reaches an existing scheduler (``--scheduler ADDRESS``).
-* ``"inline"`` (``run_study(..., client="inline")``) runs tasks one after another
-  in the calling process: no dask, used for debugging and by tests that count
-  kernel calls.
+* :func:`compute_task` computes one task: it looks the output up by name (a dask worker
+  imports :mod:`tumblerstudy.scenes`), runs the vectorised chunk and, if that raises,
+  retries point by point so that only the failing points are marked failed.  It
+  returns plain numpy arrays; the client writes them into the work file.
+* :func:`failed_task` is the result of a task that could not run at all.
+* :func:`warm_outputs` / :func:`warm_worker` load an output's kernels on a worker before
+  its first task.
 """
 
 from __future__ import annotations
@@ -20,11 +16,6 @@ import socket
 import time
 
 import numpy as np
-
-from .spec import StudyError
-
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-              "OPENBLAS_NUM_THREADS": "1"}
 
 
 def _one_line(exc: BaseException) -> str:
@@ -46,7 +37,7 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
     Returns ``{"results": {var: (m, ...) array}, "status": (m,) int8 (0 done, 1 failed),
     "errors": [str] * m, "seconds": float, "worker": "host:pid"}``.
     """
-    from .plugins import ensure_on_worker
+    from ..plugins import ensure_on_worker
 
     out = ensure_on_worker(name, plugins)
     m = len(next(iter(columns.values()))) if columns else 1
@@ -113,7 +104,7 @@ def warm_outputs(items) -> dict:
     compute one point with :func:`cheap_knobs`, so the kernels load from the shared numba
     cache now (``payload``: :func:`~tumblerstudy.study.plugins.worker_payload`, the plugin
     modules to import).  Returns ``{"worker", "seconds", "missing": [(output, reason)]}``."""
-    from .plugins import OutputUnavailable, ensure_on_worker
+    from ..plugins import OutputUnavailable, ensure_on_worker
 
     t0 = time.perf_counter()
     missing = []
@@ -138,8 +129,8 @@ def warm_worker(outputs=()) -> str:
     """Import the outputs (and the numba kernels they use, from the shared on-disk cache)
     in a worker before its first task; returns ``host:pid``.  Run once per worker by
     :func:`local_cluster` and by the runner on an external scheduler."""
-    from ..scenes import load_builtin_outputs
-    from ..scenes.base import get_output
+    from ...scenes import load_builtin_outputs
+    from ...scenes.base import get_output
 
     load_builtin_outputs()
     for name in outputs:
@@ -150,102 +141,6 @@ def warm_worker(outputs=()) -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def local_cluster(workers: int):
-    """Start an embedded ``LocalCluster`` (processes, one thread each) and a client for it.
-
-    The workers import the package while the client plans (``preload``); their numba
-    kernels load from the shared ``__pycache__`` (``cache=True``), never compiled per
-    worker once any process has compiled them.
-    """
-    from distributed import Client, LocalCluster
-
-    import signal
-    import threading
-
-    # WORKER_ENV reaches the workers through LocalCluster(env=...).  The client's own
-    # environment is left alone: setting NUMBA_NUM_THREADS here made numba's next compile
-    # in this process fail ("cannot set NUMBA_NUM_THREADS ... once the threads have been
-    # launched") once distributed restored the environment after spawning.
-    # Ctrl-C in a terminal reaches the whole process group; only the client should react
-    # to it (one line, parts kept), not every worker with its own traceback.  Workers
-    # start with SIGINT ignored (a disposition that survives exec), so SIGINT is ignored
-    # here while the cluster starts (a Ctrl-C in those seconds is lost; press it again).
-    # SIGTERM during start-up is deferred and acted on once the start has finished or
-    # failed, instead of tearing distributed apart halfway (which prints tracebacks).
-    main = threading.current_thread() is threading.main_thread()
-    pending = []
-    old_int = old_term = None
-    if main:
-        old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        old_term = signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
-
-    def _restore():
-        if main:
-            signal.signal(signal.SIGTERM, old_term)
-            signal.signal(signal.SIGINT, old_int)
-
-    try:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", host="127.0.0.1", env=dict(WORKER_ENV),
-                               silence_logs=40, worker_class="distributed.Nanny",
-                               preload=["tumblerstudy.study._preload"])
-        client = Client(cluster)
-    except BaseException:
-        _restore()
-        if pending:
-            signal.raise_signal(signal.SIGTERM)  # the caller's handler decides (CLI: exit 143)
-        raise
-    _restore()
-    if pending:
-        try:
-            signal.raise_signal(signal.SIGTERM)
-        except BaseException:
-            client.close()
-            cluster.close()
-            raise
-    return client, cluster
-
-
-def thread_pool(workers: int):
-    """A pool of ``workers`` threads in this process: the kernels are ``nogil``, so the
-    threads compute in parallel; no cluster start, no worker imports."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="tumblerstudy")
-
-
-def connect(address: str, label: str, timeout: float = 10.0):
-    """A client of the scheduler at ``address``; :class:`StudyError` (key ``--scheduler``) if unreachable."""
-    import threading
-
-    from distributed import Client
-
-    # The handshake runs in a thread with a hard bound: a TCP listener that is not a
-    # dask scheduler (an HTTP server, a black hole) accepts and then never answers,
-    # and the client's own timeout does not cover that wait.
-    box = {}
-
-    def _try():
-        try:
-            box["client"] = Client(address, timeout=timeout)
-        except BaseException as exc:  # noqa: BLE001 - reported below
-            box["error"] = exc
-
-    th = threading.Thread(target=_try, name="tumblerstudy-connect", daemon=True)
-    th.start()
-    th.join(timeout + 2.0)
-    if th.is_alive() or "client" not in box:
-        why = ("no dask scheduler answered" if th.is_alive()
-               else _one_line(box.get("error", "")) + "; is a dask scheduler listening there?")
-        raise StudyError(label, "--scheduler", f"cannot connect to {address!r} within {timeout:g} s "
-                         f"({why})")
-    return box["client"]
-
-
 def describe_exception(exc: BaseException) -> str:
     return _one_line(exc)
 
-
-__all__ = ["compute_task", "failed_task", "local_cluster", "thread_pool", "warm_worker",
-           "warm_outputs", "cheap_knobs", "connect", "WORKER_ENV",
-           "describe_exception"]

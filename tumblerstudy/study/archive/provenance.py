@@ -1,0 +1,125 @@
+"""Provenance: the global attributes of an archive -- CF conventions, the references,
+the versions of the package and its dependencies, the package's commit, the study text
+and its fingerprints, the method, the outputs, sweeps and ties."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import socket
+import subprocess
+
+import numpy as np
+
+from ... import __version__
+from ..spec.values import canonical
+
+REFERENCES = ("M. F. Christov, R. M. Lueptow, J. M. Ottino, R. Sturman, A study in three-dimensional "
+              "chaotic dynamics: granular flow and transport in a bi-axial spherical tumbler, "
+              "SIAM J. Appl. Dyn. Syst. 13 (2014)")
+
+
+
+def _dist_version(name) -> str:
+    """Installed version of ``name`` from its metadata (no import: dask and distributed
+    cost ~0.5 s to import, and a small study on threads never needs them)."""
+    try:
+        from importlib import metadata
+
+        return metadata.version(name)
+    except Exception:
+        return ""
+
+
+def versions() -> dict:
+    import netCDF4
+    import numba
+
+    return {"tumblerstudy_version": package_version(), "numpy_version": np.__version__,
+            "numba_version": numba.__version__, "xarray_version": _dist_version("xarray"),
+            "dask_version": _dist_version("dask"), "distributed_version": _dist_version("distributed"),
+            "netCDF4_version": netCDF4.__version__, "python_version": platform.python_version()}
+
+
+def _package_dir() -> str:
+    """The directory of the ``tumblerstudy`` package (this file is tumblerstudy/study/archive/)."""
+    return os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _distribution():
+    """The installed distribution whose files contain this package, else ``None``."""
+    try:
+        from importlib import metadata
+
+        dist = metadata.distribution("tumblerstudy")
+    except Exception:
+        return None
+    here = _package_dir()
+    try:
+        direct = json.loads(dist.read_text("direct_url.json") or "{}")
+    except Exception:
+        direct = {}
+    if direct.get("dir_info", {}).get("editable"):
+        url = direct.get("url", "")
+        src = url[7:] if url.startswith("file://") else ""
+        if src and os.path.abspath(os.path.join(src, "tumblerstudy")) != here:
+            return None                 # an editable install of another checkout
+        return dist, direct
+    try:
+        loc = os.path.abspath(str(dist.locate_file("tumblerstudy")))
+    except Exception:
+        return None
+    return (dist, direct) if loc == here else None
+
+
+def package_version() -> str:
+    d = _distribution()
+    return d[0].version if d else __version__
+
+
+def package_commit() -> str:
+    """The commit this package was built from: the install's ``direct_url.json`` (pip
+    records it for VCS installs), else -- only for a source checkout of tumblerstudy
+    itself (``pyproject.toml`` naming it beside the package) -- ``git rev-parse``;
+    never the commit of a repository that merely surrounds the install."""
+    d = _distribution()
+    if d and d[1].get("vcs_info", {}).get("commit_id"):
+        return str(d[1]["vcs_info"]["commit_id"])
+    pkg = _package_dir()
+    root = os.path.dirname(pkg)
+    try:
+        with open(os.path.join(root, "pyproject.toml"), encoding="utf-8") as fh:
+            if 'name = "tumblerstudy"' not in fh.read():
+                return ""
+        r = subprocess.run(["git", "rev-parse", "--show-toplevel", "HEAD"], cwd=root,
+                           capture_output=True, text=True, timeout=5)
+        if r.returncode != 0:
+            return ""
+        top, head = r.stdout.split()[:2]
+        return head if os.path.realpath(top) == os.path.realpath(root) else ""
+    except (OSError, ValueError, subprocess.SubprocessError):
+        return ""
+
+
+
+def global_attrs(spec, study_fp: str) -> dict:
+    a = {"Conventions": "CF-1.8", "title": spec.name,
+         "description": spec.description or spec.name,
+         "source": "tumblerstudy (blinking spherical tumbler parameter study)",
+         "references": REFERENCES}
+    a.update(versions())
+    a["tumblerstudy_commit"] = package_commit()
+    a.update(study_file=os.path.basename(spec.label), study_text=spec.text,
+             study_sha256=spec.sha256, study_fingerprint=study_fp,
+             method=json.dumps(canonical(spec.method)), method_kind=spec.method["kind"],
+             outputs=json.dumps(canonical(spec.outputs)), host=socket.gethostname())
+    sweeps = {"method": spec.sweeps.method, "knobs": spec.sweeps.knobs}
+    if sweeps["method"] or sweeps["knobs"]:
+        a["sweeps"] = json.dumps(canonical(sweeps))
+    ties = spec.ties
+    if ties and spec.is_product:
+        # e.g. "eps_x = eps_z": eps_x is a coordinate along the eps_z dimension
+        a["tied_parameters"] = "; ".join(f"{f} = {lead}" for f, lead in sorted(ties.items()))
+    return a
+

@@ -1,0 +1,160 @@
+"""Reading archives back: :func:`open_archive`, :func:`open_family` (archives of one
+study family as one dataset, provenance kept), error texts, combined status, and the
+summary of ``tumblerstudy info``."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from ...scenes.base import PARAMS
+
+def open_archive(path):
+    """Open a study archive lazily (values are read from disk on first use)."""
+    import xarray as xr
+
+    return xr.open_dataset(os.fspath(path), engine="netcdf4")
+
+
+def outputs_of(ds) -> list:
+    return [k[:-len("_status")] for k in ds.data_vars if k.endswith("_status")
+            and f"{k[:-len('_status')]}_error" in ds.data_vars]
+
+
+def error_text(ds, output) -> np.ndarray:
+    """Error text of each point of ``output`` (``""`` where it is done), shaped like its status."""
+    var = ds[f"{output}_error"]
+    code = np.asarray(var.values).astype(np.int64)
+    table = {int(k): v for k, v in json.loads(var.attrs.get("error_table", "{}")).items()}
+    table[0] = ""
+    flat = [table.get(int(c), f"{output}: error code {int(c)} (text not stored)") for c in code.ravel()]
+    return np.array(flat, dtype=object).reshape(code.shape)
+
+
+def combined_status(ds):
+    """Status over all outputs (``max``: 1 where any output failed), on the grid dims."""
+    import xarray as xr
+
+    outs = outputs_of(ds)
+    arrs = [ds[f"{o}_status"] for o in outs]
+    return xr.concat(xr.broadcast(*arrs), "output").max("output").astype(np.int8)
+
+
+def combined_error(ds):
+    """Error texts of all outputs at each grid point, joined by ``"; "`` (``""`` if none)."""
+    import xarray as xr
+
+    outs = outputs_of(ds)
+    parts = xr.broadcast(*[ds[f"{o}_status"] for o in outs])
+    texts = [xr.DataArray(error_text(ds, o), dims=ds[f"{o}_status"].dims).broadcast_like(p).values
+             for o, p in zip(outs, parts)]
+    joined = np.empty(parts[0].shape, dtype=object)
+    for ix in np.ndindex(joined.shape):
+        joined[ix] = "; ".join(t[ix] for t in texts if t[ix])
+    return xr.DataArray(joined, dims=parts[0].dims, coords=parts[0].coords)
+
+
+def combine_attrs(attrs_list, context=None) -> dict:
+    """``combine_attrs`` for ``xr.combine_by_coords``/``open_mfdataset`` over archives of one
+    study family that keeps the provenance: equal values once; ``history`` lines joined;
+    ``error_table`` maps merged; other differing values as a JSON list (one per archive,
+    in order)."""
+    attrs_list = [dict(a) for a in attrs_list if a is not None]
+    if not attrs_list:
+        return {}
+    out = {}
+    keys = list(dict.fromkeys(k for a in attrs_list for k in a))
+    for k in keys:
+        vals = [a[k] for a in attrs_list if k in a]
+        same = all(_eq(vals[0], v) for v in vals[1:])
+        if same:
+            out[k] = vals[0]
+        elif k == "history":
+            out[k] = "\n".join(dict.fromkeys(str(v) for v in vals))
+        elif k == "error_table":
+            merged = {}
+            for v in vals:
+                merged.update(json.loads(v))
+            out[k] = json.dumps(merged)
+        else:
+            out[k] = json.dumps([v.tolist() if isinstance(v, np.ndarray) else
+                                 (v.item() if isinstance(v, np.generic) else v) for v in vals])
+    if len(attrs_list) > 1 and "study_fingerprint" in out:
+        out["combined_archives"] = np.int32(len(attrs_list))
+    return out
+
+
+def _eq(a, b):
+    try:
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+    except Exception:
+        return a == b
+
+
+def open_family(paths, **kw):
+    """Open archives of one study family as one dataset (``combine_by_coords``), provenance kept."""
+    import xarray as xr
+
+    kw.setdefault("combine", "by_coords")
+    kw.setdefault("combine_attrs", combine_attrs)
+    kw.setdefault("engine", "netcdf4")
+    return xr.open_mfdataset([os.fspath(p) for p in paths], **kw)
+
+
+def describe_archive(path) -> str:
+    """Human summary printed by ``tumblerstudy info``."""
+    with open_archive(path) as ds:
+        a = ds.attrs
+        lines = [f"{os.path.basename(os.fspath(path))}: study {a.get('title', '?')!r}"]
+        if a.get("description"):
+            lines.append(f"  {a['description']}")
+        order = {p: i for i, p in enumerate(("case",) + PARAMS)}
+        dims = ", ".join(f"{d}={ds.sizes[d]}" for d in sorted(ds.sizes, key=lambda d: order.get(d, 99))
+                         )
+        lines.append(f"dims: {dims}")
+        lines.append("coordinates:")
+        for c in ds.coords:
+            v = ds[c].values
+            if v.dtype.kind not in "iuf":
+                rng = f"{v.size} values"
+            elif v.size > 1:
+                rng = f"{v.min():.6g} .. {v.max():.6g}"
+            else:
+                rng = f"{v.ravel()[0]:.6g}"
+            lines.append(f"  {c:<10} [{ds[c].attrs.get('units', '')}] {rng}")
+        outs = outputs_of(ds)
+        book = {f"{o}{s}" for o in outs for s in ("_status", "_error")}
+        lines.append("variables:")
+        for name, v in ds.data_vars.items():
+            if name in book:
+                continue
+            rng = ""
+            if v.dtype.kind == "f" and v.size <= 10_000_000:
+                vals = v.values
+                fin = vals[np.isfinite(vals)]
+                rng = f"  {fin.min():.4g} .. {fin.max():.4g}" if fin.size else "  all NaN"
+            lines.append(f"  {name} ({', '.join(v.dims)}) [{v.attrs.get('units', '')}] "
+                         f"{v.attrs.get('long_name', '')}{rng}")
+        for o in outs:
+            st = np.asarray(ds[f"{o}_status"].values)
+            nfail = int((st == 1).sum())
+            nnot = int((st == -1).sum())
+            lines.append(f"status {o}: {int((st == 0).sum())} done, {nfail} failed"
+                         + (f", {nnot} not computed" if nnot else ""))
+            if nfail:
+                errs = error_text(ds, o).ravel()[st.ravel() == 1]
+                for e in list(dict.fromkeys(errs))[:5]:
+                    lines.append(f"  failed: {e}")
+        lines.append(f"method: {a.get('method', '')}")
+        lines.append(f"outputs: {a.get('outputs', '')}")
+        lines.append(f"run: {a.get('start_time', '?')} .. {a.get('end_time', '?')} on {a.get('host', '?')} "
+                     f"via {a.get('scheduler', '?')}; computed {a.get('points_computed', '?')}, "
+                     f"reused {a.get('points_reused', '?')} points")
+        lines.append(f"study sha256: {a.get('study_sha256', '')}")
+        lines.append(f"tumblerstudy {a.get('tumblerstudy_version', '?')} "
+                     f"{str(a.get('tumblerstudy_commit', ''))[:12]}; numpy {a.get('numpy_version', '?')}, "
+                     f"numba {a.get('numba_version', '?')}, xarray {a.get('xarray_version', '?')}, "
+                     f"dask {a.get('dask_version', '?')}")
+    return "\n".join(lines)

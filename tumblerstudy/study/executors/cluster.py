@@ -1,0 +1,224 @@
+"""``cluster``: the tasks on dask -- an embedded ``LocalCluster`` of worker processes,
+an existing scheduler (``--scheduler ADDRESS``) or a ``distributed.Client`` the caller
+gives.  The workers need not share the client's filesystem: tasks return plain arrays.
+
+* :func:`local_cluster` starts worker *processes*, one thread each, with
+  ``NUMBA_NUM_THREADS=1`` (serial kernels; one level of parallelism at a time -- see
+  DESIGN.md).
+* :func:`connect` reaches an existing scheduler.
+* Dask is imported only when this executor starts.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from ..errors import StudyError
+from .base import Executor, part_kw, register_executor, task_args, window
+from .task import describe_exception, failed_task, warm_outputs
+
+log = logging.getLogger("tumblerstudy.study")
+
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "OPENBLAS_NUM_THREADS": "1"}
+
+
+def local_cluster(workers: int):
+    """Start an embedded ``LocalCluster`` (processes, one thread each) and a client for it.
+
+    The workers import the package while the client plans (``preload``); their numba
+    kernels load from the shared ``__pycache__`` (``cache=True``), never compiled per
+    worker once any process has compiled them.
+    """
+    from distributed import Client, LocalCluster
+
+    import signal
+    import threading
+
+    # WORKER_ENV reaches the workers through LocalCluster(env=...).  The client's own
+    # environment is left alone: setting NUMBA_NUM_THREADS here made numba's next compile
+    # in this process fail ("cannot set NUMBA_NUM_THREADS ... once the threads have been
+    # launched") once distributed restored the environment after spawning.
+    # Ctrl-C in a terminal reaches the whole process group; only the client should react
+    # to it (one line, parts kept), not every worker with its own traceback.  Workers
+    # start with SIGINT ignored (a disposition that survives exec), so SIGINT is ignored
+    # here while the cluster starts (a Ctrl-C in those seconds is lost; press it again).
+    # SIGTERM during start-up is deferred and acted on once the start has finished or
+    # failed, instead of tearing distributed apart halfway (which prints tracebacks).
+    main = threading.current_thread() is threading.main_thread()
+    pending = []
+    old_int = old_term = None
+    if main:
+        old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        old_term = signal.signal(signal.SIGTERM, lambda signum, frame: pending.append(signum))
+
+    def _restore():
+        if main:
+            signal.signal(signal.SIGTERM, old_term)
+            signal.signal(signal.SIGINT, old_int)
+
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address="127.0.0.1:0", host="127.0.0.1", env=dict(WORKER_ENV),
+                               silence_logs=40, worker_class="distributed.Nanny",
+                               preload=["tumblerstudy.study._preload"])
+        client = Client(cluster)
+    except BaseException:
+        _restore()
+        if pending:
+            signal.raise_signal(signal.SIGTERM)  # the caller's handler decides (CLI: exit 143)
+        raise
+    _restore()
+    if pending:
+        try:
+            signal.raise_signal(signal.SIGTERM)
+        except BaseException:
+            client.close()
+            cluster.close()
+            raise
+    return client, cluster
+
+
+
+
+def connect(address: str, label: str, timeout: float = 10.0):
+    """A client of the scheduler at ``address``; :class:`StudyError` (key ``--scheduler``) if unreachable."""
+    import threading
+
+    from distributed import Client
+
+    # The handshake runs in a thread with a hard bound: a TCP listener that is not a
+    # dask scheduler (an HTTP server, a black hole) accepts and then never answers,
+    # and the client's own timeout does not cover that wait.
+    box = {}
+
+    def _try():
+        try:
+            box["client"] = Client(address, timeout=timeout)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            box["error"] = exc
+
+    th = threading.Thread(target=_try, name="tumblerstudy-connect", daemon=True)
+    th.start()
+    th.join(timeout + 2.0)
+    if th.is_alive() or "client" not in box:
+        why = ("no dask scheduler answered" if th.is_alive()
+               else describe_exception(box.get("error", "")) + "; is a dask scheduler listening there?")
+        raise StudyError(label, "--scheduler", f"cannot connect to {address!r} within {timeout:g} s "
+                         f"({why})")
+    return box["client"]
+
+
+
+
+@register_executor
+class ClusterExecutor(Executor):
+    name = "cluster"
+    help = "dask: an embedded LocalCluster, or --scheduler"
+    task_overhead_seconds = 0.01        # dask dispatch + transfer + the client's write + sync
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        self.client = ctx.client
+        self._own_client = self._own_cluster = None
+
+    def start(self, tasks) -> str:
+        """Connect (or start the embedded cluster) and warm every worker's kernels."""
+        from .. import guard
+
+        ctx = self.ctx
+        if self.client is None:
+            if ctx.scheduler:
+                self._own_client = self.client = connect(ctx.scheduler, ctx.label,
+                                                         ctx.connect_timeout)
+                desc = f"dask scheduler {ctx.scheduler}"
+            else:
+                self._own_client, self._own_cluster = local_cluster(ctx.workers)
+                self.client = self._own_client
+                desc = f"embedded LocalCluster ({ctx.workers} worker processes, 1 thread each)"
+                guard.announce_dashboard(self.client, ctx.quiet)
+        else:
+            desc = f"dask client {getattr(self.client, 'scheduler', None) and self.client.scheduler.address}"
+        self._warm(tasks)
+        return desc
+
+    def close(self):
+        if self._own_client is not None:
+            self._own_client.close()
+        if self._own_cluster is not None:
+            self._own_cluster.close()
+
+    def _warm(self, tasks):
+        """Warm every worker's kernels (one cheap point per output) before the tasks; an
+        output that a worker cannot find fails the run here, loudly, with its name."""
+        from ..plugins import worker_payload
+
+        plan = self.ctx.plan
+        items, seen = [], set()
+        for t in tasks:
+            if t.output in seen:
+                continue
+            seen.add(t.output)
+            name, cols, knobs, method = task_args(plan, type(t)(t.output, t.index[:1]))
+            items.append((name, cols, knobs, method, worker_payload([name])))
+        try:
+            res = self.client.run(warm_outputs, items)
+        except Exception as exc:  # a worker died while warming: the tasks will be retried anyway
+            log.warning("warming the workers failed: %s", describe_exception(exc))
+            return
+        for addr, r in res.items():
+            if r["missing"]:
+                name, why = r["missing"][0]
+                raise StudyError(self.ctx.label, f"outputs.{name}", why)
+            log.info("worker %s warmed in %.2f s", addr, r["seconds"])
+
+    def stream(self, tasks):
+        """Tasks on dask, at most a window in flight; a task that cannot run at all (its
+        workers keep dying) is stored as failed.  A worker lost mid-task is handled by
+        dask: the task is recomputed on another worker."""
+        from distributed import as_completed
+
+        from ..plugins import OutputUnavailable, worker_payload
+
+        client, plan, compute = self.client, self.ctx.plan, self.ctx.compute
+        nwin = window(max(self.ctx.workers, len(client.scheduler_info().get("workers", {})) or 1))
+        futs = {}
+        it = iter(tasks)
+        payloads = {}
+
+        def submit(t):
+            f = client.submit(compute, *task_args(plan, t),
+                              payloads.setdefault(t.output, worker_payload([t.output])), pure=False,
+                              **part_kw(plan, t))
+            futs[f] = t
+            return f
+
+        first = [submit(t) for _, t in zip(range(nwin), it)]   # range first: zip must not eat a task
+        ac = as_completed(first)
+        try:
+            for f in ac:
+                t = futs.pop(f)
+                nxt = next(it, None)
+                if nxt is not None:
+                    ac.add(submit(nxt))
+                try:
+                    res = f.result()
+                except OutputUnavailable as exc:
+                    raise StudyError(plan.spec.label, f"outputs.{t.output}", str(exc)) from None
+                except Exception as exc:
+                    res = _failed(plan, t, describe_exception(exc))
+                f.release()
+                yield t, res
+                del res
+        finally:
+            for f in list(futs):
+                f.cancel()
+
+
+def _failed(plan, t, message):
+    """The result of task ``t`` that could not run at all: every point failed."""
+    op = plan.output_plan(t.output)
+    extra = op.output.part_dims(op.combo(int(t.index[0] // max(op.n_param, 1)))[0],
+                                part_kw(plan, t).get("part"))
+    shapes = {v.name: tuple(extra[d] for d in v.dims) for v in op.output.variables}
+    return failed_task(op.name, t.size, op.output.variables, shapes, message)

@@ -1,0 +1,68 @@
+"""``threads``: a pool of threads in the client process.  The kernels are ``nogil``, so
+the threads compute in parallel; no cluster start, no worker imports.  Finished results
+wait in this process until the client writes them, so the window of tasks in flight is
+bounded by :data:`THREADS_WINDOW_BYTES`."""
+
+from __future__ import annotations
+
+from .base import Executor, part_kw, register_executor, task_args, window
+
+#: The thread executor's finished-but-unwritten results live in this process: its window
+#: is cut so that they stay below this (at least one task per thread plus one).
+THREADS_WINDOW_BYTES = 64 * 2**20
+
+
+def thread_pool(workers: int):
+    """A pool of ``workers`` threads in this process."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="tumblerstudy")
+
+
+def thread_window(task_bytes: int, workers: int) -> int:
+    """Tasks in flight on the pool: :func:`~.base.window`, cut to the memory bound."""
+    per = max(1, int(task_bytes))
+    return int(max(workers + 1, min(window(workers), THREADS_WINDOW_BYTES // per)))
+
+
+@register_executor
+class ThreadsExecutor(Executor):
+    name = "threads"
+    help = "a thread pool in this process"
+
+    def start(self, tasks) -> str:
+        return f"thread pool ({self.ctx.workers} threads in the client process)"
+
+    def stream(self, tasks):
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        plan, compute, workers = self.ctx.plan, self.ctx.compute, self.ctx.workers
+        pool = thread_pool(workers)
+        pending = {}
+        it = iter(tasks)
+        nwin = thread_window(self.ctx.task_bytes, workers)
+
+        def submit(t):
+            pending[pool.submit(lambda: compute(*task_args(plan, t), **part_kw(plan, t)))] = t
+
+        try:
+            for t in it:
+                submit(t)
+                if len(pending) >= nwin:
+                    break
+            while pending:
+                done = list(wait(list(pending), return_when=FIRST_COMPLETED)[0])
+                while done:
+                    f = done.pop()
+                    t = pending.pop(f)
+                    nxt = next(it, None)
+                    if nxt is not None:
+                        submit(nxt)
+                    res = f.result()
+                    del f                     # the future would keep its result alive
+                    yield t, res
+                    del res
+        finally:
+            for f in pending:
+                f.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)

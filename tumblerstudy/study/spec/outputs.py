@@ -1,0 +1,141 @@
+"""``[outputs]``: each requested output with its validated knobs; a knob given as a list
+is a sweep (:class:`~.records.Sweeps`).  Checks that the outputs suit the grid, the
+method and each other (one size per extra dimension of the archive)."""
+
+from __future__ import annotations
+
+from ...scenes.base import PARAMS, KnobError, Output, available_outputs, get_output
+from ..errors import StudyError, short
+from .grid import check_rbar
+from .records import Sweeps
+from .values import sweep_values
+
+
+def _load_plugins():
+    from ..plugins import load_entry_points
+
+    load_entry_points()
+
+
+def knob_sweeps_of(out: Output, knobs: dict, label):
+    """Split list-valued knobs (except list-typed knobs such as ``points``) off ``knobs``.
+
+    Returns ``(knobs with the first swept value, {knob: sorted values})``.  A swept knob
+    may not change the size of an extra dimension (the archive has one size per dim).
+    """
+    if not isinstance(knobs, dict):
+        return knobs, {}
+    listy = {k.name for k in out.knobs if isinstance(k.default, (list, tuple))}
+    sweeps = {}
+    base = dict(knobs)
+    for k, v in knobs.items():
+        if isinstance(v, list) and k not in listy:
+            def check(x, key, k=k):
+                try:
+                    return out.validate_knobs({**{a: b for a, b in base.items() if a not in sweeps
+                                                   and a != k}, k: x})[k]
+                except KnobError as exc:
+                    raise StudyError(label, f"outputs.{out.name}.{key}", str(exc)) from None
+            sweeps[k] = sweep_values(v, f"outputs.{out.name}.{k}", label, check)
+    for k, vals in sweeps.items():
+        base[k] = vals[0]
+    for k, vals in sweeps.items():
+        sizes = set()
+        for x in vals:
+            try:
+                kn = out.validate_knobs({**base, k: x})
+            except KnobError as exc:
+                raise StudyError(label, f"outputs.{out.name}.{exc.key or k}", str(exc)) from None
+            sizes.add(tuple(sorted(out.extra_dims(kn).items())))
+        if len(sizes) > 1:
+            raise StudyError(label, f"outputs.{out.name}.{k}", "this knob sets the size of a "
+                             "dimension of the output's variables and cannot be swept (run one "
+                             "study per value)")
+    return base, sweeps
+
+
+
+
+def _one_output(oname, knobs, label, params, kind, in_cases):
+    """``(validated knobs, {knob: swept values})`` of the output ``oname``."""
+    try:
+        out = get_output(oname)
+    except KeyError:
+        raise StudyError(label, f"outputs.{oname}",
+                         f"unknown output (available: {', '.join(available_outputs())}; "
+                         "an output of your own: --plugin MODULE, see docs/plugins.md)") from None
+    if not isinstance(knobs, dict):
+        raise StudyError(label, f"outputs.{oname}", f"got {short(knobs)}; expected a table of "
+                         "knobs, e.g. {}")
+    try:
+        knobs, sweeps = knob_sweeps_of(out, knobs, label)
+        knobs = out.validate_knobs(knobs)
+    except KnobError as exc:
+        raise StudyError(label, f"outputs.{oname}.{exc.key}", str(exc)) from None
+    except (OverflowError, TypeError, ValueError) as exc:
+        raise StudyError(label, f"outputs.{oname}", "invalid knob value ("
+                         + " ".join(str(exc).split())[:120] + ")") from None
+    missing = [p for p in out.depends_on if p not in params]
+    if missing:
+        where = "cases" if in_cases else f"grid.{missing[0]}"
+        raise StudyError(label, where, f"{missing[0]} is missing; output {oname} depends on it")
+    if kind not in out.methods:
+        raise StudyError(label, "method.kind", f"output {oname} supports only "
+                         f"{', '.join(repr(m) for m in out.methods)}, got {kind!r}")
+    return knobs, sweeps
+
+
+def _check_extra_dims(outputs, label):
+    """Outputs share one archive: an extra dimension (e.g. ``tracer``) must have one size."""
+    sizes = {}
+    for oname, knobs in outputs.items():
+        for dim, size in get_output(oname).extra_dims(knobs).items():
+            if dim in sizes and sizes[dim][1] != size:
+                other, osize = sizes[dim]
+                raise StudyError(label, f"outputs.{oname}",
+                                 f"dimension {dim!r} has size {size} here but {osize} in "
+                                 f"outputs.{other}; outputs in one study must agree on it")
+            sizes.setdefault(dim, (oname, size))
+
+
+def parse_outputs(doc, label, grid, kind, method_sweeps):
+    """``[outputs]`` of ``doc`` against ``grid = (params, points, axes, ties)`` and the
+    method ``kind``: ``(outputs {name: knobs}, Sweeps)``."""
+    params, points, axes, _ = grid
+    _load_plugins()
+    outs = doc.get("outputs")
+    if not outs:
+        raise StudyError(label, "outputs", "no outputs requested (available: "
+                         f"{', '.join(available_outputs())})")
+    outputs, knob_sweeps = {}, {}
+    for oname, knobs in outs.items():
+        outputs[oname], knob_sweeps[oname] = _one_output(oname, knobs, label, params, kind,
+                                                         axes is None)
+    shell = [o for o, k in outputs.items()
+             if get_output(o).needs_bulk_shell is not None and get_output(o).needs_bulk_shell(k)]
+    if shell:
+        check_rbar(points, axes is not None or "rbar" in doc.get("grid", {}), label,
+                   strict_for=shell)
+    _check_extra_dims(outputs, label)
+    return outputs, study_sweeps(knob_sweeps, method_sweeps, outputs, label)
+
+
+def study_sweeps(knob_sweeps: dict, method_sweeps: dict, outputs: dict, label) -> Sweeps:
+    """The :class:`~.records.Sweeps` of a study; a dim name must mean one thing."""
+    seen = {}
+    for oname, sw in knob_sweeps.items():
+        for k, vals in sw.items():
+            if k in PARAMS:
+                raise StudyError(label, f"outputs.{oname}.{k}", "a swept knob may not be named "
+                                 "like a grid parameter")
+            if k in seen and seen[k][1] != vals:
+                raise StudyError(label, f"outputs.{oname}.{k}", f"swept with other values in "
+                                 f"{seen[k][0]}; give the same list or sweep one output only")
+            seen[k] = (f"outputs.{oname}", vals)
+    for k, vals in method_sweeps.items():
+        if k in seen:
+            raise StudyError(label, f"method.{k}", f"also swept as a knob in {seen[k][0]}")
+        readers = [o for o in outputs if k in get_output(o).method_keys]
+        if not readers:
+            raise StudyError(label, f"method.{k}", "swept, but no requested output reads this setting")
+    return Sweeps(knobs={o: sw for o, sw in knob_sweeps.items() if sw}, method=dict(method_sweeps))
