@@ -74,7 +74,7 @@ def test_part_layout_is_deterministic_and_chunks_divide_parts():
         k = POINCARE.validate_knobs({"tracers": tr, "periods": per})
         parts, length, chunk = plan.part_layout(POINCARE, [k])
         assert parts == -(-tr // length) and length % chunk == 0
-        assert plan._part_bytes(POINCARE, k, length) <= plan.tasks.SPLIT_TASK_BYTES + 32 * (per + 1) * chunk
+        assert plan.part_bytes(POINCARE, k, length) <= plan.tasks.SPLIT_TASK_BYTES + 32 * (per + 1) * chunk
 
 
 def test_split_archive_is_bit_identical_to_the_unsplit_one(tmp_path, monkeypatch):
@@ -307,7 +307,7 @@ def test_plan_reports_the_split_and_refuses_only_a_part_too_big(tmp_path):
     assert "each point split along tracer into 10 parts of <= 1000 (30.5 MiB" in text
     assert "tasks: 40;" in text and "point 305 MiB" in text
     m = plan.memory_report(pl)
-    assert m["task"] == plan._part_bytes(POINCARE, pl.outputs[0].knobs, 1000) < 32 * 2**20
+    assert m["task"] == plan.part_bytes(POINCARE, pl.outputs[0].knobs, 1000) < 32 * 2**20
     assert m["client_peak"] < 0.5 * 2**30
     # a worker of 200 MiB holds a part (3 x 30.5 MiB), not a point (3 x 305 MiB)
     make_plan(load_spec(p), 2, worker_memory=200 * 2**20)

@@ -95,6 +95,17 @@ def _points(text):
 
 # --------------------------------------------------------------------------- commands
 
+def _preload_plugins(argv):
+    """Import the ``--plugin MODULE`` modules of ``argv`` before the parser is built."""
+    from .study.plugins import load_plugin
+
+    for i, a in enumerate(argv):
+        if a == "--plugin" and i + 1 < len(argv):
+            load_plugin(argv[i + 1])
+        elif a.startswith("--plugin="):
+            load_plugin(a[len("--plugin="):])
+
+
 def _load_plugins(args):
     from .study.plugins import load_plugin
 
@@ -113,9 +124,12 @@ def cmd_run(args) -> int:
     from .study import guard
 
     guard.check_run_output(out, spec, overwrite=args.overwrite, explicit=args.output is not None)
-    if args.scheduler and args.executor in ("threads", "inline"):
+    from .study.executors import in_process_executors
+
+    local = in_process_executors()
+    if args.scheduler and args.executor in local:
         raise _study_error()(args.study, "--executor", f"{args.executor} runs in this process; "
-                             "give either --scheduler or --executor threads/inline, not both")
+                             f"give either --scheduler or --executor {'/'.join(local)}, not both")
     ds = run_study(spec, output=args.output, scheduler=args.scheduler, workers=args.workers,
                    quiet=True if args.quiet else False, connect_timeout=args.connect_timeout,
                    overwrite=args.overwrite, executor=args.executor, result="attrs")
@@ -202,74 +216,6 @@ def cmd_info(args) -> int:
 
 # --------------------------------------------------------------------------- external commands
 
-def _opt(argv, *names):
-    """Value of option ``names`` in ``argv`` (``-o X``, ``--output X``, ``--output=X``)."""
-    for i, a in enumerate(argv):
-        for n in names:
-            if a == n and i + 1 < len(argv):
-                return argv[i + 1]
-            if n.startswith("--") and a.startswith(n + "="):
-                return a[len(n) + 1:]
-    return None
-
-
-def _precheck(name, argv):
-    """Refusals the external commands' own parsers do not make (output paths, ranges)."""
-    from .study import guard
-    from .study.spec import StudyError, parse_expr
-
-    label = f"tumblerstudy {name}"
-    if name == "figure" and "--all" not in argv and not any(a in ("-h", "--help") for a in argv):
-        out = _opt(argv, "-o", "--output")
-        archive = _opt(argv, "--archive", "-a")
-        if archive is not None:
-            if not os.path.exists(archive):
-                raise StudyError(archive, "archive", "no such file")
-            if not os.path.isfile(archive):
-                raise StudyError(archive, "archive", "not a regular file")
-            if guard.archive_attrs(archive) is None:
-                raise StudyError(archive, "archive", "not a tumblerstudy archive (not netCDF, damaged, "
-                                 "or written by another tool)")
-        if out is not None:
-            guard.check_new_output(out, label=label, inputs=[archive], kind="png", key="-o")
-    elif name == "figure" and "--all" in argv:
-        out = _opt(argv, "-o", "--output")
-        if out is not None and os.path.lexists(out) and (os.path.islink(out) or not os.path.isdir(out)):
-            raise StudyError(label, "-o", f"{out} exists and is not a directory (--all writes a directory)")
-    elif name == "tradeoff" and not any(a in ("-h", "--help") for a in argv):
-        out = _opt(argv, "-o", "--output") or "tradeoff.nc"
-        study = _opt(argv, "--study")
-        guard.check_new_output(out, label=label, inputs=[study], kind="tradeoff", key="-o")
-        guard.check_new_output(os.path.splitext(out)[0] + ".png", label=label, inputs=[study],
-                               kind="png", key="-o")
-    elif name == "demo":
-        p = argparse.ArgumentParser(add_help=False)
-        p.add_argument("--eps"), p.add_argument("--theta"), p.add_argument("--tracers")
-        p.add_argument("--periods")
-        a, _ = p.parse_known_args(argv)
-        checks = [("--eps", a.eps, float, 0.0, 1.0, "(0, 1)"),
-                  ("--tracers", a.tracers, int, 0, 10**6, "[1, 1000000]"),
-                  ("--periods", a.periods, int, 0, 10**7, "[1, 10000000]")]
-        for key, val, typ, lo, hi, rng in checks:
-            if val is None:
-                continue
-            try:
-                v = typ(val)
-            except (ValueError, OverflowError):
-                v = None
-            if v is None or not (lo < v <= hi) or (typ is float and (not math.isfinite(v) or v >= hi)):
-                raise StudyError(label, key, f"got {val!r}; allowed range {rng}")
-        if a.theta is not None:
-            try:
-                th = parse_expr(a.theta)
-            except ValueError as exc:
-                raise StudyError(label, "--theta", str(exc)) from None
-            from .study.spec import THETA_MAX
-
-            if not 0 <= th <= THETA_MAX:
-                raise StudyError(label, "--theta", f"{th!r} is out of range (allowed [0, {THETA_MAX:g}] radians)")
-
-
 def _external(name: str, argv) -> int:
     spec = EXTERNAL_COMMANDS[name][0]
     mod, _, fn = spec.partition(":")
@@ -280,7 +226,9 @@ def _external(name: str, argv) -> int:
             print(f"tumblerstudy: command not available ({mod} is not installed)", file=sys.stderr)
             return 1
         raise
-    _precheck(name, list(argv))
+    from .cli_checks import precheck
+
+    precheck(name, list(argv))
     rc = getattr(module, fn)(list(argv))
     return 0 if rc is None else int(rc)
 
@@ -461,6 +409,8 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     if argv and argv[0] in EXTERNAL_COMMANDS:
         return _external(argv[0], argv[1:])
+    if argv and argv[0] in ("run", "plan"):
+        _preload_plugins(argv[1:])    # an executor a plugin registers is a choice of --executor
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

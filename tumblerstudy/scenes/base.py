@@ -323,7 +323,7 @@ class Output:
         names = [v.name for v in self.variables]
         if len(set(names)) != len(names):
             raise ValueError(f"output {self.name}: duplicate variable names")
-        # the engine stores NAME_status / NAME_error per output (study/archive.py)
+        # the engine stores NAME_status / NAME_error per output (study/archive/layout.py)
         reserved = {f"{self.name}_status", f"{self.name}_error", f"{self.name}_part",
                     f"{self.name}_part_status"} & set(names)
         if reserved:

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 from .archive import ArchiveWriter, Layout, global_attrs, open_archive, package_version, same_layout
 from .errors import StudyError
-from .executors import RunContext, compute_task, executor_choices, get_executor
+from .executors import (RunContext, compute_task, executor_choices, get_executor,
+                        in_process_executors)
 from .fingerprint import study_fingerprint
 from .plan import Task, check_budget, default_workers, make_plan, memory_report_task
 from .progress import Progress
@@ -160,9 +161,10 @@ def _prepare(study, output, client, scheduler, workers, max_points, executor, pl
     if executor is not None and executor not in choices:
         raise StudyError(spec.label, "--executor", f"got {executor!r}; allowed: {', '.join(choices)}")
     if isinstance(client, str):
-        if client not in ("inline", "threads"):
+        local = sorted(in_process_executors())
+        if client not in local:
             raise StudyError(spec.label, "client", f"got {client!r}; expected a dask Client, "
-                             "'inline' or 'threads'")
+                             + " or ".join(repr(n) for n in local))
         return spec, output, client, None
     if client is not None or scheduler:
         return spec, output, "cluster", client

@@ -52,6 +52,11 @@ class Executor:
     #: fixed cost of one task under this executor (dispatch, transfer, the client's region
     #: write and sync): the plan's cost model sizes tasks so it stays small
     task_overhead_seconds: float = 0.002
+    #: position among the choices (``auto`` first, then by ``order``, then by name)
+    order: int = 100
+    #: whether it computes in the client process (then it is also a ``client=NAME`` of
+    #: ``run_study``, and refuses ``--scheduler``)
+    in_process: bool = True
 
     def __init__(self, ctx: RunContext):
         self.ctx = ctx
@@ -93,13 +98,18 @@ def get_executor(name: str) -> type:
 
 
 def executor_names() -> tuple:
-    """The registered executors, in registration order."""
-    return tuple(_REGISTRY)
+    """The registered executors, by ``order`` then name."""
+    return tuple(sorted(_REGISTRY, key=lambda n: (_REGISTRY[n].order, n)))
 
 
 def executor_choices() -> tuple:
     """What ``[run] executor`` and ``--executor`` accept: ``auto`` and every executor."""
     return (AUTO,) + executor_names()
+
+
+def in_process_executors() -> tuple:
+    """The registered executors that compute in the client process."""
+    return tuple(n for n in executor_names() if _REGISTRY[n].in_process)
 
 
 def window(workers: int) -> int:

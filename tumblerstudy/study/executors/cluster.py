@@ -114,8 +114,10 @@ def connect(address: str, label: str, timeout: float = 10.0):
 @register_executor
 class ClusterExecutor(Executor):
     name = "cluster"
+    order = 20
     help = "dask: an embedded LocalCluster, or --scheduler"
     task_overhead_seconds = 0.01        # dask dispatch + transfer + the client's write + sync
+    in_process = False
 
     def __init__(self, ctx):
         super().__init__(ctx)

@@ -9,6 +9,7 @@ from .base import Executor, part_kw, register_executor, task_args
 @register_executor
 class InlineExecutor(Executor):
     name = "inline"
+    order = 30
     help = "serial, in this thread"
 
     def start(self, tasks) -> str:

@@ -28,6 +28,7 @@ def thread_window(task_bytes: int, workers: int) -> int:
 @register_executor
 class ThreadsExecutor(Executor):
     name = "threads"
+    order = 10
     help = "a thread pool in this process"
 
     def start(self, tasks) -> str:

@@ -57,10 +57,10 @@ from .budget import (CLIENT_BASE_BYTES, MAX_TASK_BYTES, check_budget, fmt_bytes,
                      memory_cap_points, memory_report, memory_report_task)
 from .cost import (MAX_TASK_SECONDS, MIN_TASK_SECONDS, TARGET_TASK_SECONDS, TASK_OVERHEAD_SECONDS,
                    TASKS_PER_WORKER, THREAD_TASK_OVERHEAD_SECONDS, max_theta, method_factor,
-                   seconds_per_point, task_size)
+                   pilot_seconds, probe_seconds, seconds_per_point, task_size)
 from .planner import (AUTO_CLUSTER_SECONDS, THREADS_MAX_INFLIGHT_BYTES, Plan, default_workers,
                       describe_plan, make_plan)
-from .tasks import SPLIT_TASK_BYTES, OutputPlan, Task, _part_bytes, part_layout
+from .tasks import SPLIT_TASK_BYTES, OutputPlan, Task, part_bytes, part_layout
 
 __all__ = ["make_plan", "describe_plan", "memory_report", "check_budget", "Plan", "OutputPlan",
            "Task", "part_layout", "SPLIT_TASK_BYTES", "output_fingerprint", "study_fingerprint",

@@ -90,13 +90,13 @@ def seconds_per_point(out: Output, knobs: dict, method: dict, theta: float = mat
 
 
 #: A study of at least this many points per sweep block whose model says < PROBE_BELOW_SECONDS
-#: per point gets its per-point cost measured on a block of points (see :func:`_probe`).
+#: per point gets its per-point cost measured on a block of points (see :func:`probe_seconds`).
 PROBE_MIN_POINTS = 10_000
 PROBE_BELOW_SECONDS = 1e-3
 PROBE_BLOCK = 64
 
 
-def _probe(op) -> list:
+def probe_seconds(op) -> list:
     """Seconds per point for many cheap points: the cost models count kernel work only
     (e.g. tracer-periods), but an output's per-point post-processing (fits, quantiles in
     Python) can cost ~1 ms a point, 1000x the kernel of a tiny point.  Sizing tasks on the
@@ -122,7 +122,7 @@ def _probe(op) -> list:
     return out
 
 
-def _pilot(op, max_points: int = 5, budget: float = 2.0) -> list:
+def pilot_seconds(op, max_points: int = 5, budget: float = 2.0) -> list:
     """Seconds per point of each sweep combination, from up to ``max_points`` points spread
     over the grid (one warm-up call loads the JIT cache; a combination's timing stops
     once ``budget`` seconds are spent).  A split output is timed on its first part of each

@@ -18,7 +18,7 @@ from ..spec.grid import tied_dims
 from ..spec.records import StudySpec
 from .budget import (check_budget, fmt_bytes, machine_memory, memory_cap_points, memory_report,
                      memory_report_task)
-from .cost import _pilot, _probe, max_theta, seconds_per_point, task_size
+from .cost import max_theta, pilot_seconds, probe_seconds, seconds_per_point, task_size
 from .tasks import OutputPlan, Task, part_layout
 
 #: Studies estimated at most this many seconds of kernel time (one core) run on threads.
@@ -132,7 +132,7 @@ def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = Fals
               probe: bool = False) -> Plan:
     """Plan ``spec``; ``pilot=True`` times a few points of each kernel output in this process;
     ``probe=True`` (``run`` uses it) measures the per-point cost of studies of many cheap
-    points (:func:`~.cost._probe`), where the kernel-work model misses the per-point overhead."""
+    points (:func:`~.cost.probe_seconds`), where the kernel-work model misses the per-point overhead."""
     workers = workers or default_workers()
     executor = executor or spec.run.executor or AUTO
     choices = executor_choices()
@@ -147,11 +147,11 @@ def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = Fals
     if pilot:
         for op in outputs:
             if op.output.needs_kernel:
-                op.spp = _pilot(op)
+                op.spp = pilot_seconds(op)
     elif probe:
         for op in outputs:
             if op.output.needs_kernel:
-                op.spp = _probe(op)
+                op.spp = probe_seconds(op)
     return plan
 
 

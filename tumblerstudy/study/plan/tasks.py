@@ -58,7 +58,7 @@ class OutputPlan:
         """Result bytes of the largest task of one point: the whole point, or one part."""
         if not self.split:
             return self.bytes_per_point(knobs)
-        return _part_bytes(self.output, knobs or self.knobs, self.part_len)
+        return part_bytes(self.output, knobs or self.knobs, self.part_len)
 
     @property
     def name(self):
@@ -118,7 +118,7 @@ class OutputPlan:
                        for v in self.output.variables)) + 16
 
 
-def _part_bytes(out: Output, knobs: dict, length: int) -> int:
+def part_bytes(out: Output, knobs: dict, length: int) -> int:
     """Result bytes of a slice of ``length`` elements of ``out.split_dim`` of one point
     (the variables without the dim counted whole: they travel with part 0)."""
     extra = out.extra_dims(knobs)
