@@ -83,101 +83,125 @@ class Layout:
         self.coords = {}        # name -> (dims, values, attrs)
         self.vars = {}          # name -> dict(dims, dtype, fill, attrs, zlib, output)
         self.output_fps = {op.name: op.fingerprint for op in plan.outputs}
-        ties = dict(spec.ties) if spec.is_product else {}
-        self.ties = ties
-        compression = spec.run.compression
+        self.ties = dict(spec.ties) if spec.is_product else {}
+        self.compression = spec.run.compression
+        #: the ``coordinates`` attribute of every variable of a ``[[cases]]`` study
+        self.aux = " ".join(p for p in spec.params) if not spec.is_product else None
+        self._grid(spec)
+        for op in plan.outputs:          # the order of the variables in the file
+            self._sweeps(op)
+            extra = self._extra_dims(op)
+            for v in op.output.variables:
+                self._data_var(op, v, extra, spec.is_product)
+            self._bookkeeping(op)
+
+    def _grid(self, spec):
+        """The parameter coordinates: dimensions of a product grid (a tied parameter is a
+        coordinate along its leader), or auxiliary coordinates along ``case``."""
         if spec.is_product:
             for p in spec.axes:
                 self.dims[p] = len(spec.axes[p])
                 self.coords[p] = ((p,), np.asarray(spec.axes[p], dtype=np.float64), dict(PARAM_ATTRS[p]))
-            for f, lead in ties.items():      # a tied parameter: a coordinate along its leader
+            for f, lead in self.ties.items():
                 self.coords[f] = ((lead,), np.asarray(spec.axes[lead], dtype=np.float64),
                                   {**PARAM_ATTRS[f], "comment": f"tied: {f} = {lead} at every grid point"})
-        else:
-            self.dims["case"] = spec.n_points
-            self.coords["case"] = (("case",), np.arange(spec.n_points, dtype=np.int32),
-                                   {"long_name": "case index", "units": "1"})
-            for p in spec.params:
-                self.coords[p] = (("case",), np.asarray(spec.points[p], dtype=np.float64),
-                                  dict(PARAM_ATTRS[p]))
-        aux = " ".join(p for p in spec.params) if not spec.is_product else None
-        for op in plan.outputs:
-            out = op.output
-            for dim, (where, vals) in op.sweeps.items():
+            return
+        self.dims["case"] = spec.n_points
+        self.coords["case"] = (("case",), np.arange(spec.n_points, dtype=np.int32),
+                               {"long_name": "case index", "units": "1"})
+        for p in spec.params:
+            self.coords[p] = (("case",), np.asarray(spec.points[p], dtype=np.float64),
+                              dict(PARAM_ATTRS[p]))
+
+    def _sweeps(self, op):
+        """The sweep dimensions of ``op`` (swept knobs and ``[method]`` settings)."""
+        for dim, (where, vals) in op.sweeps.items():
+            arr = np.asarray(vals)
+            arr = arr.astype(np.int32) if arr.dtype.kind in "iub" else arr.astype(np.float64)
+            what = f"output {op.output.name} knob" if where == "knob" else "[method] setting"
+            self._dim(dim, len(arr), (dim,), arr,
+                      {"long_name": f"swept {what} {dim}", "units": "1",
+                       "description": f"values of the {what} {dim} the study sweeps"})
+
+    def _extra_dims(self, op) -> dict:
+        """The output's extra dimensions (``tracer`` ...), with coordinates where it gives them."""
+        out = op.output
+        extra = out.extra_dims(op.knobs)
+        ecoords = out.extra_coords(op.knobs)
+        for dim, size in extra.items():
+            if dim in ecoords:
+                vals, cattrs = ecoords[dim]
                 arr = np.asarray(vals)
-                arr = arr.astype(np.int32) if arr.dtype.kind in "iub" else arr.astype(np.float64)
-                what = f"output {out.name} knob" if where == "knob" else "[method] setting"
-                self._dim(dim, len(arr), (dim,), arr,
-                          {"long_name": f"swept {what} {dim}", "units": "1",
-                           "description": f"values of the {what} {dim} the study sweeps"})
-            extra = out.extra_dims(op.knobs)
-            ecoords = out.extra_coords(op.knobs)
-            for dim, size in extra.items():
-                if dim in ecoords:
-                    vals, cattrs = ecoords[dim]
-                    arr = np.asarray(vals)
-                    if arr.dtype.kind in "iu":
-                        arr = arr.astype(np.int32)
-                    self._dim(dim, size, (dim,), arr, {k: cf_attr(v) for k, v in dict(cattrs).items()})
-                else:
-                    self.dims.setdefault(dim, size)
-            sw = op.sweep_dims
-            anc = f"{out.name}_status {out.name}_error"
-            for v in out.variables:
-                pd = tied_dims(out.variable_dims(v), ties) if spec.is_product else ("case",)
-                dims = sw + tuple(pd) + tuple(v.dims)
-                attrs = v.attrs()
-                attrs.update(output=out.name, output_knobs=json.dumps(canonical(op.knobs)),
-                             ancillary_variables=anc)
-                if aux:
-                    attrs["coordinates"] = aux
-                elif any(lead in pd for lead in ties.values()):
-                    attrs["coordinates"] = " ".join(f for f, lead in ties.items() if lead in pd)
-                dt = np.dtype(v.dtype)
-                fill = np.nan if dt.kind == "f" else (v.fill_value if v.fill_value is not None else None)
-                per_point = math.prod(extra[d] for d in v.dims)
-                # zlib level 1 + shuffle writes ~50 MiB/s in the client against ~650 MiB/s
-                # uncompressed, for 0.87x the size of Poincare positions (full-entropy floats):
-                # floating-point data is compressed only when the study asks ([run] compression)
-                self.vars[v.name] = dict(dims=dims, dtype=dt, fill=fill, attrs=attrs, output=out.name,
-                                         zlib=_compress(dt, per_point, compression))
-                if op.split and out.split_dim in v.dims:
-                    self.vars[v.name]["split"] = (dims.index(out.split_dim), op.split_chunk,
-                                                  len(sw) + len(pd))
-            gdims = sw + tuple(op.param_dims)
-            if op.split:
-                pdim = f"{out.name}_part"
-                starts = np.arange(0, op.split_size, op.part_len, dtype=np.int32)
-                self._dim(pdim, op.parts, (pdim,), starts,
-                          {"long_name": f"first {out.split_dim} index of each part of output "
-                                        f"{out.name}", "units": "1"})
-                self.vars[f"{out.name}_part_status"] = dict(
-                    dims=gdims + (pdim,), dtype=np.dtype("i1"), fill=None, output=out.name,
-                    zlib=compression != "none", init=-1,
-                    attrs={"long_name": f"computation status of each part of output {out.name}",
-                           "units": "1", "flag_values": STATUS_FLAGS,
-                           "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
-                           "part_length": np.int32(op.part_len),
-                           "description": f"each grid point is computed in parts of "
-                                          f"{op.part_len} {out.split_dim}s (from index "
-                                          f"{pdim}); a part's status is written after its "
-                                          f"data, the point's status once every part has one",
-                           **({"coordinates": aux} if aux else {})})
-            self.vars[f"{out.name}_status"] = dict(
-                dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=compression != "none", init=-1,
-                attrs={"long_name": f"computation status of output {out.name}", "units": "1",
-                       "flag_values": STATUS_FLAGS, "flag_meanings": STATUS_MEANINGS,
-                       "description": "-1: not computed yet (only in an unfinished work file); "
-                                      "0: done; 1: failed (see the error code)",
-                       "output_fingerprint": op.fingerprint,
-                       **({"coordinates": aux} if aux else {})})
-            self.vars[f"{out.name}_error"] = dict(
-                dims=gdims, dtype=np.dtype("i4"), fill=None, output=out.name, zlib=compression != "none", init=0,
-                attrs={"long_name": f"error code of output {out.name}", "units": "1",
-                       "description": "0: no error; else a code of the error text (a hash of it, "
-                                      "the same in every archive): the attribute error_table "
-                                      "maps codes to texts 'output: ExceptionType: message'",
-                       **({"coordinates": aux} if aux else {})})
+                if arr.dtype.kind in "iu":
+                    arr = arr.astype(np.int32)
+                self._dim(dim, size, (dim,), arr, {k: cf_attr(v) for k, v in dict(cattrs).items()})
+            else:
+                self.dims.setdefault(dim, size)
+        return extra
+
+    def _data_var(self, op, v, extra, is_product):
+        """Data variable ``v`` of ``op``: sweep dims, the parameter dims it depends on, its
+        extra dims; NaN-filled if floating; chunked along the split dim of a split output."""
+        out, ties, sw = op.output, self.ties, op.sweep_dims
+        pd = tied_dims(out.variable_dims(v), ties) if is_product else ("case",)
+        dims = sw + tuple(pd) + tuple(v.dims)
+        attrs = v.attrs()
+        attrs.update(output=out.name, output_knobs=json.dumps(canonical(op.knobs)),
+                     ancillary_variables=f"{out.name}_status {out.name}_error")
+        if self.aux:
+            attrs["coordinates"] = self.aux
+        elif any(lead in pd for lead in ties.values()):
+            attrs["coordinates"] = " ".join(f for f, lead in ties.items() if lead in pd)
+        dt = np.dtype(v.dtype)
+        fill = np.nan if dt.kind == "f" else (v.fill_value if v.fill_value is not None else None)
+        per_point = math.prod(extra[d] for d in v.dims)
+        # zlib level 1 + shuffle writes ~50 MiB/s in the client against ~650 MiB/s
+        # uncompressed, for 0.87x the size of Poincare positions (full-entropy floats):
+        # floating-point data is compressed only when the study asks ([run] compression)
+        self.vars[v.name] = dict(dims=dims, dtype=dt, fill=fill, attrs=attrs, output=out.name,
+                                 zlib=_compress(dt, per_point, self.compression))
+        if op.split and out.split_dim in v.dims:
+            self.vars[v.name]["split"] = (dims.index(out.split_dim), op.split_chunk,
+                                          len(sw) + len(pd))
+
+    def _bookkeeping(self, op):
+        """``NAME_part_status`` (a split output), ``NAME_status`` and ``NAME_error``."""
+        out = op.output
+        gdims = op.sweep_dims + tuple(op.param_dims)
+        coords = {"coordinates": self.aux} if self.aux else {}
+        zlib = self.compression != "none"
+        if op.split:
+            pdim = f"{out.name}_part"
+            starts = np.arange(0, op.split_size, op.part_len, dtype=np.int32)
+            self._dim(pdim, op.parts, (pdim,), starts,
+                      {"long_name": f"first {out.split_dim} index of each part of output "
+                                    f"{out.name}", "units": "1"})
+            self.vars[f"{out.name}_part_status"] = dict(
+                dims=gdims + (pdim,), dtype=np.dtype("i1"), fill=None, output=out.name,
+                zlib=zlib, init=-1,
+                attrs={"long_name": f"computation status of each part of output {out.name}",
+                       "units": "1", "flag_values": STATUS_FLAGS,
+                       "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
+                       "part_length": np.int32(op.part_len),
+                       "description": f"each grid point is computed in parts of "
+                                      f"{op.part_len} {out.split_dim}s (from index "
+                                      f"{pdim}); a part's status is written after its "
+                                      f"data, the point's status once every part has one",
+                       **coords})
+        self.vars[f"{out.name}_status"] = dict(
+            dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=zlib, init=-1,
+            attrs={"long_name": f"computation status of output {out.name}", "units": "1",
+                   "flag_values": STATUS_FLAGS, "flag_meanings": STATUS_MEANINGS,
+                   "description": "-1: not computed yet (only in an unfinished work file); "
+                                  "0: done; 1: failed (see the error code)",
+                   "output_fingerprint": op.fingerprint, **coords})
+        self.vars[f"{out.name}_error"] = dict(
+            dims=gdims, dtype=np.dtype("i4"), fill=None, output=out.name, zlib=zlib, init=0,
+            attrs={"long_name": f"error code of output {out.name}", "units": "1",
+                   "description": "0: no error; else a code of the error text (a hash of it, "
+                                  "the same in every archive): the attribute error_table "
+                                  "maps codes to texts 'output: ExceptionType: message'",
+                   **coords})
 
     def _dim(self, name, size, dims, values, attrs):
         if name in self.coords:

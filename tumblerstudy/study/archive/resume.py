@@ -164,71 +164,74 @@ class ResumeMixin:
             old = netCDF4.Dataset(old_path, "r")
         except Exception:
             return 0
-        total = 0
         try:
             old.set_auto_mask(False)
-            for op in self.plan.outputs:
-                sname = f"{op.name}_status"
-                if sname not in old.variables or \
-                        getattr(old[sname], "output_fingerprint", None) != op.fingerprint:
-                    continue
-                gdims = op.sweep_dims + tuple(op.param_dims)
-                if tuple(old[sname].dimensions) != gdims:
-                    continue
-                maps = {}
-                for d in gdims:
-                    new_vals = self.nc[d][:] if d in self.nc.variables else None
-                    if new_vals is None or d not in old.variables:
-                        maps = None
-                        break
-                    ov = np.asarray(old[d][:])
-                    nv = np.asarray(new_vals)
-                    pos = {float(x): i for i, x in enumerate(ov)}
-                    ni = [i for i, x in enumerate(nv) if float(x) in pos]
-                    maps[d] = (as_slice(np.array(ni, dtype=np.int64)),
-                               as_slice(np.array([pos[float(nv[i])] for i in ni], dtype=np.int64)))
-                    if not ni:
-                        maps = None
-                        break
-                if not maps:
-                    continue
-                ost = np.asarray(old[sname][tuple(maps[d][1] for d in gdims)])
-                ost = ost.reshape(tuple(index_len(maps[d][1], old[sname].shape[k])
-                                        for k, d in enumerate(gdims)))
-                ok = ost == 0
-                if not ok.any():
-                    continue
-                names = [v.name for v in op.output.variables]
-                for name in names + [f"{op.name}_error"]:
-                    vdims = self.layout.vars[name]["dims"]
-                    if name not in old.variables or tuple(old[name].dimensions) != vdims:
-                        ok[...] = False
-                        break
-                if not ok.any():
-                    continue
-                for name in names + [f"{op.name}_error"]:
-                    vdims = self.layout.vars[name]["dims"]
-                    kn = tuple(maps[d][0] if d in maps else slice(None) for d in vdims)
-                    ko = tuple(maps[d][1] if d in maps else slice(None) for d in vdims)
-                    var_old = old[name]
-                    nbytes = var_old.dtype.itemsize * math.prod(
-                        index_len(k, n) for k, n in zip(ko, var_old.shape))
-                    if nbytes <= regions.READ_BLOCK_BYTES or not var_old.shape:
-                        self.nc[name][kn] = var_old[ko]
-                        continue
-                    copy_region(self.nc[name], var_old, kn, ko)     # bounded blocks
-                self._sync()
-                st = np.where(ok, np.int8(0), np.int8(-1))
-                psname = f"{op.name}_part_status"
-                if psname in self.layout.vars:       # a split output: its parts are done too
-                    self.nc[psname][tuple(maps[d][0] for d in gdims)] = np.repeat(
-                        st[..., None], self.nc[psname].shape[-1], axis=-1)
-                    self._sync()
-                self.nc[sname][tuple(maps[d][0] for d in gdims)] = st
-                self._sync()
-                total += int(ok.sum())
+            return sum(self._import_output(old, op) for op in self.plan.outputs)
         finally:
             old.close()
-        return total
 
-    # ---- region writes
+    def _import_output(self, old, op) -> int:
+        """The done points of output ``op`` in the old archive ``old`` (same fingerprint,
+        same dims) at coordinates this layout has: data and error codes, then statuses."""
+        sname = f"{op.name}_status"
+        if sname not in old.variables or \
+                getattr(old[sname], "output_fingerprint", None) != op.fingerprint:
+            return 0
+        gdims = op.sweep_dims + tuple(op.param_dims)
+        if tuple(old[sname].dimensions) != gdims:
+            return 0
+        maps = _coordinate_maps(self.nc, old, gdims)
+        if not maps:
+            return 0
+        ost = np.asarray(old[sname][tuple(maps[d][1] for d in gdims)])
+        ost = ost.reshape(tuple(index_len(maps[d][1], old[sname].shape[k])
+                                for k, d in enumerate(gdims)))
+        ok = ost == 0
+        if not ok.any():
+            return 0
+        names = [v.name for v in op.output.variables] + [f"{op.name}_error"]
+        if any(name not in old.variables
+               or tuple(old[name].dimensions) != self.layout.vars[name]["dims"] for name in names):
+            return 0
+        for name in names:
+            self._copy_variable(old, name, maps)
+        self._sync()
+        st = np.where(ok, np.int8(0), np.int8(-1))
+        psname = f"{op.name}_part_status"
+        if psname in self.layout.vars:       # a split output: its parts are done too
+            self.nc[psname][tuple(maps[d][0] for d in gdims)] = np.repeat(
+                st[..., None], self.nc[psname].shape[-1], axis=-1)
+            self._sync()
+        self.nc[sname][tuple(maps[d][0] for d in gdims)] = st
+        self._sync()
+        return int(ok.sum())
+
+    def _copy_variable(self, old, name, maps):
+        """Variable ``name`` of ``old`` at the mapped coordinates (bounded blocks when big)."""
+        vdims = self.layout.vars[name]["dims"]
+        kn = tuple(maps[d][0] if d in maps else slice(None) for d in vdims)
+        ko = tuple(maps[d][1] if d in maps else slice(None) for d in vdims)
+        var_old = old[name]
+        nbytes = var_old.dtype.itemsize * math.prod(index_len(k, n) for k, n in zip(ko, var_old.shape))
+        if nbytes <= regions.READ_BLOCK_BYTES or not var_old.shape:
+            self.nc[name][kn] = var_old[ko]
+        else:
+            copy_region(self.nc[name], var_old, kn, ko)
+
+
+def _coordinate_maps(nc, old, gdims):
+    """``{dim: (new index, old index)}`` (slices where contiguous) of the coordinate values
+    of ``gdims`` found in both files; ``None`` if a dim has no value in common."""
+    maps = {}
+    for d in gdims:
+        if d not in nc.variables or d not in old.variables:
+            return None
+        ov = np.asarray(old[d][:])
+        nv = np.asarray(nc[d][:])
+        pos = {float(x): i for i, x in enumerate(ov)}
+        ni = [i for i, x in enumerate(nv) if float(x) in pos]
+        if not ni:
+            return None
+        maps[d] = (as_slice(np.array(ni, dtype=np.int64)),
+                   as_slice(np.array([pos[float(nv[i])] for i in ni], dtype=np.int64)))
+    return maps
