@@ -37,7 +37,6 @@ def cf_attr(v):
     return v
 
 
-
 def chunk_shape(shape, itemsize, n_lead, split=None):
     """Chunk shape of about :data:`CHUNK_BYTES`: whole trailing (extra) dims first.
 

@@ -20,7 +20,6 @@ REFERENCES = ("M. F. Christov, R. M. Lueptow, J. M. Ottino, R. Sturman, A study 
               "SIAM J. Appl. Dyn. Syst. 13 (2014)")
 
 
-
 def _dist_version(name) -> str:
     """Installed version of ``name`` from its metadata (no import: dask and distributed
     cost ~0.5 s to import, and a small study on threads never needs them)."""
@@ -100,7 +99,6 @@ def package_commit() -> str:
         return head if os.path.realpath(top) == os.path.realpath(root) else ""
     except (OSError, ValueError, subprocess.SubprocessError):
         return ""
-
 
 
 def global_attrs(spec, study_fp: str) -> dict:

@@ -53,7 +53,6 @@ def runs(idx):
     return [(int(idx[s]), int(idx[e - 1]) + 1, int(s)) for s, e in zip(starts, stops)]
 
 
-
 def as_slice(ix):
     """A contiguous ascending index array as a slice (netCDF reads slices much faster)."""
     if ix.size and (ix.size == 1 or (np.diff(ix) == 1).all()):
@@ -141,7 +140,6 @@ def bad_chunks(var):
                     var[sub]
                 except Exception:
                     yield sub
-
 
 
 #: HDF5 chunk cache per variable of the work file: a chunk that a task fills only in part

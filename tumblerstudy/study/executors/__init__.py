@@ -22,7 +22,6 @@ from .cluster import WORKER_ENV, ClusterExecutor, connect, local_cluster
 from .inline import InlineExecutor
 
 
-
 def _import_executor_modules():
     """Every other module of this package is an executor too (one file each; it must
     import what it needs, e.g. a GPU library, only when it starts)."""

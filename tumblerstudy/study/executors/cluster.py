@@ -79,8 +79,6 @@ def local_cluster(workers: int):
     return client, cluster
 
 
-
-
 def connect(address: str, label: str, timeout: float = 10.0):
     """A client of the scheduler at ``address``; :class:`StudyError` (key ``--scheduler``) if unreachable."""
     import threading
@@ -107,8 +105,6 @@ def connect(address: str, label: str, timeout: float = 10.0):
         raise StudyError(label, "--scheduler", f"cannot connect to {address!r} within {timeout:g} s "
                          f"({why})")
     return box["client"]
-
-
 
 
 @register_executor

@@ -154,7 +154,6 @@ def check_budget(plan, output_dir=None):
                           output_dir)
 
 
-
 def fmt_bytes(n) -> str:
     for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if abs(n) < 1024 or unit == "PiB":

@@ -125,8 +125,6 @@ class Plan:
                            f"embedded LocalCluster of {self.workers} processes")
 
 
-
-
 def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = False,
               executor: str | None = None, worker_memory: int | None = None,
               probe: bool = False) -> Plan:

@@ -123,7 +123,6 @@ def tied_dims(deps, ties) -> tuple:
     return tuple(p for p in PARAMS if p in got)
 
 
-
 def _cases(cases, shared, label, E):
     """``[[cases]]`` (with the single-valued ``[grid]`` entries ``shared``): their columns."""
     if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
@@ -181,8 +180,6 @@ def check_rbar(points, in_grid, label, strict_for=None):
         key = "grid.rbar" if in_grid else f"cases[{j}].rbar"
         raise StudyError(label, key, rbar_message(points["rbar"][j], ez[j], ex[j], strict,
                                                   " and ".join(strict_for or ())))
-
-
 
 
 def parse_grid(doc, label, max_points):

@@ -54,8 +54,6 @@ def knob_sweeps_of(out: Output, knobs: dict, label):
     return base, sweeps
 
 
-
-
 def _one_output(oname, knobs, label, params, kind, in_cases):
     """``(validated knobs, {knob: swept values})`` of the output ``oname``."""
     try:

@@ -46,8 +46,6 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
     return _from_doc(doc, text, label, max_points, default_name)
 
 
-
-
 def _from_doc(doc, text, label, max_points, default_name) -> StudySpec:
     for sec in doc:
         if sec not in SECTIONS:

@@ -128,7 +128,7 @@ def parse_values(value, err, max_num=DEFAULT_MAX_POINTS) -> np.ndarray:
 
 def check_param(name, values, err):
     """Range check of one parameter's values against the registry
-    (:data:`tumblerstudy.protocol.PARAMETERS`; rbar against the layer depths: :func:`_check_rbar`)."""
+    (:data:`tumblerstudy.protocol.PARAMETERS`; rbar against the layer depths: :func:`.grid.check_rbar`)."""
     par = PARAMETERS[name]
     bad = par.bad(np.asarray(values, dtype=float).ravel())
     if bad is not None:
