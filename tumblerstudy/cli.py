@@ -95,6 +95,17 @@ def _points(text):
 
 # --------------------------------------------------------------------------- commands
 
+def _preload_plugins(argv):
+    """Import the ``--plugin MODULE`` modules of ``argv`` before the parser is built."""
+    from .study.plugins import load_plugin
+
+    for i, a in enumerate(argv):
+        if a == "--plugin" and i + 1 < len(argv):
+            load_plugin(argv[i + 1])
+        elif a.startswith("--plugin="):
+            load_plugin(a[len("--plugin="):])
+
+
 def _load_plugins(args):
     from .study.plugins import load_plugin
 
@@ -113,9 +124,12 @@ def cmd_run(args) -> int:
     from .study import guard
 
     guard.check_run_output(out, spec, overwrite=args.overwrite, explicit=args.output is not None)
-    if args.scheduler and args.executor in ("threads", "inline"):
+    from .study.executors import in_process_executors
+
+    local = in_process_executors()
+    if args.scheduler and args.executor in local:
         raise _study_error()(args.study, "--executor", f"{args.executor} runs in this process; "
-                             "give either --scheduler or --executor threads/inline, not both")
+                             f"give either --scheduler or --executor {'/'.join(local)}, not both")
     ds = run_study(spec, output=args.output, scheduler=args.scheduler, workers=args.workers,
                    quiet=True if args.quiet else False, connect_timeout=args.connect_timeout,
                    overwrite=args.overwrite, executor=args.executor, result="attrs")
@@ -134,8 +148,7 @@ def cmd_run(args) -> int:
 
 def cmd_plan(args) -> int:
     from .study import describe_plan, load_spec, make_plan
-
-    from .study.plan import check_fits
+    from .study.plan import check_budget
 
     _load_plugins(args)
     spec = load_spec(args.study, max_points=args.max_points)
@@ -144,7 +157,7 @@ def cmd_plan(args) -> int:
         plan = _bounded_pilot(spec, args.workers, args.pilot_timeout, args.executor)
     if plan is None:
         plan = make_plan(spec, args.workers, pilot=False, executor=args.executor)
-    check_fits(plan)                 # a task that cannot fit a worker: one line, exit 2
+    check_budget(plan)               # a task that cannot fit a worker: one line, exit 2
     print(describe_plan(plan))
     return 0
 
@@ -203,74 +216,6 @@ def cmd_info(args) -> int:
 
 # --------------------------------------------------------------------------- external commands
 
-def _opt(argv, *names):
-    """Value of option ``names`` in ``argv`` (``-o X``, ``--output X``, ``--output=X``)."""
-    for i, a in enumerate(argv):
-        for n in names:
-            if a == n and i + 1 < len(argv):
-                return argv[i + 1]
-            if n.startswith("--") and a.startswith(n + "="):
-                return a[len(n) + 1:]
-    return None
-
-
-def _precheck(name, argv):
-    """Refusals the external commands' own parsers do not make (output paths, ranges)."""
-    from .study import guard
-    from .study.spec import StudyError, parse_expr
-
-    label = f"tumblerstudy {name}"
-    if name == "figure" and "--all" not in argv and not any(a in ("-h", "--help") for a in argv):
-        out = _opt(argv, "-o", "--output")
-        archive = _opt(argv, "--archive", "-a")
-        if archive is not None:
-            if not os.path.exists(archive):
-                raise StudyError(archive, "archive", "no such file")
-            if not os.path.isfile(archive):
-                raise StudyError(archive, "archive", "not a regular file")
-            if guard.archive_attrs(archive) is None:
-                raise StudyError(archive, "archive", "not a tumblerstudy archive (not netCDF, damaged, "
-                                 "or written by another tool)")
-        if out is not None:
-            guard.check_new_output(out, label=label, inputs=[archive], kind="png", key="-o")
-    elif name == "figure" and "--all" in argv:
-        out = _opt(argv, "-o", "--output")
-        if out is not None and os.path.lexists(out) and (os.path.islink(out) or not os.path.isdir(out)):
-            raise StudyError(label, "-o", f"{out} exists and is not a directory (--all writes a directory)")
-    elif name == "tradeoff" and not any(a in ("-h", "--help") for a in argv):
-        out = _opt(argv, "-o", "--output") or "tradeoff.nc"
-        study = _opt(argv, "--study")
-        guard.check_new_output(out, label=label, inputs=[study], kind="tradeoff", key="-o")
-        guard.check_new_output(os.path.splitext(out)[0] + ".png", label=label, inputs=[study],
-                               kind="png", key="-o")
-    elif name == "demo":
-        p = argparse.ArgumentParser(add_help=False)
-        p.add_argument("--eps"), p.add_argument("--theta"), p.add_argument("--tracers")
-        p.add_argument("--periods")
-        a, _ = p.parse_known_args(argv)
-        checks = [("--eps", a.eps, float, 0.0, 1.0, "(0, 1)"),
-                  ("--tracers", a.tracers, int, 0, 10**6, "[1, 1000000]"),
-                  ("--periods", a.periods, int, 0, 10**7, "[1, 10000000]")]
-        for key, val, typ, lo, hi, rng in checks:
-            if val is None:
-                continue
-            try:
-                v = typ(val)
-            except (ValueError, OverflowError):
-                v = None
-            if v is None or not (lo < v <= hi) or (typ is float and (not math.isfinite(v) or v >= hi)):
-                raise StudyError(label, key, f"got {val!r}; allowed range {rng}")
-        if a.theta is not None:
-            try:
-                th = parse_expr(a.theta)
-            except ValueError as exc:
-                raise StudyError(label, "--theta", str(exc)) from None
-            from .study.spec import THETA_MAX
-
-            if not 0 <= th <= THETA_MAX:
-                raise StudyError(label, "--theta", f"{th!r} is out of range (allowed [0, {THETA_MAX:g}] radians)")
-
-
 def _external(name: str, argv) -> int:
     spec = EXTERNAL_COMMANDS[name][0]
     mod, _, fn = spec.partition(":")
@@ -281,7 +226,9 @@ def _external(name: str, argv) -> int:
             print(f"tumblerstudy: command not available ({mod} is not installed)", file=sys.stderr)
             return 1
         raise
-    _precheck(name, list(argv))
+    from .cli_checks import precheck
+
+    precheck(name, list(argv))
     rc = getattr(module, fn)(list(argv))
     return 0 if rc is None else int(rc)
 
@@ -292,6 +239,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .study.executors import executor_choices
+
+    executors = executor_choices()     # the executor registry
     p = _Parser(prog="tumblerstudy", description="Parameter studies of the blinking spherical tumbler. "
                 "Add --debug to any command for a traceback instead of the one-line error.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -303,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=_workers, help="worker processes of the embedded cluster (default: CPUs)")
     r.add_argument("--quiet", action="store_true", help="no progress, no summary")
     r.add_argument("--max-points", type=_points, help="override [run] max_points")
-    r.add_argument("--executor", choices=("auto", "threads", "cluster", "inline"), default=None,
+    r.add_argument("--executor", choices=executors, default=None,
                    help="threads: a thread pool in this process; cluster: dask (embedded LocalCluster "
                         "or --scheduler); inline: serial; auto (default, or [run] executor): threads "
                         "when the estimated kernel time is short, else cluster")
@@ -323,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--workers", type=_workers)
     pl.add_argument("--max-points", type=_points)
     pl.add_argument("--no-pilot", action="store_true", help="estimate from the calibrated cost model only")
-    pl.add_argument("--executor", choices=("auto", "threads", "cluster", "inline"), default=None,
+    pl.add_argument("--executor", choices=executors, default=None,
                     help="as for run")
     pl.add_argument("--pilot-timeout", type=_timeout, default=60.0, metavar="SECONDS",
                     help="give up the pilot after this long and use the cost model (default 60)")
@@ -459,6 +409,8 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     if argv and argv[0] in EXTERNAL_COMMANDS:
         return _external(argv[0], argv[1:])
+    if argv and argv[0] in ("run", "plan"):
+        _preload_plugins(argv[1:])    # an executor a plugin registers is a choice of --executor
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
