@@ -44,16 +44,6 @@ ALLOWED = {
     # both are initialised).  Fix: the loader in base.py, re-exported by __init__.
     ("tumblerstudy.scenes.base", "tumblerstudy.scenes"):
         "the output registry's lazy loader lives in scenes/__init__",
-    # The fixed-point classifier is shared science that still lives in an output module;
-    # issue 20 moves it into dynamics/ (seeding, bulk action, classification).
-    ("tumblerstudy.dynamics.fibers", "tumblerstudy.scenes.fixed_points"):
-        "classify() not yet moved into dynamics/",
-    ("tumblerstudy.dynamics.manifolds", "tumblerstudy.scenes.fixed_points"):
-        "classify() not yet moved into dynamics/",
-    # Protocol, iterate and lyapunov read through the root facade (tumblerstudy/__init__)
-    # instead of their own modules (..protocol, ..model, ..dynamics.lyapunov).
-    ("tumblerstudy.dynamics.surface_islands", "tumblerstudy"):
-        "from .. import Protocol, iterate, lyapunov (the facade)",
     # an output module's ``if __name__ == "__main__":`` block (a small command line)
     # opens archives through the facade (tumblerstudy.open_archive: the engine)
     ("tumblerstudy.scenes.mixing", "tumblerstudy"): "its __main__ block reads archives",

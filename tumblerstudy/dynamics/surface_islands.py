@@ -161,7 +161,8 @@ def cap_points(eps, theta_z, theta_x, rbar, tol=1e-10):
     is checked to be fixed by the exact map to ``tol`` and classified by its Jacobian."""
     from .. import analytic
     from ..model import jacobian
-    from .. import Protocol, iterate
+    from ..model import iterate
+    from ..protocol import Protocol
 
     s = analytic.shell_fixed_points(eps, theta_z, theta_x, rbar)
     ok = np.asarray(s.exists) & bool(np.asarray(s.valid))
@@ -350,7 +351,8 @@ def mirror_check(res, criterion="divergence"):
     across ``x = z`` of island 1's boundary from island 0's boundary and from ``P_z`` of it
     (``P_z`` by the exact map with ``theta_x = 0``).  Returns ``{"island0": (median, max),
     "pz_island0": (median, max)}`` or None without two cap islands."""
-    from .. import Protocol, iterate
+    from ..model import iterate
+    from ..protocol import Protocol
 
     lay = sorted((i for i, g in enumerate(res.region) if g == sf.LAYER),
                  key=lambda i: -res.elliptic[i][0])
@@ -400,7 +402,8 @@ def main(argv=None):
                       f"truncated rays {int(c.truncated.sum())}; followed: "
                       f"{d.area / (2 * math.pi * rb * rb):.5f}")
         if a.between:
-            from .. import Protocol, lyapunov
+            from ..protocol import Protocol
+            from .lyapunov import lyapunov
 
             for i, g in enumerate(r.region):
                 if g != sf.LAYER:
