@@ -104,6 +104,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..model.detmath import atan2_xpos_array, cbrt_array, sincos_turn_array
+from ..model.detmath import exp as dm_exp, log as dm_log  # the fit: the same on every CPU
 from ..model.exact import BLOCK, _lanes, position
 from ..model.fastmath import atan2_xpos, select
 
@@ -380,7 +382,7 @@ def _surface_positions(zs, ss, dbar, eps, out):
 def streamline_period_at(z, dbar, eps):
     """Period ``T`` of the z-streamline with ``D = dbar`` in section ``z`` (Eq. period)."""
     A = np.sqrt(np.maximum(0.0, (1.0 - z) * (1.0 + z) - dbar))
-    return eps * PI + 2.0 * np.arctan2(A, eps * np.sqrt(dbar))
+    return eps * PI + 2.0 * atan2_xpos_array(A, eps * math.sqrt(dbar))  # same on every CPU
 
 
 def seed_surface(n, rbar, eps, rng):
@@ -416,11 +418,11 @@ def seed_volume(n, lay: BinLayout, rng):
     sec = a - lay.band_off[k]
     r3lo = lay.r3_edges[j]
     r3hi = np.minimum(lay.r3_edges[j + 1], 1.0)
-    r = np.cbrt(rng.uniform(r3lo, r3hi))
+    r = cbrt_array(rng.uniform(r3lo, r3hi))     # libm-free (detmath): the same on every CPU
     h = rng.uniform(lay.h_edges[k], lay.h_edges[k + 1])
-    phi = (sec + rng.uniform(0.0, 1.0, size=n)) * (2 * PI / lay.band_m[k])
+    sin_phi, cos_phi = sincos_turn_array((sec + rng.uniform(0.0, 1.0, size=n)) / lay.band_m[k])
     rho = r * np.sqrt(np.maximum(0.0, (1.0 - h) * (1.0 + h)))
-    pts = np.column_stack([rho * np.cos(phi), -r * h, rho * np.sin(phi)])
+    pts = np.column_stack([rho * cos_phi, -r * h, rho * sin_phi])
     return pts[rng.permutation(n)]
 
 
@@ -492,7 +494,7 @@ def _vp(n, I, tau):
     sy = 0.0
     sey = 0.0
     for i in range(k):
-        e = math.exp(-n[i] / tau)
+        e = dm_exp(-n[i] / tau)
         se += e
         see += e * e
         sy += I[i]
@@ -506,7 +508,7 @@ def _vp(n, I, tau):
         b = (see * sy - se * sey) / det
     rss = 0.0
     for i in range(k):
-        r = I[i] - A * math.exp(-n[i] / tau) - b
+        r = I[i] - A * dm_exp(-n[i] / tau) - b
         rss += r * r
     return rss, A, b
 
@@ -514,13 +516,13 @@ def _vp(n, I, tau):
 @numba.njit(**_JIT)
 def fit_decay(n, I, tau_min, tau_max):
     """``(tau, A, bias, rss, se_tau, se_bias)`` of the least-squares fit ``A e^{-n/tau} + bias``."""
-    lo = math.log(tau_min)
-    hi = math.log(tau_max)
+    lo = dm_log(tau_min)
+    hi = dm_log(tau_max)
     G = 64
     best = 0
     brss = np.inf
     for g in range(G + 1):
-        rss, A, b = _vp(n, I, math.exp(lo + (hi - lo) * g / G))
+        rss, A, b = _vp(n, I, dm_exp(lo + (hi - lo) * g / G))
         if rss < brss:
             brss = rss
             best = g
@@ -529,42 +531,50 @@ def fit_decay(n, I, tau_min, tau_max):
     gr = 0.5 * (math.sqrt(5.0) - 1.0)
     x1 = c - gr * (c - a)
     x2 = a + gr * (c - a)
-    f1 = _vp(n, I, math.exp(x1))[0]
-    f2 = _vp(n, I, math.exp(x2))[0]
+    f1 = _vp(n, I, dm_exp(x1))[0]
+    f2 = _vp(n, I, dm_exp(x2))[0]
     for _ in range(60):
         if f1 < f2:
             c = x2
             x2 = x1
             f2 = f1
             x1 = c - gr * (c - a)
-            f1 = _vp(n, I, math.exp(x1))[0]
+            f1 = _vp(n, I, dm_exp(x1))[0]
         else:
             a = x1
             x1 = x2
             f1 = f2
             x2 = a + gr * (c - a)
-            f2 = _vp(n, I, math.exp(x2))[0]
-    tau = math.exp(0.5 * (a + c))
+            f2 = _vp(n, I, dm_exp(x2))[0]
+    tau = dm_exp(0.5 * (a + c))
     rss, A, b = _vp(n, I, tau)
     k = n.shape[0]
-    # Gauss-Newton covariance from the Jacobian in (A, tau, b)
-    J = np.empty((k, 3))
+    # Gauss-Newton covariance from the Jacobian in (A, tau, b).  J^T J and its inverse in
+    # plain loops and cofactors, not BLAS/LAPACK: their kernels (and so the last bits)
+    # depend on the CPU (docs/reproducibility.md).
+    M = np.zeros((3, 3))
     for i in range(k):
-        e = math.exp(-n[i] / tau)
-        J[i, 0] = e
-        J[i, 1] = A * e * n[i] / (tau * tau)
-        J[i, 2] = 1.0
+        e = dm_exp(-n[i] / tau)
+        row = (e, A * e * n[i] / (tau * tau), 1.0)
+        for a in range(3):
+            for c in range(3):
+                M[a, c] += row[a] * row[c]
     se_tau = np.nan
     se_b = np.nan
     if k > 3:
-        JtJ = J.T @ J
         s2 = rss / (k - 3)
-        if abs(np.linalg.det(JtJ)) > 1e-300:
-            cov = np.linalg.inv(JtJ) * s2
-            if cov[1, 1] >= 0.0:
-                se_tau = math.sqrt(cov[1, 1])
-            if cov[2, 2] >= 0.0:
-                se_b = math.sqrt(cov[2, 2])
+        # cofactors of the symmetric M; its inverse is cofactor / det
+        c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
+        c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
+        c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
+        det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+        if abs(det) > 1e-300:
+            v_tau = (M[0, 0] * M[2, 2] - M[0, 2] * M[2, 0]) / det * s2
+            v_b = (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) / det * s2
+            if v_tau >= 0.0:
+                se_tau = math.sqrt(v_tau)
+            if v_b >= 0.0:
+                se_b = math.sqrt(v_b)
     return tau, A, b, rss, se_tau, se_b
 
 
@@ -599,7 +609,7 @@ def fit_curve(I, fit_start=0, fit_end=None, min_drop=0.02):
     if y[0] - tail < max(min_drop, 3.0 * rms) or A <= 0.0:
         res["status"] = NO_DECAY
         return res
-    res.update(tau=tau, bias=b, amplitude=A * math.exp(n0 / tau) if tau > 0 else nan,
+    res.update(tau=tau, bias=b, amplitude=A * dm_exp(n0 / tau) if tau > 0 else nan,
                tau_stderr=se_tau, bias_stderr=se_b)
     res["status"] = FAST if tau < 0.5 else (SLOW if tau > width / 3.0 else OK)
     return res

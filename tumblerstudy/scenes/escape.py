@@ -64,6 +64,7 @@ import math
 import numba
 import numpy as np
 
+from ..model.detmath import sincos_turn
 from ..model.exact import BLOCK, streamline_state
 from ..model.fastmath import select
 from ..model.lanes import (block_arrays, flat_rows, lane_bulk, lane_radius, lane_step,
@@ -78,7 +79,8 @@ from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # 
                                 window_rate)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-_GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
+#: The golden angle pi (3 - sqrt 5) in turns (sincos_turn takes turns).
+_GOLDEN_TURN = 0.5 * (3.0 - math.sqrt(5.0))
 SEEDINGS = ("transect", "uniform")
 
 #: Number of kernel invocations in this process (tests use it to prove what ran).
@@ -104,9 +106,9 @@ def seed_points(rbar, emax, n, mode, out):
             cmin = math.sqrt(max(0.0, 1.0 - qlim / (rbar * rbar)))
             c = 1.0 - t * (1.0 - cmin)
             sphi = math.sqrt(max(0.0, (1.0 - c) * (1.0 + c)))
-            psi = k * _GOLDEN
-            x = rbar * sphi * math.cos(psi)
-            z = rbar * sphi * math.sin(psi)
+            sn, cs = sincos_turn(k * _GOLDEN_TURN)  # libm-free: the same on every CPU
+            x = rbar * sphi * cs
+            z = rbar * sphi * sn
             q = x * x + z * z
         out[k, 0] = x
         out[k, 1] = -math.sqrt(max(0.0, (rbar - math.sqrt(q)) * (rbar + math.sqrt(q))))
