@@ -53,6 +53,8 @@ def main(which):
             r = subprocess.run([sys.executable, "-c", CHILD, name, kind or "exact"], env=env,
                                capture_output=True, text=True)
             print(r.stdout.strip() or r.stderr.strip().splitlines()[-1], flush=True)
+    print(f"CPU time of each child (process_time); load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 from tumblerstudy.scenes import escape  # noqa: E402
 from tumblerstudy.scenes.escape_estimators import NSTAT, finish_numpy, finish_rows  # noqa: E402
@@ -49,12 +50,12 @@ def grid(m, seed=0):
             "rbar": rng.uniform(0.85, 0.95, m)}
 
 
-def best(fn, repeats):
+def best(fn, repeats, clock=cpu):
     t = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        t.append(time.perf_counter() - t0)
+        t.append(clock() - t0)
     return min(t)
 
 
@@ -83,12 +84,14 @@ def finish_only(params, kn, repeats):
 
 
 def two_threads(fn, p1, p2, kn, repeats):
-    """``2 t(one chunk) / t(two chunks on two threads)``."""
-    one = best(lambda: fn(p1, kn, None), repeats)
+    """``2 t(one chunk) / t(two chunks on two threads)``: a speed-up, so in wall time (the
+    one figure here that CPU time cannot give; it is only meaningful on an idle machine,
+    hence the load printed beside it)."""
+    one = best(lambda: fn(p1, kn, None), repeats, time.perf_counter)
     with ThreadPoolExecutor(2) as ex:
         def both():
             list(ex.map(lambda p: fn(p, kn, None), (p1, p2)))
-        two = best(both, repeats)
+        two = best(both, repeats, time.perf_counter)
     return one, two, 2 * one / two
 
 
@@ -104,12 +107,12 @@ def cost_constant(points, repeats):
             m = points if nt * N <= 100 else max(4, points // 20)
             p = grid(m, 3)
             out.run_chunk(grid(2), kn, meth)
-            cpu = []
+            per = []
             for _ in range(repeats):
                 t = time.thread_time()
                 out.run_chunk(p, kn, meth)
-                cpu.append((time.thread_time() - t) / m)
-            t = min(cpu)
+                per.append((time.thread_time() - t) / m)
+            t = min(per)
             lanes = nt * N * method_cost_factor(meth) * out.seconds_per_unit
             print(f"  {meth['kind']:8s} {nt:3d} x {N:4d} ({m:5d} points): CPU {1e6 * t:8.2f} us/pt, "
                   f"lanes' model {1e6 * lanes:8.2f}, rest {(t - lanes) / out.seconds_per_unit:7.0f}"
@@ -123,6 +126,7 @@ def main(argv=None):
     ap.add_argument("--cost", action="store_true", help="measure the cost model's constant")
     args = ap.parse_args(argv)
     if args.cost:
+        print(f"thread CPU time, {load()}")
         return cost_constant(args.points, args.repeats)
     small = grid(2)
     for kn in ({"tracers": 2, "periods": 4}, {"tracers": 20, "periods": 500}):
@@ -140,7 +144,9 @@ def main(argv=None):
         print(f"  chunk      {1e6 * co / m:9.2f} | {1e6 * cn / m:9.2f} | {co / cn:7.1f}x")
         so = two_threads(escape._compute_chunk_numpy, p1, p2, kn, args.repeats)[2]
         sn = two_threads(escape._compute_chunk, p1, p2, kn, args.repeats)[2]
-        print(f"  2 threads  speed-up {so:5.2f} (old) | {sn:5.2f} (new)   (ideal 2.00)")
+        print(f"  2 threads  speed-up {so:5.2f} (old) | {sn:5.2f} (new)   (ideal 2.00; wall "
+              f"time, {load()})")
+    print(f"CPU time (process_time), {load()}")
 
 
 if __name__ == "__main__":

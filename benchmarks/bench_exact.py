@@ -17,11 +17,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import sys  # noqa: E402
 
@@ -86,9 +86,9 @@ def random_points(n, seed=0):
 def _median_time(fn, repeats):
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(cpu() - t0)
     return float(np.median(times))
 
 
@@ -124,4 +124,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

@@ -18,11 +18,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.dynamics.islands import shell_islands  # noqa: E402
@@ -46,15 +46,15 @@ def main(argv=None):
     surface_islands(0.15, math.pi, math.pi, 0.62, rays=3, seeds=4, birkhoff_periods=10)
     t_isl, t_map, t_surf = [], [], []
     for _ in range(a.repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         shell_islands(0.15, math.pi, math.pi, 0.62, rays=a.rays, seeds=a.seeds)
-        t_isl.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        t_isl.append(cpu() - t0)
+        t0 = cpu()
         ts.iterate(pts, p, periods)
-        t_map.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        t_map.append(cpu() - t0)
+        t0 = cpu()
         surface_islands(0.15, math.pi, math.pi, 0.62, rays=a.rays, seeds=a.seeds)
-        t_surf.append(time.perf_counter() - t0)
+        t_surf.append(cpu() - t0)
     ti, tm = float(np.median(t_isl)), float(np.median(t_map))
     work = n_seeds * periods
     print(f"one surface: {n_seeds} seeds in the bulk x {periods} periods = {work:.3g} "
@@ -68,4 +68,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

@@ -24,12 +24,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.model.exact import period_map  # noqa: E402
@@ -70,9 +70,9 @@ def scalar_iterate(P, seeds, n_periods, out):
 def _best(fn, repeats):
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(cpu() - t0)
     return min(times)
 
 
@@ -143,4 +143,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

@@ -14,11 +14,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.dynamics.lyapunov import lyapunov  # noqa: E402
@@ -28,9 +28,9 @@ from tumblerstudy.scenes.escape import seed_points  # noqa: E402
 def _median_time(fn, repeats):
     ts_ = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         fn()
-        ts_.append(time.perf_counter() - t0)
+        ts_.append(cpu() - t0)
     return float(np.median(ts_))
 
 
@@ -55,4 +55,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

@@ -32,11 +32,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 
@@ -79,13 +79,13 @@ def fibres(arc):
     for ex in (0.15, 0.1515, 0.16, 0.2):
         prot = ts.Protocol(EPS, ex, math.pi, math.pi)
         fiber(X, prot, arc_length=0.01, alpha=1e-5, max_shift=0.05)      # warm
-        t0 = time.perf_counter()
+        t0 = cpu()
         ds = fiber(X, prot, arc_length=arc, periods=300, alpha=1e-5, max_shift=0.05)
-        tg = time.perf_counter() - t0
+        tg = cpu() - t0
         ev = int(ds.map_evaluations.sum())
-        t0 = time.perf_counter()
+        t0 = cpu()
         ts.iterate(np.tile(X, (256, 1)) + 1e-3, prot, max(1, ev // 256))
-        tb = time.perf_counter() - t0
+        tb = cpu() - t0
         P = np.vstack([ds.position.sel(branch=b).values[:int(ds.n_vertices.sel(branch=b))]
                        for b in "+-"])
         lam = np.array(ds.attrs["eigenvalues_re"])
@@ -96,13 +96,13 @@ def fibres(arc):
               f"{np.ptp(label(P)):9.2e} {ev / length:9.0f} {tg / tb:6.1f}")
     prot = ts.Protocol(EPS, 0.1515, math.pi, math.pi)
     C = np.array([bulk(r) for r in np.linspace(0.57, 0.65, 9)])
-    t0 = time.perf_counter()
+    t0 = cpu()
     tr = section_trace(C, prot, normal=(0, 1, 0), offset=-0.3, arc_length=arc, periods=300,
                        alpha=1e-5)
     print(f"section y = -0.3, eps_x = 0.1515, 9 fibres: {tr.sizes['crossing']} crossings "
           f"(per fibre {tr.n_crossings.values.tolist()}), skipped {tr.attrs['skipped']}, "
           f"max invariance error {float(np.nanmax(tr.invariance_error)):.2e}, "
-          f"{time.perf_counter() - t0:.1f} s")
+          f"{cpu() - t0:.1f} s")
 
 
 def splitting(arc):
@@ -116,10 +116,10 @@ def splitting(arc):
           f"({fine['chord_tol']:g}, {fine['dmax']:g})")
     for rbar in (0.58, 0.6, 0.62):
         par = dict(eps_z=EPS, eps_x=EPS, theta_z=math.pi, theta_x=0.975 * math.pi, rbar=rbar)
-        t0 = time.perf_counter()
+        t0 = cpu()
         a = C._compute(par, base, "exact")
         b = C._compute(par, fine, "exact")
-        print(f"rbar = {rbar}: ({time.perf_counter() - t0:.0f} s)")
+        print(f"rbar = {rbar}: ({cpu() - t0:.0f} s)")
         st = a["connection_status"]
         for idx in zip(*np.nonzero(st >= 0)):
             name = "/".join([C.REGIONS[idx[0]], C.ROLES[idx[1]], C.ROLES[idx[2]],
@@ -151,15 +151,15 @@ def main(argv=None):
     for name, (X, alpha) in points().items():
         tg, tb = [], []
         for _ in range(a.repeats):
-            t0 = time.perf_counter()
+            t0 = cpu()
             ds = ts.manifold(X, prot, "unstable", periods=200, arc_length=a.arc, alpha=alpha)
-            tg.append(time.perf_counter() - t0)
+            tg.append(cpu() - t0)
             ev = int(ds.map_evaluations.sum())
             pts = np.tile(X, (256, 1)) + 1e-3
             per = max(1, ev // 256)
-            t0 = time.perf_counter()
+            t0 = cpu()
             ts.iterate(pts, prot, per)
-            tb.append(time.perf_counter() - t0)
+            tb.append(cpu() - t0)
         length = float(np.nansum(ds.arc_length.max("vertex")))
         g, b = np.median(tg), np.median(tb)
         print(f"{name:6s} {int(ds.n_vertices.sum()):9d} {ev / length:10.0f} {g / length:9.4f} "
@@ -167,4 +167,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

@@ -21,12 +21,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 import tracemalloc
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.dynamics import mixing as mx  # noqa: E402
@@ -36,9 +36,9 @@ from tumblerstudy.scenes.mixing import point  # noqa: E402
 def _time(fn, repeats):
     ts_ = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         fn()
-        ts_.append(time.perf_counter() - t0)
+        ts_.append(cpu() - t0)
     return float(np.median(ts_))
 
 
@@ -106,4 +106,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

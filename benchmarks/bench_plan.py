@@ -101,6 +101,8 @@ def main(only=()):
             worst = max(worst, r, 1 / r)
             print(f"{name:18s} {label(meth):18s} {t:10.3e} {est:10.3e} {r:9.2f}", flush=True)
     print(f"worst factor {worst:.2f} (target <= 2)")
+    print(f"CPU time of the thread (time.thread_time); load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

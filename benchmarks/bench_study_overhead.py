@@ -25,15 +25,13 @@ Method (like with like):
   inflates both sides unevenly); parts are deleted before each engine run so
   every run computes every point.
 
-* Printed: both wall times, the ratio, and ``overhead = engine / direct - 1``, for
-  ``n = 1`` (the issue's "kernel directly in one process" against a one-worker
-  cluster) and for ``n = --workers``.  Target: overhead <= 15 %.  Also printed,
-  because it is robust to other processes slowing the kernels down: the engine's
-  wall time minus the compute time of its busiest worker (from the part files'
-  task records) -- the time the run spent on anything but the kernels.  (Since the
-  streaming archive there are no part files: the kernel time per worker is taken as
-  the archive's ``task_seconds`` over the workers.)  For the small-study path (thread
-  pool, no cluster) and the scale targets see ``bench_study_scale.py``.
+* Printed: both CPU times (this process and every live descendant: pool or dask
+  worker processes, from ``psutil``; see ``benchmarks/_clock.py``), the ratio, and
+  ``overhead = engine / direct - 1``, for ``n = 1`` (the issue's "kernel directly in one
+  process" against a one-worker cluster) and for ``n = --workers``.  Target: overhead
+  <= 15 %.  Also the engine's CPU beyond the direct run's (dispatch, worker polling,
+  archive, assembly), with the load average.  For the small-study path (thread pool, no
+  cluster) and the scale targets see ``bench_study_scale.py``.
 """
 
 from __future__ import annotations
@@ -44,10 +42,12 @@ import os
 import shutil
 import sys
 import tempfile
-import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _clock import load, tree_cpu  # noqa: E402
 
 
 def study_text(points: int, periods: int) -> str:
@@ -85,13 +85,14 @@ def _direct_chunk(args):
 
 
 def direct(chunks, pool):
-    """Wall time of the chunks through the plain kernel: in this process, or a warm pool."""
-    t0 = time.perf_counter()
+    """CPU time (this process and its pool) of the chunks through the plain kernel: in this
+    process, or a warm pool."""
+    t0 = tree_cpu()
     if pool is None:
         res = [_direct_chunk(c) for c in chunks]
     else:
         res = list(pool.map(_direct_chunk, chunks))
-    return time.perf_counter() - t0, res
+    return tree_cpu() - t0, res
 
 
 def engine(study, out, client):
@@ -101,10 +102,9 @@ def engine(study, out, client):
     shutil.rmtree(out + ".parts", ignore_errors=True)
     if os.path.exists(out):
         os.remove(out)
-    t0 = time.perf_counter()
+    t0 = tree_cpu()
     ds = tumblerstudy.run_study(study, out, client=client)      # forced onto the cluster
-    wall = time.perf_counter() - t0
-    return wall, ds, wall - ds.attrs["task_seconds"] / max(1, _n_workers(client))
+    return tree_cpu() - t0, ds
 
 
 def _n_workers(client):
@@ -136,17 +136,17 @@ def main(argv=None):
             pool = ProcessPoolExecutor(n) if n > 1 else None
             if pool is not None:
                 list(pool.map(_direct_chunk, [chunks[0]] * n))   # warm every process
-            t0 = time.perf_counter()
+            t0 = tree_cpu()
             client, cluster = local_cluster(n)
             client.run(_direct_chunk, chunks[0])                 # warm the workers
-            t_start = time.perf_counter() - t0
+            t_start = tree_cpu() - t0
             out = os.path.join(tmp, f"bench{n}.nc")
-            t_direct = t_engine = idle = float("inf")
+            t_direct = t_engine = float("inf")
             try:
                 for _ in range(args.repeat):    # alternate, so both see the same machine load
                     td, res = direct(chunks, pool)
-                    te, ds, ti = engine(study, out, client)
-                    t_direct, t_engine, idle = min(t_direct, td), min(t_engine, te), min(idle, ti)
+                    te, ds = engine(study, out, client)
+                    t_direct, t_engine = min(t_direct, td), min(t_engine, te)
             finally:
                 client.close()
                 cluster.close()
@@ -155,12 +155,12 @@ def main(argv=None):
             ref = np.concatenate(res)
             got = ds["escape_rate"].values.ravel()
             same = np.array_equal(np.sort(ref), np.sort(got))
-            print(f"n={n}: {len(chunks)} tasks; direct {t_direct:.3f} s, run_study {t_engine:.3f} s, "
-                  f"ratio {t_engine / t_direct:.3f}, overhead {100 * (t_engine / t_direct - 1):+.1f} % "
-                  f"(cluster start-up {t_start:.2f} s, not included); identical results: {same}")
-            print(f"      engine time outside the busiest worker's kernels (dispatch, waiting, parts, "
-                  f"assembly, archive): {idle:.3f} s = {100 * idle / t_direct:.1f} % of direct; "
-                  f"load average {os.getloadavg()[0]:.2f}")
+            print(f"n={n}: {len(chunks)} tasks; CPU direct {t_direct:.3f} s, run_study "
+                  f"{t_engine:.3f} s, ratio {t_engine / t_direct:.3f}, overhead "
+                  f"{100 * (t_engine / t_direct - 1):+.1f} % (cluster start-up {t_start:.2f} s CPU, "
+                  f"not included); identical results: {same}")
+            print(f"      engine CPU beyond the kernels' (dispatch, polling, archive, assembly): "
+                  f"{t_engine - t_direct:.3f} s; {load()}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -23,7 +23,6 @@ import argparse
 import math
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -31,6 +30,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from naive_mp import mp_advance, mp_period_map, seam_points  # noqa: E402
 
 from tumblerstudy.model import exact  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 U = 2.0 ** -52
 
@@ -93,7 +93,7 @@ def main(argv=None):
     ap.add_argument("--dps", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
-    t0 = time.time()
+    t0 = cpu()
     rows, allu, alla, npts = run(a.dps, a.seed)
     print(f"exact (float64) vs mpmath ({a.dps} digits, Appendix A closed forms): "
           f"{npts} points per case, {len(cases())} cases")
@@ -107,8 +107,9 @@ def main(argv=None):
         sel = [r for r in rows if r[1] == cat]
         print(f"  {cat:14s} ulp max {max(r[4] for r in sel):10.3g}   abs/u max {max(r[6] for r in sel):10.3g}")
     print(f"ALL ({allu.size} coordinates): ulp median {np.median(allu):.3g}, max {allu.max():.3g}; "
-          f"abs/u median {np.median(alla):.3g}, max {alla.max():.3g}  [{time.time() - t0:.1f} s]")
+          f"abs/u median {np.median(alla):.3g}, max {alla.max():.3g}  [{cpu() - t0:.1f} s CPU]")
 
 
 if __name__ == "__main__":
+    print(load())
     main()
