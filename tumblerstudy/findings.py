@@ -2,8 +2,8 @@
 
 Each :class:`Finding` names the study files it runs (``studies/*.toml``), computes its
 numbers from their archives, and renders the exact phrases the docs must contain
-(``README.md``, ``docs/GALLERY.md``, ``docs/escape_estimators.md``, ``docs/mixing.md``, a
-docstring).  The command runs the findings, prints each number beside the phrase it
+(``README.md``, ``docs/GALLERY.md``, ``docs/escape_estimators.md``, ``docs/mixing.md``,
+``docs/chaos.md``, ``docs/manifolds.md`` (:mod:`.findings_chaos`), a docstring).  The command runs the findings, prints each number beside the phrase it
 expects, and exits 1 when a quoted phrase is missing (the text no longer says what the
 code measures), 0 when every phrase is found.
 
@@ -344,8 +344,19 @@ FINDINGS = [
             "shares, status counts, the §4.2 region, the diagonal at theta = eps pi, "
             "the half-ball",
             _MIX_STUDIES, False, _mix_compute, _mix_quotes,
-            notes="about 5 minutes on 2 cores (four documentation studies)"),
+            notes="about 5 minutes on 2 cores (four documentation studies); the medians are "
+                  "chaotic statistics (an ulp in the seeds moves the 3rd digit), bit-reproducible "
+                  "on x86-64 since the seeding is CPU-independent (docs/reproducibility.md)"),
 ]
+
+
+def _more():
+    from .findings_chaos import findings as chaos_findings
+
+    return chaos_findings(Finding)
+
+
+FINDINGS += _more()
 
 
 def _archives(findings, root, workdir, quiet):
@@ -397,7 +408,8 @@ def main(argv=None) -> int:
     if args.list:
         for f in FINDINGS:
             print(f"{f.name} ({'cheap' if f.cheap else 'expensive'}): {f.what}\n"
-                  f"    studies: {', '.join(f.studies) or '(model only)'}\n    command: {f.command}")
+                  f"    studies: {', '.join(f.studies) or '(model only)'}\n    command: {f.command}"
+                  + (f"\n    notes: {f.notes}" if f.notes else ""))
         return 0
     bad_names = [n for n in (args.only or []) if n not in {f.name for f in FINDINGS}]
     if bad_names:
@@ -414,6 +426,8 @@ def main(argv=None) -> int:
     missing = 0
     for f, checks in results:
         print(f"{f.name}: {f.what}")
+        if f.notes:
+            print(f"    notes: {f.notes}")
         print(f"    values: {f.values}")
         for fname, phrase, found in checks:
             missing += not found
