@@ -4,8 +4,9 @@ Runs the cheap findings (escape slopes at the Fig. 7 setting, from
 studies/findings_escape_rates.toml; the escape estimators against the perturbation, from
 studies/escape_perturbation.toml and its 200-tracer twin; the radial range explored after n
 periods; the share of the layer vertices of Fig. 5(c) where the Jacobian's type differs from
-the xz rule) and checks that README.md, docs/GALLERY.md, docs/escape_estimators.md and the
-docstring quote them. The expensive ones (fixed-point sweeps, the mixing documentation
+the xz rule; notebook 08's Lyapunov numbers; the period-one points of the surface rbar = 0.62)
+and checks that README.md, docs/GALLERY.md, docs/escape_estimators.md, docs/chaos.md,
+docs/manifolds.md and the docstring quote them. The expensive ones (fixed-point sweeps, the mixing documentation
 studies: `tumblerstudy findings --all`) are not run here.
 """
 
