@@ -325,21 +325,27 @@ FINDINGS = [
     Finding("escape_slopes", "median and largest |least-squares slope| of the bulk radius, "
             "Fig. 7 setting (R = 0.9, theta = pi, 20 tracers, 500 periods)",
             ("studies/findings_escape_rates.toml",), True, _escape_compute, _escape_quotes,
-            notes="reads the per-tracer escape_slope, whatever the default escape_rate estimator"),
+            notes="reads the per-tracer escape_slope, whatever the default escape_rate estimator; "
+                  "1 significant digit; transect seeds (sqrt only): bit-reproducible on x86-64"),
     Finding("p1_curve_types", "share of the layer vertices of Fig. 5(c) where the "
-            "Jacobian's type differs from the xz sign rule", (), True, _p1_compute, _p1_quotes),
+            "Jacobian's type differs from the xz sign rule", (), True, _p1_compute, _p1_quotes,
+            notes="a whole percentage of a vertex count; no orbit (the CPU moves vertices < 1e-15)"),
     Finding("fixed_points", "shell fixed points: numeric search against Eqs. (4.21) / "
             "(4.29) (counts, positions, invalid-bowl domain)", _FP_STUDIES, False,
-            _fp_compute, _fp_quotes),
+            _fp_compute, _fp_quotes,
+            notes="counts and Newton-converged positions (the CPU moves them < 1e-13)"),
     Finding("escape_estimators", "the escape estimators against eps_x/eps_z = 1.01 .. 1.2 at the "
             "Fig. 7 setting: table, proportionality fit (20 and 200 tracers), "
             "dispersion",
-            _EST_STUDIES, True, _est_compute, _est_quotes),
+            _EST_STUDIES, True, _est_compute, _est_quotes,
+            notes="up to 3 significant digits of statistics of transect tracers (sqrt-only seeds): "
+                  "bit-reproducible on x86-64"),
     Finding("escape_exploration", "radial range explored after n periods (200 transect tracers, "
             "eps_x = 1.1 and 1.2 eps_z), the MSD plateau, and the crossing time at the "
             "windowed rate",
             (), True, _explore_compute, _explore_quotes,
-            notes="the same computation as benchmarks/escape_exploration.py"),
+            notes="the same computation as benchmarks/escape_exploration.py; transect seeds: "
+                  "bit-reproducible on x86-64"),
     Finding("mixing", "docs/mixing.md's comparison with the 2015 study: per-shell medians and "
             "shares, status counts, the §4.2 region, the diagonal at theta = eps pi, "
             "the half-ball",
