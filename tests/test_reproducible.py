@@ -1,8 +1,8 @@
 """The same bits on every x86-64 CPU (issue 22; docs/reproducibility.md).
 
 A child process computes the seedings (escape transect and uniform, mixing surface and
-volume), a short orbit of each, one escape statistic of each seeding and one mixing curve
-with its fit, and prints the exact bytes (hex of float64).  It runs once as is and once
+volume), a short orbit of each, one escape statistic of each seeding, finite-time Lyapunov
+exponents of the uniform seeds and one mixing curve with its fit, and prints the exact bytes (hex of float64).  It runs once as is and once
 under each CPU override, and every value must agree bit for bit:
 
 * ``zen3``: numpy without its AVX-512 loops (``NPY_DISABLE_CPU_FEATURES``: the AVX-512
@@ -48,6 +48,8 @@ for mode, name in enumerate(escape.SEEDINGS):
     out["seed_" + name] = hx(s)
     out["orbit_" + name] = hx(ts.iterate(s, proto, 25))
     out["escape_" + name] = hx(escape.tracer_statistics(P, 16, 60, seeding=name))
+lya = ts.lyapunov(s, ts.Protocol(0.15, 0.15, math.pi, math.pi), periods=80)
+out["lyapunov"] = hx(lya.history)
 for dom, rbar in (("surface", 0.8), ("volume", None)):
     rng = np.random.default_rng(0)
     if dom == "surface":

@@ -51,6 +51,7 @@ import numba
 import numpy as np
 
 from ..model.api import _as_protocol, as_points
+from ..model.detmath import log as dm_log
 from ..model.exact import BLOCK, _lanes
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -89,7 +90,7 @@ def _tangent_update(vx, vy, vz, px, py, pz, qx, qy, qz, m, h, logsum):
         wz = (pz[j] - qz[j]) * inv
         nrm = math.sqrt(wx * wx + wy * wy + wz * wz)
         if nrm > 0.0:
-            logsum[j] += math.log(nrm)
+            logsum[j] += dm_log(nrm)  # libm-free: the same on every CPU
             vx[j] = wx / nrm
             vy[j] = wy / nrm
             vz[j] = wz / nrm
