@@ -71,8 +71,10 @@ _OVERRIDE_VARS = ("NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", "OPENBL
 
 
 def _dispatch_features(pred):
-    from numpy._core._multiarray_umath import __cpu_dispatch__
-    return " ".join(f for f in __cpu_dispatch__ if pred(f))
+    """The dispatch targets of this numpy build that this CPU runs and ``pred`` selects
+    (only those can be disabled)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    return " ".join(f for f in __cpu_dispatch__ if pred(f) and __cpu_features__.get(f))
 
 
 def _run(env_extra):
@@ -117,15 +119,14 @@ def test_the_overrides_take_effect():
     """The check is not vacuous: under the numpy override a dispatched ufunc does change."""
     feats = _dispatch_features(lambda f: "512" in f or f == "X86_V4")
     if not feats:
-        pytest.skip("no AVX-512 loops in this numpy build / CPU")
-    from numpy._core._multiarray_umath import __cpu_features__
-    if not __cpu_features__.get("AVX512F"):
-        pytest.skip("this CPU has no AVX-512: the override changes nothing here")
+        pytest.skip("no AVX-512 loops in this numpy build, or no AVX-512 on this CPU")
     code = ("import hashlib, numpy as np; x = np.linspace(-20, 20, 100001); "
             "print(hashlib.sha256(np.arctan2(x, 1.3).tobytes() + np.exp(x).tobytes()).hexdigest())")
-    a = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout
+    clean = {k: v for k, v in os.environ.items() if k not in _OVERRIDE_VARS}
+    a = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=clean).stdout
     b = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env=dict(os.environ, NPY_DISABLE_CPU_FEATURES=feats)).stdout
+                       env=dict(clean, NPY_DISABLE_CPU_FEATURES=feats)).stdout
     assert a and b and a != b
 
 
