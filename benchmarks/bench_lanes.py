@@ -24,12 +24,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from _clock import cpu, load  # noqa: E402
 
 import tumblerstudy as ts  # noqa: E402
 from tumblerstudy.dynamics.actions import bulk_action  # noqa: E402
@@ -72,9 +72,9 @@ def scalar_iterate(P, seeds, n_periods, out):
 def _best(fn, repeats):
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = cpu()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(cpu() - t0)
     return min(times)
 
 
@@ -145,4 +145,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    print(f"times are CPU seconds (process_time + children); {load()}")
     main()
+    print(load())

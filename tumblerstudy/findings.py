@@ -2,8 +2,8 @@
 
 Each :class:`Finding` names the study files it runs (``studies/*.toml``), computes its
 numbers from their archives, and renders the exact phrases the docs must contain
-(``README.md``, ``docs/GALLERY.md``, ``docs/escape_estimators.md``, ``docs/mixing.md``, a
-docstring).  The command runs the findings, prints each number beside the phrase it
+(``README.md``, ``docs/GALLERY.md``, ``docs/escape_estimators.md``, ``docs/mixing.md``,
+``docs/chaos.md``, ``docs/manifolds.md`` (:mod:`.findings_chaos`), a docstring).  The command runs the findings, prints each number beside the phrase it
 expects, and exits 1 when a quoted phrase is missing (the text no longer says what the
 code measures), 0 when every phrase is found.
 
@@ -325,27 +325,44 @@ FINDINGS = [
     Finding("escape_slopes", "median and largest |least-squares slope| of the bulk radius, "
             "Fig. 7 setting (R = 0.9, theta = pi, 20 tracers, 500 periods)",
             ("studies/findings_escape_rates.toml",), True, _escape_compute, _escape_quotes,
-            notes="reads the per-tracer escape_slope, whatever the default escape_rate estimator"),
+            notes="reads the per-tracer escape_slope, whatever the default escape_rate estimator; "
+                  "1 significant digit; transect seeds (sqrt only): bit-reproducible on x86-64"),
     Finding("p1_curve_types", "share of the layer vertices of Fig. 5(c) where the "
-            "Jacobian's type differs from the xz sign rule", (), True, _p1_compute, _p1_quotes),
+            "Jacobian's type differs from the xz sign rule", (), True, _p1_compute, _p1_quotes,
+            notes="a whole percentage of a vertex count; no orbit (the CPU moves vertices < 1e-15)"),
     Finding("fixed_points", "shell fixed points: numeric search against Eqs. (4.21) / "
             "(4.29) (counts, positions, invalid-bowl domain)", _FP_STUDIES, False,
-            _fp_compute, _fp_quotes),
+            _fp_compute, _fp_quotes,
+            notes="counts and Newton-converged positions (the CPU moves them < 1e-13)"),
     Finding("escape_estimators", "the escape estimators against eps_x/eps_z = 1.01 .. 1.2 at the "
             "Fig. 7 setting: table, proportionality fit (20 and 200 tracers), "
             "dispersion",
-            _EST_STUDIES, True, _est_compute, _est_quotes),
+            _EST_STUDIES, True, _est_compute, _est_quotes,
+            notes="up to 3 significant digits of statistics of transect tracers (sqrt-only seeds): "
+                  "bit-reproducible on x86-64"),
     Finding("escape_exploration", "radial range explored after n periods (200 transect tracers, "
             "eps_x = 1.1 and 1.2 eps_z), the MSD plateau, and the crossing time at the "
             "windowed rate",
             (), True, _explore_compute, _explore_quotes,
-            notes="the same computation as benchmarks/escape_exploration.py"),
+            notes="the same computation as benchmarks/escape_exploration.py; transect seeds: "
+                  "bit-reproducible on x86-64"),
     Finding("mixing", "docs/mixing.md's comparison with the 2015 study: per-shell medians and "
             "shares, status counts, the §4.2 region, the diagonal at theta = eps pi, "
             "the half-ball",
             _MIX_STUDIES, False, _mix_compute, _mix_quotes,
-            notes="about 5 minutes on 2 cores (four documentation studies)"),
+            notes="about 5 minutes on 2 cores (four documentation studies); the medians are "
+                  "chaotic statistics (an ulp in the seeds moves the 3rd digit), bit-reproducible "
+                  "on x86-64 since the seeding is CPU-independent (docs/reproducibility.md)"),
 ]
+
+
+def _more():
+    from .findings_chaos import findings as chaos_findings
+
+    return chaos_findings(Finding)
+
+
+FINDINGS += _more()
 
 
 def _archives(findings, root, workdir, quiet):
@@ -397,7 +414,8 @@ def main(argv=None) -> int:
     if args.list:
         for f in FINDINGS:
             print(f"{f.name} ({'cheap' if f.cheap else 'expensive'}): {f.what}\n"
-                  f"    studies: {', '.join(f.studies) or '(model only)'}\n    command: {f.command}")
+                  f"    studies: {', '.join(f.studies) or '(model only)'}\n    command: {f.command}"
+                  + (f"\n    notes: {f.notes}" if f.notes else ""))
         return 0
     bad_names = [n for n in (args.only or []) if n not in {f.name for f in FINDINGS}]
     if bad_names:
@@ -414,6 +432,8 @@ def main(argv=None) -> int:
     missing = 0
     for f, checks in results:
         print(f"{f.name}: {f.what}")
+        if f.notes:
+            print(f"    notes: {f.notes}")
         print(f"    values: {f.values}")
         for fname, phrase, found in checks:
             missing += not found
