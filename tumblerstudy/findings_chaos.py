@@ -25,7 +25,7 @@ PI = math.pi
 # --------------------------------------------------------------------------- Lyapunov sea
 def _lyap_compute(arch):
     import tumblerstudy as ts
-    from .scenes.escape import seed_points
+    from .dynamics.seeds import seed_points
 
     eps = 0.15
     seeds = np.empty((64, 3))
@@ -52,7 +52,7 @@ def _lyap_quotes(v):
 # --------------------------------------------------------------------------- fixed points
 def _fp_compute(arch):
     from .scenes import load_builtin_outputs
-    from .scenes._fp_search import KIND_HYPERBOLIC
+    from .dynamics.classify import KIND_HYPERBOLIC
     from .scenes.base import get_output
 
     load_builtin_outputs()
