@@ -6,7 +6,6 @@ ladder of settings; the ODE tests use few points and few periods to stay fast.
 
 from __future__ import annotations
 
-import inspect
 import math
 import re
 
@@ -139,19 +138,20 @@ def _core_ir(dispatcher):
 
 
 def test_exact32_has_no_float64_promotion():
-    """Compile fresh (uncached) copies of the float32 chain and read their LLVM IR."""
-    from tumblerstudy.model import exact32 as E32
+    """Compile a fresh (uncached) float32 period of the one closed form and read its LLVM IR
+    (``advance_rb`` and everything below it is inlined at numba-IR level, so it is all there)."""
+    from tumblerstudy.model.closed_form import advance_rb
 
-    ns = {k: v for k, v in vars(E32).items() if not k.startswith("__")}
-    ns.update(_JIT=dict(nogil=True, error_model="numpy"),
-              _INLINE=dict(nogil=True, error_model="numpy", inline="always"))
-    src = "\n".join(inspect.getsource(getattr(E32, n)) for n in
-                    ("sincos32", "atan2_xpos32", "_advance_rb32", "advance32", "period_map32"))
-    exec(src, ns)
+    @numba.njit(nogil=True, error_model="numpy")
+    def period32(x, y, z, eps_z, eps_x, theta_z, theta_x):
+        x, y, r = advance_rb(x, y, z, eps_z, theta_z)
+        z, y, r = advance_rb(z, y, x, eps_x, theta_x)
+        return x, y, z
+
     f = np.float32
     args = [f(v) for v in (0.3, -0.2, 0.1, 0.15, 0.2, 3.0, 2.0)]
-    assert ns["period_map32"](*args) == I.period_map32(*args)
-    ir = _core_ir(ns["period_map32"])
+    assert period32(*args) == I.period_map32(*args)
+    ir = _core_ir(period32)
     assert "llvm.sqrt.f32" in ir and "fdiv float" in ir  # the inlined bodies are in it
     assert "double" not in ir and "fpext" not in ir
     # the detector does see a promotion (negative control)

@@ -65,18 +65,20 @@ import math
 import numba
 import numpy as np
 
+from .closed_form import advance_rb, bulk_radius_bf, streamline_bf
 from .fastmath import atan2_xpos, select, sincos
+from .precision import WALL_SNAP  # noqa: F401  (the wall snap, for the record)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PI = math.pi
-#: ``1 - |X|^2`` below this counts as 0 (the wall).  Rounding |X|^2 of a point on the
-#: wall leaves a residue of a few 1e-16, and near the free-surface corners (x = ±L,
-#: y = 0) a streamline at wall distance W has layer depth ~ eps sqrt(W): without the
-#: snap, a wall point would come back ~1e-9 off the wall there.
-WALL_SNAP = 1e-15
 #: numba-IR inlining for the branch-free building blocks of the lane loops (LLVM does
 #: not inline bodies this big by itself, and a call in the loop stops vectorisation).
 _INLINE = dict(_JIT, inline="always")
+
+# the closed form itself is written once for both precisions (.closed_form); these are its
+# float64 names (numba compiles them for float64 from the arguments' type)
+_advance_rb = advance_rb
+_bulk_radius_bf = bulk_radius_bf
 
 
 @numba.njit(**_JIT)
@@ -86,55 +88,15 @@ def streamline_state(a, y, b, eps):
     ``A`` is the streamline label (``|x1|``, Eq. x1_from_sbr/x1_from_fl), ``D = L^2 - A^2``,
     ``s`` the phase (time since the streamline last entered the layer) and ``T``
     its period (Eq. period).  The point is in the layer iff ``y > -delta(a)``
-    (Eq. vel_z); interface points count as bulk, as in the paper.  Same arithmetic
-    as :func:`advance` (inline ``atan2`` of :mod:`.fastmath`); the C-library twin is
+    (Eq. vel_z); interface points count as bulk, as in the paper.  The state of
+    :func:`.closed_form.streamline_bf` (the operations of :func:`advance`); on a degenerate
+    section (``|b| >= 1``) ``(0, 0, 0, 0, eps pi, False)``.  The C-library twin is
     ``streamline_state_libm`` of ``tests/reference_libm.py``.
     """
-    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
-    if L2 <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0, eps * PI, False
-    da = L2 - a * a
-    if da < 0.0:
-        da = 0.0
-    dlt = eps * math.sqrt(da)
-    u = y + dlt
-    e2 = eps * eps
-    if u > 0.0:
-        in_layer = True
-        D = (-y) * (u + dlt) / e2
-        w = u / eps
-        A2 = a * a + w * w
-    else:
-        in_layer = False
-        w = -y
-        W = 1.0 - (a * a + y * y + b * b)
-        if W < WALL_SNAP:
-            W = 0.0
-        D = W / (1.0 - e2)
-        A2 = a * a + (-y - dlt) * (-y + dlt) / (1.0 - e2)
-    if D < 0.0:
-        D = 0.0
-    if D > L2:
-        D = L2
-    if A2 < 0.0:
-        A2 = 0.0
-    if A2 > L2:
-        A2 = L2
-    A = math.sqrt(A2)
-    alpha_e = atan2_xpos(A, eps * math.sqrt(D))
-    T = eps * PI + 2.0 * alpha_e
-    ang = atan2_xpos(a, w)  # w > 0 in the layer, -y >= 0 in the bulk
-    if in_layer:
-        s = eps * (ang + 0.5 * PI)
-        if s > eps * PI:
-            s = eps * PI
-    else:
-        s = eps * PI + (alpha_e - ang)
-        if s < eps * PI:
-            s = eps * PI
-        if s > T:
-            s = T
-    return A, D, L2, s, T, in_layer
+    A, D, L2, s, T, lay, alpha_e, a2 = streamline_bf(a, y, b, eps)
+    deg = L2 <= 0.0
+    return (select(deg, 0.0, A), select(deg, 0.0, D), select(deg, 0.0, L2),
+            select(deg, 0.0, s), select(deg, eps * PI, T), select(deg, False, lay))
 
 
 @numba.njit(**_JIT)
@@ -161,107 +123,11 @@ def position(A, D, eps, s):
 
 
 @numba.njit(**_INLINE)
-def _advance_rb(a, y, b, eps, theta):
-    """Branch-free :func:`advance` that also returns the bulk radius of the *input* point.
-
-    Returns ``(a_new, y_new, rb)``: the advanced point, and ``rb``, the radius the input
-    point has in the bulk of this rotation -- ``|X|`` in the bulk, else
-    ``sqrt(1 - (1 - eps^2) D)`` of its streamline (the semantics of
-    :func:`tumblerstudy.bulk_radius`).  ``rb`` reuses the streamline state the advance
-    computes anyway, so a lane driver gets it for two extra flops and a square root
-    (:mod:`.lanes`).  The operations on ``(a, y)`` are those of :func:`streamline_state`
-    followed by :func:`position` (bit for bit).
-    """
-    epi = eps * PI
-    e2 = eps * eps
-    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
-    a2 = a * a
-    da = L2 - a2
-    da = select(da < 0.0, 0.0, da)
-    dlt = eps * math.sqrt(da)
-    u = y + dlt
-    lay = u > 0.0
-    # streamline label and wall distance, layer and bulk forms
-    w_l = u / eps
-    D_l = (-y) * (u + dlt) / e2
-    A2_l = a2 + w_l * w_l
-    W = 1.0 - (a2 + y * y + b * b)
-    W = select(W < WALL_SNAP, 0.0, W)
-    D_b = W / (1.0 - e2)
-    A2_b = a2 + (-y - dlt) * (-y + dlt) / (1.0 - e2)
-    D = select(lay, D_l, D_b)
-    A2 = select(lay, A2_l, A2_b)
-    D = select(D < 0.0, 0.0, D)
-    D = select(D > L2, L2, D)
-    A2 = select(A2 < 0.0, 0.0, A2)
-    A2 = select(A2 > L2, L2, A2)
-    A = math.sqrt(A2)
-    alpha_e = atan2_xpos(A, eps * math.sqrt(D))
-    T = epi + 2.0 * alpha_e
-    # phase
-    ang = atan2_xpos(a, select(lay, w_l, -y))
-    s_l = eps * (ang + 0.5 * PI)
-    s_l = select(s_l > epi, epi, s_l)
-    s_b = epi + (alpha_e - ang)
-    s_b = select(s_b < epi, epi, s_b)
-    s_b = select(s_b > T, T, s_b)
-    s = select(lay, s_l, s_b)
-    # advance along the streamline
-    s = s + theta
-    s = s - T * np.floor(s / T)
-    s = select(s >= T, 0.0, s)  # floor rounding at an exact multiple
-    # rebuild the position (layer: phi, bulk: alpha; both in [-pi/2, pi/2])
-    inl = s < epi
-    sn, cs = sincos(select(inl, s / eps - 0.5 * PI, alpha_e - (s - epi)))
-    c = A * cs
-    rt = math.sqrt(select(inl, D + c * c, A * A + e2 * D))
-    den = c + rt
-    pos = den > 0.0
-    y_l = select(pos, -eps * D / select(pos, den, 1.0), 0.0)
-    a_new = select(inl, A, rt) * sn
-    y_new = select(inl, y_l, -rt * cs)
-    # degenerate section (|b| = 1) and theta == 0 (returned exactly)
-    deg = L2 <= 0.0
-    keep = theta == 0.0
-    a_new = select(keep, a, select(deg, 0.0, a_new))
-    y_new = select(keep, y, select(deg, 0.0, y_new))
-    # bulk radius of the input point: |X| in the bulk (and on a degenerate section),
-    # sqrt(1 - (1 - eps^2) D) in the layer
-    r_l = 1.0 - (1.0 - e2) * D
-    r_l = select(r_l < 0.0, 0.0, r_l)
-    rb = math.sqrt(select(lay & (L2 > 0.0), r_l, a2 + y * y + b * b))
-    return a_new, y_new, rb
-
-
-@numba.njit(**_INLINE)
-def _bulk_radius_bf(a, y, b, eps):
-    """The ``rb`` of :func:`_advance_rb` alone (no advance): the same operations on the
-    same inputs, bit for bit -- where ``rb`` uses ``D`` (the layer) it is the layer's
-    ``D``, clamped to ``[0, L^2]`` as there.  A third of the code of ``_advance_rb``:
-    :func:`.lanes.lane_bulk` (the last period's radius of every tracer output) compiles
-    this instead of a third inlined copy of the advance (cold compile, issue 9)."""
-    e2 = eps * eps
-    L2 = (1.0 - b) * (1.0 + b)
-    a2 = a * a
-    da = L2 - a2
-    da = select(da < 0.0, 0.0, da)
-    dlt = eps * math.sqrt(da)
-    u = y + dlt
-    lay = u > 0.0
-    D = (-y) * (u + dlt) / e2
-    D = select(D < 0.0, 0.0, D)
-    D = select(D > L2, L2, D)
-    r_l = 1.0 - (1.0 - e2) * D
-    r_l = select(r_l < 0.0, 0.0, r_l)
-    return math.sqrt(select(lay & (L2 > 0.0), r_l, a2 + y * y + b * b))
-
-
-@numba.njit(**_INLINE)
 def _advance_bf(a, y, b, eps, theta):
     """Branch-free :func:`advance`: both the layer and the bulk formulas are evaluated
     and selected (:func:`.fastmath.select`), so that a loop over tracers of it
     vectorises.  The operations (and so the results, bit for bit) are those of
-    :func:`streamline_state` followed by :func:`position`.  (:func:`_advance_rb`
+    :func:`streamline_state` followed by :func:`position`.  (:func:`.closed_form.advance_rb`
     without the bulk radius; LLVM drops the unused square root.)
     """
     a_new, y_new, rb = _advance_rb(a, y, b, eps, theta)

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import exact
 from .exact32 import period_map32
+from .geometry import chord2, depth, outside, project
 from .tableaus import (DOPRI5_TABLEAU, MAX_STAGES, RK4_TABLEAU, TAB_A, TAB_A_COL, TAB_A_NNZ,
                        TAB_ADAPTIVE, TAB_B, TAB_B_COL, TAB_B_NNZ, TAB_BDEN, TAB_E, TAB_E_COL,
                        TAB_E_NNZ, TAB_EXPONENT, TAB_STAGES)
@@ -35,13 +36,9 @@ assert (RK4_TABLEAU.code, DOPRI5_TABLEAU.code) == (RK4, DOPRI5)
 # ===========================================================================
 # ODE integrators of the velocity field
 # ===========================================================================
-@numba.njit(**_JIT)
-def _depth(a, L2, eps):
-    """Interface depth ``delta = eps sqrt(L^2 - a^2)`` (Eq. delta_z), 0 beyond the wall."""
-    da = L2 - a * a
-    if da < 0.0:
-        da = 0.0
-    return eps * math.sqrt(da)
+#: interface depth ``delta = eps sqrt(L^2 - a^2)`` (Eq. delta_z), 0 beyond the wall: the
+#: shape of :mod:`.geometry`
+_depth = depth
 
 
 @numba.njit(**_JIT)
@@ -140,17 +137,8 @@ def _trial(a, y, h, L2, eps, region, sgn, method, ks):
     return rk_step(a, y, h, L2, eps, region, sgn, method, ks)
 
 
-@numba.njit(**_JIT)
-def _project(a, y, L2):
-    """Project onto the section's half-disc (see 'Domain' in the module docstring)."""
-    if y > 0.0:
-        y = 0.0
-    r2 = a * a + y * y
-    if r2 > L2:
-        f = math.sqrt(L2 / r2)
-        a = a * f
-        y = y * f
-    return a, y
+#: projection onto the section's half-disc (see 'Domain' in :mod:`.integrators`)
+_project = project
 
 
 @numba.njit(**_JIT)
@@ -204,16 +192,8 @@ def _locate(a, y, h, L2, eps, region, sgn, method, ks):
     return thi, ahi, yhi
 
 
-@numba.njit(**_JIT)
-def _outside(a, y, L2):
-    """Distance by which ``(a, y)`` lies outside the section's half-disc (0 inside)."""
-    d = 0.0
-    if y > 0.0:
-        d = y
-    r = math.sqrt(a * a + y * y) - math.sqrt(L2)
-    if r > d:
-        d = r
-    return d
+#: distance by which ``(a, y)`` lies outside the section's half-disc (0 inside)
+_outside = outside
 
 
 #: a trial step ending this far outside the domain, or an interface location this far
@@ -233,7 +213,7 @@ def ode_advance(a, y, b, eps, theta, method, dt, rtol, atol, locate, max_steps):
     returns to ``dt`` after the next accepted step).  Accepted points are projected
     onto the domain (module docstring, 'Domain').
     """
-    L2 = (1.0 - b) * (1.0 + b)  # no cancellation as |b| -> 1 (the poles)
+    L2 = chord2(b)
     if L2 <= 0.0:
         return 0.0, 0.0, OK, 0
     a, y = _project(a, y, L2)

@@ -1,0 +1,76 @@
+"""The shape of the tumbler: the only place it is written (half full: free surface ``y = 0``).
+
+The tumbler is the unit ball filled to the plane ``y = 0`` through its centre.  A rotation
+about z (x) moves points in the section ``z = b`` (``x = b``) -- a half-disc of the chord
+half-length ``L`` -- along streamlines of the flowing layer above the interface
+``y = -delta(a)`` and of the solid-body bulk below it (paper section 2, Eqs. delta_z,
+delta_x).  Every model kernel takes these quantities from here:
+
+* :func:`chord2` -- ``L^2 = 1 - b^2`` of the section ``b`` (a filling other than half will
+  give ``1 - b^2 - y_s^2``, ``y_s`` the height of the free surface);
+* :func:`depth` -- the interface depth ``delta = eps sqrt(L^2 - a^2)`` (0 beyond the chord);
+* :func:`radius2` -- ``|X|^2`` (the wall is ``|X| = 1``);
+* :func:`outside` / :func:`project` -- the distance by which ``(a, y)`` lies outside the
+  section's half-disc, and the projection onto it (the ODE methods' only clamp).
+
+All are ``inline="always"`` njit functions, generic over float64 / float32 through
+:mod:`.precision`: inlined into the closed form and the ODE field they are the same IEEE
+operations as the formulas written out there before (bit for bit).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .fastmath import select
+from .precision import consts
+
+_INLINE = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+@numba.njit(**_INLINE)
+def chord2(b):
+    """``L^2 = (1 - b)(1 + b)``: the squared chord half-length of the section ``b`` (no
+    cancellation as ``|b| -> 1``, the poles); ``<= 0`` outside the ball."""
+    one = consts(b)[1]
+    return (one - b) * (one + b)
+
+
+@numba.njit(**_INLINE)
+def depth(a, L2, eps):
+    """Interface depth ``delta = eps sqrt(L^2 - a^2)`` (Eqs. delta_z, delta_x), 0 beyond the chord."""
+    zero = consts(a)[0]
+    da = L2 - a * a
+    da = select(da < zero, zero, da)
+    return eps * np.sqrt(da)
+
+
+@numba.njit(**_INLINE)
+def radius2(a, y, b):
+    """``|X|^2 = a^2 + y^2 + b^2`` (in this order of the additions)."""
+    return a * a + y * y + b * b
+
+
+@numba.njit(**_INLINE)
+def outside(a, y, L2):
+    """Distance by which ``(a, y)`` lies outside the section's half-disc (0 inside)."""
+    zero = consts(a)[0]
+    d = select(y > zero, y, zero)
+    r = np.sqrt(a * a + y * y) - np.sqrt(L2)
+    return select(r > d, r, d)
+
+
+@numba.njit(**_INLINE)
+def project(a, y, L2):
+    """Project ``(a, y)`` onto the section's half-disc: ``y -> min(y, 0)``, then onto the
+    circle of radius ``L`` if outside it."""
+    zero = consts(a)[0]
+    if y > zero:
+        y = zero
+    r2 = a * a + y * y
+    if r2 > L2:
+        f = np.sqrt(L2 / r2)
+        a = a * f
+        y = y * f
+    return a, y
