@@ -10,7 +10,7 @@ import pytest
 
 import tumblerstudy as ts
 from tumblerstudy.model import exact
-from tumblerstudy.protocol import PARAMETERS, Protocol, ProtocolRecord
+from tumblerstudy.protocol import PARAMETERS, Protocol
 from tumblerstudy.scenes.base import PARAM_ATTRS, PARAMS
 from tumblerstudy.study.spec import StudyError, spec_from_text
 
@@ -70,13 +70,25 @@ def test_rbar_equal_to_max_eps_is_fine_where_no_tracer_is_seeded_on_the_shell():
         _spec(rbar="0.16", outputs="fixed_points = {}")          # inside the layer: never
 
 
-def test_protocol_record_is_a_kernel_argument():
+def test_protocol_record_is_the_kernel_argument():
+    """One record carries every model parameter (named columns, fill included) and is what
+    the driver's kernels take; it is validated once, where it is built."""
+    from tumblerstudy.model import driver, stepper
+    from tumblerstudy.protocol import EPS_X, FILL, MODEL_PARAMS, NPARAM, param_record
+
     p = Protocol(0.15, 0.165, math.pi, 0.7 * math.pi)
     rec = p.record
-    assert isinstance(rec, ProtocolRecord) and rec.eps_x == 0.165
+    assert rec.shape == (1, NPARAM) and rec.dtype == np.float64 and rec.flags.c_contiguous
+    assert MODEL_PARAMS[EPS_X] == "eps_x" and rec[0, EPS_X] == 0.165 and rec[0, FILL] == 0.5
     pts = np.array([[0.2, -0.5, 0.1], [-0.3, -0.3, 0.4]])
     out = np.empty_like(pts)
-    exact.iterate_kernel_p(pts, rec, 3, out)
-    np.testing.assert_array_equal(out, ts.iterate(pts, p, 3))
-    x = exact.period_map_p(*pts[0], rec)
-    assert x == exact.period_map(*pts[0], *rec)
+    st = np.zeros(2, np.int8)
+    driver.iterate_records(stepper.ClosedForm(0), rec, np.zeros(2, np.int64), pts, 3, out, st)
+    x = pts[0]
+    for _ in range(3):
+        x = exact.period_map(*x, p.eps_z, p.eps_x, p.theta_z, p.theta_x)
+    assert tuple(out[0]) == tuple(x) and not st.any()
+    with pytest.raises(ValueError, match=r"^eps_z must be in \(0, 1\), got 1\.5$"):
+        param_record([0.1, 1.5], 0.1, 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"^fill must be 0\.5"):
+        Protocol(0.1, 0.1, 1.0, 1.0, fill=0.3)

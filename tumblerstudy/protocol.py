@@ -10,12 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections import namedtuple
 from dataclasses import dataclass
-
-#: The four protocol parameters as one record, the form kernels take: a named tuple of
-#: floats is a numba type (fields read by name inside njit code, passed as one argument).
-ProtocolRecord = namedtuple("ProtocolRecord", ("eps_z", "eps_x", "theta_z", "theta_x"))
 
 #: The paper's physical limit on the layer depth (section 2.1: "eps <~ 0.5").
 PHYSICAL_EPS_LIMIT = 0.5
@@ -114,6 +109,55 @@ def rbar_message(rbar, eps_z, eps_x, strict=False, what=""):
             f"the allowed range {rule}{need}")
 
 
+# --------------------------------------------------------------------------- the record
+#: Every model parameter, in the column order of the parameter record: the one form in which
+#: kernels take the model (:func:`param_record`).  A new model parameter is a new column here.
+MODEL_PARAMS = ("eps_z", "eps_x", "theta_z", "theta_x", "fill")
+#: Column of each model parameter in the record (kernels index ``R[row, EPS_Z]``, never by number).
+EPS_Z, EPS_X, THETA_Z, THETA_X, FILL = range(len(MODEL_PARAMS))
+NPARAM = len(MODEL_PARAMS)
+#: The fill fraction of the tumbler (volume share of the granular bed): half full, the paper's
+#: case and the only one the kernels implement so far (the column travels with the record).
+FILL_HALF = 0.5
+
+
+def _check_fill(values) -> None:
+    import numpy as np
+
+    bad = np.flatnonzero(np.asarray(values, dtype=float) != FILL_HALF)
+    if bad.size:
+        raise ValueError(f"fill must be {FILL_HALF:g} (a half-full tumbler; other fill fractions "
+                         f"are not modelled yet), got {np.ravel(values)[bad[0]]!r}")
+
+
+def param_record(eps_z, eps_x, theta_z, theta_x, fill=FILL_HALF):
+    """The parameter record: a float64 C-contiguous array ``(n, NPARAM)``, one row per protocol,
+    columns :data:`MODEL_PARAMS` (read them with :data:`EPS_Z` ... :data:`FILL`).
+
+    Arguments are scalars or equal-length arrays (broadcast); every value is checked against
+    :data:`PARAMETERS` once, here, with a one-line error naming the parameter and its range --
+    kernels taking a record trust it.
+    """
+    import numpy as np
+
+    cols = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float))
+                                 for v in (eps_z, eps_x, theta_z, theta_x, fill)))
+    R = np.ascontiguousarray(np.stack(cols, axis=1), dtype=np.float64)
+    for k, name in enumerate(MODEL_PARAMS[:FILL]):
+        par = PARAMETERS[name]
+        v = par.bad(R[:, k])
+        if v is not None:
+            raise ValueError(f"{name} must be in {par.allowed()}, got {v!r}")
+    _check_fill(R[:, FILL])
+    return R
+
+
+def record_from(params):
+    """:func:`param_record` of a mapping ``{name: values}`` (a grid's columns; ``fill``
+    defaults to :data:`FILL_HALF`; other keys, such as ``rbar``, are ignored)."""
+    return param_record(*(params[k] for k in MODEL_PARAMS[:FILL]), params.get("fill", FILL_HALF))
+
+
 class PhysicalLimitWarning(UserWarning):
     """A parameter is valid for the model but beyond the paper's physical range."""
 
@@ -155,12 +199,15 @@ class Protocol:
     eps_x: float
     theta_z: float
     theta_x: float
+    fill: float = FILL_HALF
 
     def __post_init__(self):
         object.__setattr__(self, "eps_z", _check_eps("eps_z", self.eps_z))
         object.__setattr__(self, "eps_x", _check_eps("eps_x", self.eps_x))
         object.__setattr__(self, "theta_z", _check_theta("theta_z", self.theta_z))
         object.__setattr__(self, "theta_x", _check_theta("theta_x", self.theta_x))
+        _check_fill([self.fill])
+        object.__setattr__(self, "fill", float(self.fill))
         for name in ("eps_z", "eps_x"):
             v = getattr(self, name)
             if v > PHYSICAL_EPS_LIMIT:
@@ -181,9 +228,10 @@ class Protocol:
         return self.theta_z == self.theta_x
 
     @property
-    def record(self) -> ProtocolRecord:
-        """The parameters as a :data:`ProtocolRecord` (one kernel argument)."""
-        return ProtocolRecord(self.eps_z, self.eps_x, self.theta_z, self.theta_x)
+    def record(self):
+        """The parameter record of this protocol (:func:`param_record`, one row): the one
+        argument through which kernels take the model."""
+        return param_record(self.eps_z, self.eps_x, self.theta_z, self.theta_x, self.fill)
 
     def as_dict(self) -> dict:
         return {"eps_z": self.eps_z, "eps_x": self.eps_x,

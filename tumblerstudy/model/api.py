@@ -95,13 +95,9 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", **
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
-    if method != "exact" or settings:
-        m = integrators.get_method(method, **settings)
-        out = m.iterate(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, parallel=parallel)
-        return out[0] if single else out
-    out = np.empty_like(pts)
-    kern = exact.iterate_kernel_parallel if parallel else exact.iterate_kernel
-    kern(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, out)
+    m = integrators.get_method(method, **settings)
+    out, status = m.iterate_record(pts, p.record, n, parallel=parallel)
+    integrators._raise_failed(m, out, status)
     return out[0] if single else out
 
 
@@ -114,12 +110,9 @@ def orbit(points, protocol, n_periods, *, method="exact", **settings):
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
-    if method != "exact" or settings:
-        m = integrators.get_method(method, **settings)
-        out = m.orbit(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n)
-        return out[0] if single else out
-    out = np.empty((pts.shape[0], abs(n) + 1, 3))
-    exact.orbit_kernel(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, out)
+    m = integrators.get_method(method, **settings)
+    out, status = m.orbit_record(pts, p.record, n)
+    integrators._raise_failed(m, out, status)
     return out[0] if single else out
 
 

@@ -298,18 +298,3 @@ def streamline_kernel(pts, eps, axis, out):
         out[i, 3] = s
         out[i, 4] = T
         out[i, 5] = 1.0 if lay else 0.0
-
-
-# --- the protocol as one record (tumblerstudy.protocol.ProtocolRecord) ---------------
-
-@numba.njit(**_JIT)
-def period_map_p(x, y, z, p):
-    """:func:`period_map` with the protocol as one record ``p`` (a
-    :data:`~tumblerstudy.protocol.ProtocolRecord`: ``p.eps_z, p.eps_x, p.theta_z, p.theta_x``)."""
-    return period_map(x, y, z, p.eps_z, p.eps_x, p.theta_z, p.theta_x)
-
-
-@numba.njit(**_JIT)
-def iterate_kernel_p(pts, p, n_periods, out):
-    """:func:`iterate_kernel` with the protocol as one record ``p``."""
-    iterate_kernel(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n_periods, out)

@@ -83,7 +83,9 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from . import exact
+from ..protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
+from . import driver, exact
+from .stepper import ClosedForm, ClosedForm32, RungeKutta, lane_dtype
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -167,7 +169,9 @@ class MethodEntry:
     :func:`generic_period_map`, with a status per tracer); ``cost_factor(settings)``: CPU
     time of one tracer-period relative to the ``exact`` lanes (sizes dask tasks and
     ``tumblerstudy plan``; measured at eps = 0.15, theta = pi, ``benchmarks/TRADEOFF.md``);
-    ``round_positions``: applied to stored positions (``exact32``: into the half-ball).
+    ``round_positions``: applied to stored positions (``exact32``: into the half-ball);
+    ``kernel(method)``: the method as the stepper's record (:mod:`.stepper`), whose type
+    selects the stepper (default: :class:`~.stepper.RungeKutta` with the method's settings).
     """
 
     name: str
@@ -177,24 +181,32 @@ class MethodEntry:
     lane_dtype: object = None
     cost_factor: object = None
     round_positions: object = None
+    kernel: object = None
 
 
 def _cost_one(settings):
     return 1.0
 
 
+def _rk_kernel(m):
+    s = m.settings
+    return RungeKutta(m.code, float(s.get("dt", 0.0)), float(s.get("rtol", 0.0)),
+                      float(s.get("atol", 0.0)), bool(_INTERFACE[s.get("interface", "locate")]),
+                      int(s.get("max_steps", 0)))
+
+
 METHODS = {e.name: e for e in (
     MethodEntry("exact", "piecewise-analytic map, float64 (reference)", {}, EXACT,
-                lane_dtype=np.float64, cost_factor=_cost_one),
+                lane_dtype=np.float64, cost_factor=_cost_one, kernel=lambda m: ClosedForm(EXACT)),
     MethodEntry("exact32", "piecewise-analytic map, float32 state and arithmetic", {}, EXACT32,
                 lane_dtype=np.float32, cost_factor=lambda s: 0.4,
-                round_positions=_round32_positions),
+                round_positions=_round32_positions, kernel=lambda m: ClosedForm32(EXACT32)),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
                 {"dt": (1e-3, lambda v: _num("rk4", "dt", v, 0.0, 1.0)),
                  "interface": ("locate", lambda v: _interface("rk4", v))}, RK4,
-                cost_factor=lambda s: 3.6 / s["dt"]),
+                cost_factor=lambda s: 3.6 / s["dt"], kernel=_rk_kernel),
     # rtol = 1e-4, 1e-6, 1e-8, 1e-10 -> 6.9, 10.1, 19.1, 41 us: ~140 (1e-4/rtol)^0.13
     MethodEntry("dopri5", "adaptive Dormand-Prince 5(4) of Eq. vel_z",
                 {"rtol": (1e-8, lambda v: _num("dopri5", "rtol", v, 1e-14, 0.1, lo_open=False)),
@@ -203,7 +215,7 @@ METHODS = {e.name: e for e in (
                                lambda v: int(_num("dopri5", "max_steps", v, 1, 1e12,
                                                   lo_open=False, integer=True))),
                  "interface": ("locate", lambda v: _interface("dopri5", v))}, DOPRI5,
-                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13),
+                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel),
 )}
 #: name -> (description, {setting: (default, validator)}) (derived from :data:`METHODS`)
 _SETTINGS = {k: (e.description, e.settings) for k, e in METHODS.items()}
@@ -299,29 +311,41 @@ class Method:
                     f"needs dt <= {RK4_DT_PER_EPS:g}*eps = {lim:g}; use a smaller dt, "
                     f"method='dopri5' (adaptive) or method='exact'")
 
+    @property
+    def kernel(self):
+        """The method as the stepper's record (:mod:`.stepper`): its *type* selects the
+        stepper at compile time, its fields are the settings (a numba kernel argument)."""
+        return self.entry.kernel(self)
+
+    def check_record(self, R):
+        """:meth:`check` for every row of the parameter record ``R``."""
+        for row in np.atleast_2d(R):
+            self.check(row[EPS_Z], row[EPS_X], row[THETA_Z], row[THETA_X])
+
+    def _run(self, kern, pts, R, n, shape):
+        self.check_record(R)
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        k = self.kernel
+        out = np.empty(shape, dtype=lane_dtype(k))
+        status = np.zeros(pts.shape[0], dtype=np.int8)
+        kern(k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), out, status)
+        if self.name == "exact32":
+            _into_domain32(out.reshape(-1, 3))
+        return out, status
+
+    def iterate_record(self, pts, R, n, parallel=False):
+        """``(Phi^n(pts), status)`` for the protocol of the one-row parameter record ``R``
+        (:func:`tumblerstudy.protocol.param_record`), on the driver (:mod:`.driver`)."""
+        kern = driver.iterate_records_parallel if parallel else driver.iterate_records
+        return self._run(kern, pts, R, n, (np.shape(pts)[0], 3))
+
+    def orbit_record(self, pts, R, n):
+        """``(positions after 0..|n| periods (npts, |n|+1, 3), status)`` (as :meth:`iterate_record`)."""
+        return self._run(driver.orbit_records, pts, R, n, (np.shape(pts)[0], abs(n) + 1, 3))
+
     def iterate_status(self, pts, eps_z, eps_x, theta_z, theta_x, n, parallel=False):
         """``(Phi^n(pts), status)``; ``pts`` float64 ``(n, 3)`` already validated."""
-        self.check(eps_z, eps_x, theta_z, theta_x)
-        pts = np.ascontiguousarray(pts, dtype=np.float64)
-        status = np.zeros(pts.shape[0], dtype=np.int8)
-        if self.name == "exact":
-            out = np.empty_like(pts)
-            kern = exact.iterate_kernel_parallel if parallel else exact.iterate_kernel
-            kern(pts, eps_z, eps_x, theta_z, theta_x, int(n), out)
-        elif self.name == "exact32":
-            p32 = pts.astype(np.float32)
-            out = np.empty_like(p32)
-            f = np.float32
-            kern = iterate_kernel32_parallel if parallel else iterate_kernel32
-            kern(p32, f(eps_z), f(eps_x), f(theta_z), f(theta_x), int(n), out)
-            _into_domain32(out)
-        else:
-            out = np.empty_like(pts)
-            c, dt, rtol, atol, loc, ms = self.params
-            kern = ode_iterate_kernel_parallel if parallel else ode_iterate_kernel
-            kern(pts, float(eps_z), float(eps_x), float(theta_z), float(theta_x), int(n), c, dt,
-                 rtol, atol, loc, ms, out, status)
-        return out, status
+        return self.iterate_record(pts, param_record(eps_z, eps_x, theta_z, theta_x), n, parallel)
 
     def iterate(self, pts, eps_z, eps_x, theta_z, theta_x, n, parallel=False):
         """``Phi^n(pts)``; raises :class:`NonConvergenceError` if any point is flagged."""
@@ -331,24 +355,7 @@ class Method:
 
     def orbit(self, pts, eps_z, eps_x, theta_z, theta_x, n):
         """Positions after ``0..|n|`` periods, ``(npts, |n|+1, 3)``."""
-        self.check(eps_z, eps_x, theta_z, theta_x)
-        pts = np.ascontiguousarray(pts, dtype=np.float64)
-        if self.name == "exact":
-            out = np.empty((pts.shape[0], abs(n) + 1, 3))
-            exact.orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, int(n), out)
-            return out
-        if self.name == "exact32":
-            f = np.float32
-            out = np.empty((pts.shape[0], abs(n) + 1, 3), dtype=np.float32)
-            orbit_kernel32(pts.astype(np.float32), f(eps_z), f(eps_x), f(theta_z), f(theta_x),
-                           int(n), out)
-            _into_domain32(out.reshape(-1, 3))
-            return out
-        out = np.empty((pts.shape[0], abs(n) + 1, 3))
-        status = np.zeros(pts.shape[0], dtype=np.int8)
-        c, dt, rtol, atol, loc, ms = self.params
-        ode_orbit_kernel(pts, float(eps_z), float(eps_x), float(theta_z), float(theta_x), int(n),
-                         c, dt, rtol, atol, loc, ms, out, status)
+        out, status = self.orbit_record(pts, param_record(eps_z, eps_x, theta_z, theta_x), n)
         _raise_failed(self, out, status)
         return out
 

@@ -1,0 +1,188 @@
+"""The stepper contract: advance a block of lanes one period (or its inverse) under a method.
+
+    step(kernel, blk, m, forward)
+
+advances lanes ``0..m-1`` of the block ``blk`` by one period of the map (``forward``) or
+of its inverse, in place, and sets ``blk.status[j]`` (0 ok, else the first failure code of
+lane ``j``; a failed lane stops moving).  A forward step also leaves in ``blk.br[j]`` the
+bulk radius of lane ``j``'s state *before* the period (the radius in the bulk of its z
+rotation: ``|X|`` in the bulk, else ``sqrt(1 - (1 - eps_z^2) D)``, the semantics of
+:func:`tumblerstudy.bulk_radius`); :func:`block_radius` gives it for the present state.
+
+The method is the *type* of ``kernel``, a small record built by
+:meth:`tumblerstudy.model.integrators.Method.kernel`:
+
+* :class:`ClosedForm` -- the closed form of Appendix A on float64 lanes (``exact``);
+* :class:`ClosedForm32` -- the same source on float32 lanes (``exact32``);
+* :class:`RungeKutta` -- the explicit Runge--Kutta integrators of :mod:`.ode`, any tableau of
+  :mod:`.tableaus` (``code``), fixed-step or adaptive, with their settings; one lane at a
+  time (an adaptive step does not vectorise), with a status per lane.
+
+numba resolves :func:`step` by that type at compile time (``@overload``), so a kernel
+calling it is compiled once per method type and stays in numba's on-disk cache (no
+function-valued argument).  A block (:class:`Block`, from :func:`new_block`) holds the
+lanes' positions ``x, y, z`` (the method's dtype), ``br``, ``status`` and ``par``, the
+lanes' rows of the parameter record (``par[EPS_Z, j]`` ...: :mod:`tumblerstudy.protocol`),
+so the lanes of one block may belong to different protocols.  The closed-form loops are
+branch-free and LLVM vectorises them.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numba
+import numpy as np
+from numba import types
+from numba.extending import overload
+
+from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z
+from .closed_form import advance_rb, bulk_radius_bf
+from .ode import OK, ode_inverse_period_map, ode_period_map
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+#: Lanes per block: the block's coordinates stay in L1 while the period loop runs over it.
+BLOCK = 256
+
+#: ``exact``: the closed form on float64 lanes (``code``: the method code).
+ClosedForm = namedtuple("ClosedForm", ("code",))
+#: ``exact32``: the closed form on float32 lanes.
+ClosedForm32 = namedtuple("ClosedForm32", ("code",))
+#: ``rk4``, ``dopri5`` and any tableau of :mod:`.tableaus`: ``code`` selects the tableau.
+RungeKutta = namedtuple("RungeKutta", ("code", "dt", "rtol", "atol", "locate", "max_steps"))
+#: A block of lanes (:func:`new_block`).
+Block = namedtuple("Block", ("x", "y", "z", "br", "status", "par"))
+
+
+def _is(kernel, cls):
+    return isinstance(kernel, types.BaseNamedTuple) and kernel.instance_class is cls
+
+
+def lane_dtype(kernel):
+    """The numpy dtype of the lanes of ``kernel`` (Python and njit)."""
+    return np.float32 if isinstance(kernel, ClosedForm32) else np.float64
+
+
+def new_block(kernel):
+    """An empty :class:`Block` of :data:`BLOCK` lanes in the dtype of ``kernel`` (njit only)."""
+    raise NotImplementedError("new_block is for numba-compiled code")
+
+
+def step(kernel, blk, m, forward):
+    """One period (``forward``) or one inverse period of lanes ``0..m-1`` (njit only)."""
+    raise NotImplementedError("step is for numba-compiled code")
+
+
+@numba.njit(**_JIT)
+def _block(dt):
+    return Block(np.empty(BLOCK, dt), np.empty(BLOCK, dt), np.empty(BLOCK, dt),
+                 np.empty(BLOCK, dt), np.zeros(BLOCK, np.int8), np.empty((NPARAM, BLOCK), dt))
+
+
+@overload(new_block, jit_options=_JIT)
+def _ov_new_block(kernel):
+    if _is(kernel, ClosedForm32):
+        return lambda kernel: _block(np.float32)
+    if _is(kernel, ClosedForm) or _is(kernel, RungeKutta):
+        return lambda kernel: _block(np.float64)
+    return None
+
+
+@numba.njit(**_JIT)
+def load(blk, seeds, rows, R, start):
+    """Copy tracers ``start ..`` (at most :data:`BLOCK`) into ``blk``: positions
+    ``seeds[t]``, parameters ``R[rows[t]]`` (the record row of tracer ``t``), status 0.
+    Returns the number of lanes ``m``."""
+    m = min(BLOCK, seeds.shape[0] - start)
+    for j in range(m):
+        t = start + j
+        r = rows[t]
+        blk.x[j] = seeds[t, 0]
+        blk.y[j] = seeds[t, 1]
+        blk.z[j] = seeds[t, 2]
+        blk.status[j] = OK
+        for k in range(NPARAM):
+            blk.par[k, j] = R[r, k]
+    return m
+
+
+@numba.njit(**_JIT)
+def _closed_forward(bx, by, bz, br, par, m):
+    ez = par[EPS_Z]
+    ex = par[EPS_X]
+    tz = par[THETA_Z]
+    tx = par[THETA_X]
+    for j in range(m):
+        x = bx[j]
+        y = by[j]
+        z = bz[j]
+        x, y, r = advance_rb(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
+        z, y, r2 = advance_rb(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
+        bx[j] = x
+        by[j] = y
+        bz[j] = z
+        br[j] = r
+
+
+@numba.njit(**_JIT)
+def _closed_inverse(bx, by, bz, par, m):
+    ez = par[EPS_Z]
+    ex = par[EPS_X]
+    tz = par[THETA_Z]
+    tx = par[THETA_X]
+    for j in range(m):
+        x = bx[j]
+        y = by[j]
+        z = bz[j]
+        z, y, r = advance_rb(z, y, x, ex[j], -tx[j])    # undo the x rotation, then the z one
+        x, y, r2 = advance_rb(x, y, z, ez[j], -tz[j])
+        bx[j] = x
+        by[j] = y
+        bz[j] = z
+
+
+@numba.njit(**_JIT)
+def _rk_lanes(k, bx, by, bz, br, st, par, m, forward):
+    for j in range(m):
+        ez = par[EPS_Z, j]
+        if forward:
+            br[j] = bulk_radius_bf(bx[j], by[j], bz[j], ez)
+        if st[j] != OK:
+            continue
+        if forward:
+            x, y, z, s = ode_period_map(bx[j], by[j], bz[j], ez, par[EPS_X, j], par[THETA_Z, j],
+                                        par[THETA_X, j], k.code, k.dt, k.rtol, k.atol, k.locate,
+                                        k.max_steps)
+        else:
+            x, y, z, s = ode_inverse_period_map(bx[j], by[j], bz[j], ez, par[EPS_X, j],
+                                                par[THETA_Z, j], par[THETA_X, j], k.code, k.dt,
+                                                k.rtol, k.atol, k.locate, k.max_steps)
+        bx[j] = x          # a failing rotation leaves the point where it stopped
+        by[j] = y
+        bz[j] = z
+        st[j] = s
+
+
+@overload(step, jit_options=_JIT)
+def _ov_step(kernel, blk, m, forward):
+    if _is(kernel, ClosedForm) or _is(kernel, ClosedForm32):
+        def closed(kernel, blk, m, forward):
+            if forward:
+                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            else:
+                _closed_inverse(blk.x, blk.y, blk.z, blk.par, m)
+        return closed
+    if _is(kernel, RungeKutta):
+        def rk(kernel, blk, m, forward):
+            _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward)
+        return rk
+    return None
+
+
+@numba.njit(**_JIT)
+def block_radius(blk, m):
+    """``blk.br[j]``: the bulk radius (z rotation) of lane ``j``'s present state (no advance)."""
+    ez = blk.par[EPS_Z]
+    for j in range(m):
+        blk.br[j] = bulk_radius_bf(blk.x[j], blk.y[j], blk.z[j], ez[j])
