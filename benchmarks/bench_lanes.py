@@ -7,9 +7,9 @@ Everything runs in this process on one thread, on the same tracers (the transect
 1.2), eps_z = 0.15, theta = pi), and the ratios are printed side by side:
 
 * ``iterate``: :func:`tumblerstudy.iterate` of each row's seeds (the baseline, 1.00x);
-* ``escape_rate``: :func:`tumblerstudy.scenes.escape.escape_lanes`, all estimators
+* ``escape_rate``: :func:`tumblerstudy.scenes.escape.escape_run`, all estimators
   (slope, windows, dispersion, first passage) updated every period (target <= 1.3x);
-* ``poincare``: :func:`tumblerstudy.scenes.poincare.poincare_kernel` storing every
+* ``poincare``: :func:`tumblerstudy.scenes.poincare.poincare_run` storing every
   10th period with its bulk radius (target <= 1.3x);
 * ``plain escape``: the version-1 scheme -- one tracer at a time through the scalar
   ``period_map`` plus a second ``streamline_state`` per period for the bulk radius

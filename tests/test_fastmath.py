@@ -30,6 +30,7 @@ import numba
 import numpy as np
 import pytest
 
+import tumblerstudy as ts
 from tumblerstudy.model import exact
 from tumblerstudy.model import fastmath as fm
 
@@ -305,10 +306,8 @@ def test_blocked_kernels_equal_the_scalar_map(points):
     sub = points[::37].copy()
     it = np.empty_like(sub)
     exact.iterate_kernel(sub, *p, 3, it)
-    orb = np.empty((sub.shape[0], 4, 3))
-    exact.orbit_kernel(sub, *p, 3, orb)
-    par = np.empty_like(sub)
-    exact.iterate_kernel_parallel(sub, *p, 3, par)
+    orb = ts.orbit(sub, p, 3)                        # the driver (every method's loop)
+    par = ts.iterate(sub, p, 3, parallel=True)
     sc = sub.copy()
     for i in range(sc.shape[0]):
         x, y, z = sc[i]

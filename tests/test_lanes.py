@@ -1,6 +1,6 @@
 """The lane driver against a plain Python loop over the scalar map (independent slow reference).
 
-Every tracer output's numbers through :mod:`tumblerstudy.model.lanes` must be those of
+Every tracer output's numbers through :mod:`tumblerstudy.model.driver` must be those of
 ``period_map`` applied tracer by tracer, period by period, from Python, with the
 statistics computed here by numpy from the stored radii (not by the streamed updates).
 The grids mix rows in one block (3 rows x 90 tracers = 270 > BLOCK = 256 lanes) so a
@@ -108,9 +108,11 @@ def test_escape_lanes_equal_plain_loop(reference):
 
 
 def test_escape_method_lanes():
-    """The any-method lanes: with the exact method the exact lanes' numbers bit for bit; with
-    dopri5 at tight tolerances the same tracers within the integration error."""
+    """Every method on the one driver loop: with the exact method's record the numbers of the
+    default path bit for bit; with dopri5 at tight tolerances the same tracers within the
+    integration error."""
     from tumblerstudy.model.integrators import get_method
+    from tumblerstudy.protocol import param_record
 
     a = escape._raw_statistics(P, 9, 25, "uniform", 5, 0.01, 10, None)
     m = P.shape[0] * 9
@@ -118,8 +120,9 @@ def test_escape_method_lanes():
     hist = np.zeros((3, escape.NBINS), dtype=np.int64)
     msd = np.zeros((3, 10))
     status = np.zeros(m, dtype=np.int8)
-    escape.escape_lanes_method(P, 9, 25, 1, 5, 0.01, get_method("exact").params, *flat, hist, msd,
-                               status)
+    R = param_record(*P[:, :4].T)
+    escape.escape_run(get_method("exact").kernel, R, P, 9, 25, 1, 5, 0.01, *flat, hist, msd,
+                      status)
     for k, v in zip(("slope", "stderr", "maxdev", "fpt"), flat):
         np.testing.assert_array_equal(a[k].ravel(), v)
     np.testing.assert_array_equal(a["hist"], hist)
@@ -133,11 +136,12 @@ def test_escape_method_lanes():
 
 
 def test_lane_bulk_radius_equals_the_advance_radius_bit_for_bit():
-    """lane_bulk computes the radius without the advance (cold compile); it must be the
-    rb of _advance_rb exactly, including the seams: the layer interface, the wall, the
-    free surface and the poles |b| = 1."""
+    """bulk_radius_bf (stepper.block_radius) computes the radius without the advance (cold
+    compile); it must be the rb of advance_rb exactly, in float64 and in float32 (exact32's
+    lanes took it from the advance before), including the seams: the layer interface, the
+    wall, the free surface and the poles |b| = 1."""
     from tumblerstudy.model import exact
-    from tumblerstudy.model.lanes import lane_bulk
+    from tumblerstudy.model.closed_form import bulk_radius_bf
 
     rng = np.random.default_rng(11)
     n = 4000
@@ -151,7 +155,9 @@ def test_lane_bulk_radius_equals_the_advance_radius_bit_for_bit():
     y[k:2 * k] = -eps[k:2 * k] * np.sqrt(np.maximum(L[k:2 * k] ** 2 - a[k:2 * k] ** 2, 0))
     y[2 * k:2 * k + 50] = 0.0                    # free surface
     a[2 * k + 50:2 * k + 100] = L[2 * k + 50:2 * k + 100]   # wall of the section
-    br = np.empty(n)
-    lane_bulk(a.copy(), y.copy(), b.copy(), br, n, eps.copy())
-    ref = np.array([exact._advance_rb(a[i], y[i], b[i], eps[i], 0.0)[2] for i in range(n)])
-    np.testing.assert_array_equal(br, ref)
+    for f in (np.float64, np.float32):
+        args = [f(v) for v in (a, y, b, eps)]
+        br = np.array([bulk_radius_bf(*(v[i] for v in args)) for i in range(n)])
+        ref = np.array([exact._advance_rb(*(v[i] for v in args), f(0.0))[2] for i in range(n)])
+        assert np.array_equal(br, br.astype(f))         # a float32 result (numba returns floats)
+        np.testing.assert_array_equal(br, ref)

@@ -147,22 +147,34 @@ def test_symmetric_escape_rate_is_zero(tmp_path, forbid_dask):
     assert float(asym["escape_fraction"].min()) > 0.0
 
 
-def test_analytic_only_runs_no_kernel_and_no_dask(tmp_path, forbid_dask, monkeypatch):
-    before = escape.KERNEL_CALLS
+@pytest.fixture
+def escape_calls(monkeypatch):
+    """Counts the calls of escape_rate's kernel entry (``chunk_statistics``) in this process."""
+    calls = []
+    real = escape.chunk_statistics
+
+    def counting(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(escape, "chunk_statistics", counting)
+    return calls
+
+
+def test_analytic_only_runs_no_kernel_and_no_dask(tmp_path, forbid_dask, monkeypatch, escape_calls):
     CALLS["analytic"] = 0
     text = STUDY.replace("escape_rate = {tracers = 4, periods = 40}", "test_analytic = {}")
     ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", executor="cluster")
-    assert escape.KERNEL_CALLS == before
+    assert not escape_calls
     assert CALLS["analytic"] == 1          # one vectorised call for all distinct points
     assert ds.attrs["tasks"] == 0 and ds.attrs["scheduler"].startswith("none")
     assert not (tmp_path / "a.nc.parts").exists()      # work directory gone after completion
 
 
-def test_kernel_called_once_per_task_and_no_trajectory(tmp_path, forbid_dask):
+def test_kernel_called_once_per_task_and_no_trajectory(tmp_path, forbid_dask, escape_calls):
     text = STUDY.replace("[outputs]", "[run]\nchunk_size = 1\n[outputs]")
-    before = escape.KERNEL_CALLS
     ds = tumblerstudy.run_study(write(tmp_path, text), tmp_path / "a.nc", client="inline")
-    assert escape.KERNEL_CALLS - before == 4 == ds.attrs["tasks"]
+    assert len(escape_calls) == 4 == ds.attrs["tasks"]
     # nothing in the archive grows with the number of periods
     assert all("period" not in d for d in ds.dims)
     assert ds.nbytes < 10_000
@@ -220,7 +232,8 @@ def test_failed_points_are_marked_and_others_complete(tmp_path, forbid_dask):
         assert back["test_analytic_error"].dtype.kind == "i"      # codes, not vlen strings
 
 
-def test_resume_reuses_finished_tasks_and_recomputes_damaged(tmp_path, forbid_dask, monkeypatch):
+def test_resume_reuses_finished_tasks_and_recomputes_damaged(tmp_path, forbid_dask, monkeypatch,
+                                                            escape_calls):
     text = STUDY.replace("[outputs]", "[run]\nchunk_size = 1\n[outputs]")
     study = write(tmp_path, text)
     ref = tumblerstudy.run_study(study, tmp_path / "ref.nc", client="inline")
@@ -231,10 +244,10 @@ def test_resume_reuses_finished_tasks_and_recomputes_damaged(tmp_path, forbid_da
         tumblerstudy.run_study(study, out, client="inline")
     restore()
     assert not out.exists() and (tmp_path / "a.nc.parts" / "work.nc").exists()
-    calls = escape.KERNEL_CALLS
+    calls = len(escape_calls)
     ds = tumblerstudy.run_study(study, out, client="inline")
     assert ds.attrs["points_reused"] == 2 and ds.attrs["points_computed"] == 2
-    assert escape.KERNEL_CALLS - calls == 2
+    assert len(escape_calls) - calls == 2
     xr.testing.assert_identical(ds.drop_attrs(), ref.drop_attrs())
     # identical rerun of a finished archive: nothing computed
     again = tumblerstudy.run_study(study, out, client="inline")

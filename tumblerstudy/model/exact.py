@@ -49,8 +49,8 @@ the C library's.  :func:`advance` is written branch-free (layer and bulk formula
 evaluated, then selected), and the array kernels run the period loop over blocks of
 :data:`BLOCK` tracers whose inner loop LLVM vectorises (AVX2 lanes of 4): about 3x the
 throughput of the same map with C-library calls (``benchmarks/bench_exact.py``).  All
-paths (scalar :func:`period_map`, :func:`iterate_kernel`, :func:`orbit_kernel`, the
-parallel kernel, :func:`streamline_state` + :func:`position`) perform the same IEEE
+paths (scalar :func:`period_map`, :func:`iterate_kernel`, the driver of every method
+(:mod:`.driver`), :func:`streamline_state` + :func:`position`) perform the same IEEE
 operations and agree bit for bit.  The previous implementation, with ``math.atan2``,
 ``math.sin``, ``math.cos``, is a test reference now (``tests/reference_libm.py``, also
 used by ``benchmarks/bench_exact.py``); the two differ by the last-ulp differences of
@@ -224,45 +224,6 @@ def iterate_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
     for start in range(0, n, BLOCK):
         m = min(BLOCK, n - start)
         _iterate_block(pts, start, m, eps_z, eps_x, theta_z, theta_x, n_periods, out, bx, by, bz)
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def iterate_kernel_parallel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
-    """Thread-parallel twin of :func:`iterate_kernel` (use only outside dask workers)."""
-    n = pts.shape[0]
-    nb = (n + BLOCK - 1) // BLOCK
-    for k in numba.prange(nb):
-        bx = np.empty(BLOCK)
-        by = np.empty(BLOCK)
-        bz = np.empty(BLOCK)
-        start = k * BLOCK
-        m = min(BLOCK, n - start)
-        _iterate_block(pts, start, m, eps_z, eps_x, theta_z, theta_x, n_periods, out, bx, by, bz)
-
-
-@numba.njit(**_JIT)
-def orbit_kernel(pts, eps_z, eps_x, theta_z, theta_x, n_periods, out):
-    """``out[i, k] = Phi^{±k}(pts[i])`` for ``k = 0..|n_periods|`` (blocked like
-    :func:`iterate_kernel`, same results bit for bit)."""
-    n = pts.shape[0]
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    for start in range(0, n, BLOCK):
-        m = min(BLOCK, n - start)
-        for j in range(m):
-            bx[j] = pts[start + j, 0]
-            by[j] = pts[start + j, 1]
-            bz[j] = pts[start + j, 2]
-            out[start + j, 0, 0] = bx[j]
-            out[start + j, 0, 1] = by[j]
-            out[start + j, 0, 2] = bz[j]
-        for k in range(1, abs(n_periods) + 1):
-            _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, n_periods > 0)
-            for j in range(m):
-                out[start + j, k, 0] = bx[j]
-                out[start + j, k, 1] = by[j]
-                out[start + j, k, 2] = bz[j]
 
 
 @numba.njit(**_JIT)

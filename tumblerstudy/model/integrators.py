@@ -112,15 +112,13 @@ class NonConvergenceError(RuntimeError):
 
 # exact32: the float32 lanes of .exact32 (same bits in scalar and lane form)
 from .exact32 import (F0, F1, F2, FH, FPI, WALL_SNAP32, advance32,  # noqa: E402,F401
-                      inverse_period_map32, iterate_kernel32, iterate_kernel32_parallel,
-                      orbit_kernel32, period_map32)
+                      inverse_period_map32, period_map32)
 
 
 # ODE kernels and generic_period_map live in .ode (re-exported: integrators.X keeps working)
 from .ode import (_BAD_TOL, _crossed, _depth, _field, _gfun, _locate,  # noqa: E402,F401
-                  _ode_body, _outside, _project, _trial, rk_step, generic_period_map,
-                  ode_advance, ode_inverse_period_map, ode_iterate_kernel,
-                  ode_iterate_kernel_parallel, ode_orbit_kernel, ode_period_map,
+                  _outside, _project, _trial, rk_step, generic_period_map,
+                  ode_advance, ode_inverse_period_map, ode_period_map,
                   ode_single_axis_kernel)
 
 

@@ -186,3 +186,13 @@ def block_radius(blk, m):
     ez = blk.par[EPS_Z]
     for j in range(m):
         blk.br[j] = bulk_radius_bf(blk.x[j], blk.y[j], blk.z[j], ez[j])
+
+
+@numba.njit(**_JIT)
+def flat_rows(n_rows, n_tracers):
+    """Record row of each flat tracer ``t = row * n_tracers + i``."""
+    row = np.empty(n_rows * n_tracers, dtype=np.int64)
+    for j in range(n_rows):
+        for i in range(n_tracers):
+            row[j * n_tracers + i] = j
+    return row

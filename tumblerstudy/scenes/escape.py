@@ -24,7 +24,7 @@ Action recorded per period
     action is conserved by the whole map (paper §3), so every slope is zero to
     round-off.
 
-Statistics (streamed on the lane driver :mod:`tumblerstudy.model.lanes`, no trajectory stored)
+Statistics (streamed on the driver :mod:`tumblerstudy.model.driver`, no trajectory stored)
     Per tracer, the least-squares slope of ``r_n - r_0`` against ``n = 0..periods``
     (Welford's bivariate update, no cancellation for long runs; its regression standard
     error; ``max_n |r_n - r_0|``), the first period with ``|r_n - rbar| > band``; per grid
@@ -49,12 +49,12 @@ Variables (see ``docs/escape_estimators.md`` for the measured values and why)
     ``escape_never_left``, ``escape_first_passage_tracer``: first passage out of the band.
 
 Methods
-    A method with lanes (``exact``: float64, ``exact32``: float32) runs
-    :func:`escape_lanes`; the others (``rk4``, ``dopri5``) run :func:`escape_lanes_method`,
-    one tracer at a time through :func:`tumblerstudy.model.integrators.generic_period_map`
-    with the method's settings, the same accumulators; a point whose settings are unfit
-    (e.g. rk4's ``dt`` too large for the layer) or whose integration fails is stored as
-    failed.
+    Every method runs the one loop :func:`escape_run`: the driver of
+    :mod:`tumblerstudy.model.driver` with this module's accumulator (:data:`Escape`), the
+    method selected by the type of its stepper record (``exact``: float64 lanes, ``exact32``:
+    float32 lanes, ``rk4``/``dopri5``: one lane at a time with a status); a point whose settings
+    are unfit (e.g. rk4's ``dt`` too large for the layer) or whose integration fails is stored
+    as failed.
 """
 
 from __future__ import annotations
@@ -64,12 +64,15 @@ import math
 import numba
 import numpy as np
 
-from ..model.exact import BLOCK, streamline_state
+from collections import namedtuple
+
+from ..model.driver import accumulator, drive
+from ..model.exact import streamline_state
 from ..model.fastmath import select
-from ..model.lanes import (block_arrays, flat_rows, lane_bulk, lane_radius, lane_step,
-                           load_block)
-from ..model.lanes_ode import lane_period_method
-from ..protocol import rbar_message, rbar_violation
+from ..model.integrators import EXACT
+from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows
+from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, THETA_X, THETA_Z, param_record,
+                        rbar_message, rbar_violation)
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
@@ -78,12 +81,12 @@ from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # 
                                 window_rate)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: the grid rows ``P`` of this output are ``(eps_z, eps_x, theta_z, theta_x, rbar)``: their first
+#: columns are those of the parameter record
+_P_IS_RECORD = (EPS_Z, EPS_X, THETA_Z, THETA_X) == (0, 1, 2, 3) == tuple(range(FILL))
+assert _P_IS_RECORD
 _GOLDEN = math.pi * (3.0 - math.sqrt(5.0))
 SEEDINGS = ("transect", "uniform")
-
-#: Number of kernel invocations in this process (tests use it to prove what ran).
-KERNEL_CALLS = 0
-
 
 @numba.njit(**_JIT)
 def _q_max(rbar, emax):
@@ -150,7 +153,7 @@ def _finish(k, cnd, m2n, m2d):
     return b, se
 
 
-# --- the escape accumulator on the lane driver (tumblerstudy.model.lanes) --------------
+# --- the escape accumulator on the driver (tumblerstudy.model.driver) ------------------
 #: Rows of the per-lane accumulator array ``acc`` (shape ``(NACC, BLOCK)``).
 R0, MD, CND, M2D, DMAX, FP, RW, RBAR = range(8)
 NACC = 8
@@ -235,83 +238,76 @@ def _seed_all(P, n_tracers, mode):
     return seeds
 
 
+#: The escape accumulator on the driver (:mod:`tumblerstudy.model.driver`): the per-tracer
+#: results, the per-row sums, and the work arrays of one block (``acc`` rows :data:`R0` ..,
+#: the lanes' rows and rbar, and ``cnt`` = the period counter's Welford sums ``k, mn, m2n``).
+Escape = namedtuple("Escape", ("rows", "rbar", "window", "delta", "slope", "stderr", "maxdev",
+                               "fpt", "hist", "msd", "status", "acc", "rowl", "rbl", "cnt"))
+
+
 @numba.njit(**_JIT)
-def escape_lanes(P, n_tracers, n_periods, mode, window, delta, slope, stderr, maxdev, fpt,
-                 hist, msd, like):
+def _escape_init(e, blk, start, m):
+    """Period 0: the seeds' bulk radii ``r_0``."""
+    for j in range(m):
+        e.rowl[j] = e.rows[start + j]
+        e.rbl[j] = e.rbar[e.rowl[j]]
+    block_radius(blk, m)
+    _acc_start(e.acc, blk.br, e.rbl, m)
+    e.cnt[0] = 1.0
+    e.cnt[1] = 0.0
+    e.cnt[2] = 0.0
+
+
+@numba.njit(**_JIT)
+def _escape_fold(e, br, m, n):
+    """Fold ``r_n = br`` of the ``m`` lanes into the sums."""
+    k, mn, m2n, dn = _count(e.cnt[0], e.cnt[1], e.cnt[2], n)
+    e.cnt[0] = k
+    e.cnt[1] = mn
+    e.cnt[2] = m2n
+    _acc_update(e.acc, br, e.rowl, m, n, k, dn, e.window, e.delta, e.hist, e.msd)
+
+
+@numba.njit(**_JIT)
+def _escape_update(e, blk, start, m, n):
+    """After period ``n``: ``blk.br`` is ``r_{n-1}`` (period 0 was folded by the init)."""
+    if n >= 2:
+        _escape_fold(e, blk.br, m, n - 1)
+
+
+@numba.njit(**_JIT)
+def _escape_finish(e, blk, start, m, n):
+    block_radius(blk, m)                                    # r_N
+    if n >= 1:
+        _escape_fold(e, blk.br, m, n)
+    _acc_write(e.acc, start, m, e.cnt[0], e.cnt[2], e.slope, e.stderr, e.maxdev, e.fpt)
+    for j in range(m):
+        e.status[start + j] = blk.status[j]
+
+
+accumulator(Escape, _escape_init, _escape_update, _escape_finish)
+
+
+@numba.njit(**_JIT)
+def escape_run(kernel, R, P, n_tracers, n_periods, mode, window, delta, slope, stderr, maxdev,
+               fpt, hist, msd, status):
     """Escape statistics of ``n_tracers`` seeds of every row ``(eps_z, eps_x, theta_z, theta_x,
-    rbar)`` of ``P``, on the exact lanes (:mod:`tumblerstudy.model.lanes`).
+    rbar)`` of ``P`` (parameter record ``R``, one row per row of ``P``) under the method
+    ``kernel`` (:mod:`tumblerstudy.model.stepper`), on the driver.
 
     Per flat tracer ``t = row * n_tracers + i``: ``slope[t]``, ``stderr[t]`` (least
     squares of ``r_n - r_0`` on ``n = 0..n_periods``), ``maxdev[t] = max |r_n - r_0|``,
-    ``fpt[t]`` (first ``n`` with ``|r_n - rbar| > delta``, -1 if none).  Per row:
-    ``hist[row]`` counts ``|r_{qw} - r_{(q-1)w}|`` over windows of ``window`` periods,
-    ``msd[row, n-1]`` sums ``(r_n - r_0)^2`` over tracers for ``n = 1..msd.shape[1]``.
-    ``like``: an array of the lanes' dtype -- float64 runs ``exact``, float32 ``exact32``
-    (the statistics are accumulated in float64 either way).
+    ``fpt[t]`` (first ``n`` with ``|r_n - rbar| > delta``, -1 if none), ``status[t]`` (0 ok).
+    Per row: ``hist[row]`` counts ``|r_{qw} - r_{(q-1)w}|`` over windows of ``window``
+    periods, ``msd[row, n-1]`` sums ``(r_n - r_0)^2`` over tracers for ``n = 1..msd.shape[1]``.
+    The statistics are accumulated in float64 whatever the lanes' dtype.
     """
     seeds = _seed_all(P, n_tracers, mode)
-    row = flat_rows(P.shape[0], n_tracers)
-    bx, by, bz, br, ez, ex, tz, tx = block_arrays(like)
-    acc = np.empty((NACC, BLOCK))
-    rbl = np.empty(BLOCK)
-    rowl = np.empty(BLOCK, dtype=np.int64)
-    for start in range(0, seeds.shape[0], BLOCK):
-        m = load_block(seeds, row, P, start, bx, by, bz, ez, ex, tz, tx)
-        for j in range(m):
-            rowl[j] = row[start + j]
-            rbl[j] = P[rowl[j], 4]
-        lane_radius(bx, by, bz, br, m, ez)
-        _acc_start(acc, br, rbl, m)
-        k = 1.0
-        mn = 0.0
-        m2n = 0.0
-        for n in range(1, n_periods + 1):
-            lane_step(bx, by, bz, br, m, ez, ex, tz, tx)       # br = r_{n-1}
-            if n >= 2:
-                k, mn, m2n, dn = _count(k, mn, m2n, n - 1)
-                _acc_update(acc, br, rowl, m, n - 1, k, dn, window, delta, hist, msd)
-        lane_radius(bx, by, bz, br, m, ez)                          # br = r_N
-        if n_periods >= 1:
-            k, mn, m2n, dn = _count(k, mn, m2n, n_periods)
-            _acc_update(acc, br, rowl, m, n_periods, k, dn, window, delta, hist, msd)
-        _acc_write(acc, start, m, k, m2n, slope, stderr, maxdev, fpt)
-
-
-@numba.njit(**_JIT)
-def escape_lanes_method(P, n_tracers, n_periods, mode, window, delta, mparams, slope, stderr,
-                        maxdev, fpt, hist, msd, status):
-    """:func:`escape_lanes` for any method of the integrator registry (``mparams`` =
-    :attr:`Method.params`); ``status[t]`` is tracer ``t``'s failure code (0 ok)."""
-    seeds = _seed_all(P, n_tracers, mode)
-    row = flat_rows(P.shape[0], n_tracers)
-    bx, by, bz, br, ez, ex, tz, tx = block_arrays(seeds)
-    acc = np.empty((NACC, BLOCK))
-    rbl = np.empty(BLOCK)
-    rowl = np.empty(BLOCK, dtype=np.int64)
-    st = np.zeros(BLOCK, dtype=np.int8)
-    for start in range(0, seeds.shape[0], BLOCK):
-        m = load_block(seeds, row, P, start, bx, by, bz, ez, ex, tz, tx)
-        for j in range(m):
-            rowl[j] = row[start + j]
-            rbl[j] = P[rowl[j], 4]
-            st[j] = 0
-        lane_bulk(bx, by, bz, br, m, ez)
-        _acc_start(acc, br, rbl, m)
-        k = 1.0
-        mn = 0.0
-        m2n = 0.0
-        for n in range(1, n_periods + 1):
-            lane_period_method(bx, by, bz, br, st, m, ez, ex, tz, tx, mparams)
-            if n >= 2:
-                k, mn, m2n, dn = _count(k, mn, m2n, n - 1)
-                _acc_update(acc, br, rowl, m, n - 1, k, dn, window, delta, hist, msd)
-        lane_bulk(bx, by, bz, br, m, ez)
-        if n_periods >= 1:
-            k, mn, m2n, dn = _count(k, mn, m2n, n_periods)
-            _acc_update(acc, br, rowl, m, n_periods, k, dn, window, delta, hist, msd)
-        _acc_write(acc, start, m, k, m2n, slope, stderr, maxdev, fpt)
-        for j in range(m):
-            status[start + j] = st[j]
+    rows = flat_rows(P.shape[0], n_tracers)
+    e = Escape(rows, P[:, 4].copy(), window, delta, slope, stderr, maxdev, fpt, hist, msd, status,
+               np.empty((NACC, BLOCK)), np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK),
+               np.empty(3))
+    drive(kernel, R, rows, seeds, n_periods, e)
 
 
 @numba.njit(**_JIT)
@@ -327,7 +323,7 @@ def _count(k, mn, m2n, n):
 @numba.njit(**_JIT)
 def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
     """Slope statistics only (the interface of version 1): ``slope[j, i]`` etc. of tracer
-    ``i`` at grid row ``j``, through :func:`escape_lanes`."""
+    ``i`` at grid row ``j``, through :func:`escape_run` with the exact map."""
     m = P.shape[0]
     fpt = np.empty(m * n_tracers)
     hist = np.zeros((m, NBINS), dtype=np.int64)
@@ -335,8 +331,13 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
     s = np.empty(m * n_tracers)
     e = np.empty(m * n_tracers)
     d = np.empty(m * n_tracers)
-    escape_lanes(P, n_tracers, n_periods, mode, max(n_periods, 1), 1.0, s, e, d, fpt, hist, msd,
-                 np.empty(0))
+    R = np.empty((m, NPARAM))
+    for j in range(m):
+        for c in range(FILL):
+            R[j, c] = P[j, c]       # P's first columns are the record's (_P_IS_RECORD)
+        R[j, FILL] = FILL_HALF
+    escape_run(ClosedForm(EXACT), R, P, n_tracers, n_periods, mode, max(n_periods, 1), 1.0, s, e,
+               d, fpt, hist, msd, np.zeros(m * n_tracers, dtype=np.int8))
     for j in range(m):
         for i in range(n_tracers):
             slope[j, i] = s[j * n_tracers + i]
@@ -354,33 +355,24 @@ def _check_points(P):
 
 
 def _prepare(P, tracers, method):
-    """Checked float64 rows of ``P``, ``m``, ``tracers``, the method, and a zeroed status array
-    (one int8 per tracer) for a method without lanes, else ``None``."""
+    """Checked float64 rows of ``P``, their parameter record, ``m``, ``tracers``, the method and
+    a zeroed status array (one int8 per tracer)."""
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     _check_points(P)
+    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
     m, nt = P.shape[0], int(tracers)
     meth = resolve_method(method)
-    status = None
-    if meth.lane_dtype is None:
-        for row in P:
-            meth.check(row[0], row[1], row[2], row[3])       # e.g. rk4 dt too large for eps
-        status = np.zeros(m * nt, dtype=np.int8)
-    return P, m, nt, meth, status
+    meth.check_record(R)                                      # e.g. rk4 dt too large for eps
+    return P, R, m, nt, meth, np.zeros(m * nt, dtype=np.int8)
 
 
-def _lanes(P, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
-    """One lane call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
-    if meth.lane_dtype is not None:              # vectorised lanes (exact, exact32)
-        escape_lanes(P, nt, int(periods), mode, int(window), float(delta), *flat, hist, msd,
-                     np.empty(0, dtype=meth.lane_dtype))
-    else:                                        # one tracer at a time, with a status
-        escape_lanes_method(P, nt, int(periods), mode, int(window), float(delta), meth.params,
-                            *flat, hist, msd, status)
+def _run(P, R, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
+    """One driver call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
+    escape_run(meth.kernel, R, P, nt, int(periods), mode, int(window), float(delta), *flat, hist,
+               msd, status)
 
 
 def _raise_failed(meth, status, m, nt):
-    if status is None:
-        return
     bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
     if bad.size:
         raise RuntimeError(f"{meth.name}: integration failed for "
@@ -390,13 +382,11 @@ def _raise_failed(meth, status, m, nt):
 
 def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method):
     """Run the lane kernel on rows of ``P`` (``(m, 5)``); per-tracer arrays are ``(m, tracers)``."""
-    global KERNEL_CALLS
-    P, m, nt, meth, status = _prepare(P, tracers, method)
+    P, R, m, nt, meth, status = _prepare(P, tracers, method)
     flat = [np.empty(m * nt) for _ in range(4)]
     hist = np.zeros((m, NBINS), dtype=np.int64)
     msd = np.zeros((m, int(min(lags, periods))))
-    KERNEL_CALLS += 1
-    _lanes(P, nt, periods, SEEDINGS.index(seeding), window, delta, meth, flat, hist, msd, status)
+    _run(P, R, nt, periods, SEEDINGS.index(seeding), window, delta, meth, flat, hist, msd, status)
     _raise_failed(meth, status, m, nt)
     slope, se, dev, fpt = (a.reshape(m, nt) for a in flat)
     return {"slope": slope, "stderr": se, "maxdev": dev, "fpt": fpt, "hist": hist,
@@ -429,8 +419,7 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     without the GIL, so the Python work (and the GIL) is O(1) per slice.  The numbers do not
     depend on ``slice_rows`` (every lane is one tracer; tests/test_escape_finish.py).
     """
-    global KERNEL_CALLS
-    P, m, nt, meth, status = _prepare(P, tracers, method)
+    P, R, m, nt, meth, status = _prepare(P, tracers, method)
     L = int(min(lags, periods))
     flat = [np.empty(m * nt) for _ in range(4)]
     stats = np.empty((NSTAT, m))
@@ -440,11 +429,10 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     hist = np.zeros((rows, NBINS), dtype=np.int64)
     msd = np.zeros((rows, L))
     mode = SEEDINGS.index(seeding)
-    KERNEL_CALLS += 1
     for a in range(0, m, rows):
         b = min(a + rows, m)
-        _lanes(P[a:b], nt, periods, mode, window, delta, meth, [f[a * nt:b * nt] for f in flat],
-               hist[:b - a], msd[:b - a], None if status is None else status[a * nt:b * nt])
+        _run(P[a:b], R[a:b], nt, periods, mode, window, delta, meth,
+             [f[a * nt:b * nt] for f in flat], hist[:b - a], msd[:b - a], status[a * nt:b * nt])
         finish_rows(a, nt, *flat, hist[:b - a], msd[:b - a], float(window), float(tolerance),
                     10.0, stats, msd_out, fpt_out, True)
     _raise_failed(meth, status, m, nt)

@@ -1,6 +1,6 @@
 """The escape estimators' final step: from the streamed sums of the lane kernel to the numbers.
 
-:func:`tumblerstudy.scenes.escape.escape_lanes` streams, per grid point, a histogram of the
+:func:`tumblerstudy.scenes.escape.escape_run` streams, per grid point, a histogram of the
 window changes, the mean squared change per lag and, per tracer, the least-squares sums
 and the first-passage period; these turn them into the variables of the
 ``escape_rate`` output (``docs/escape_estimators.md``).

@@ -24,13 +24,14 @@ Variables (dims ``tracer``, ``period``, ``coord``)
     plotted in Fig. escape_rates and used by ``escape_rate``.
 
 Methods
-    A method with lanes (``exact``, ``exact32``) runs :func:`poincare_kernel` on the lane
-    driver (:mod:`tumblerstudy.model.lanes`; the bulk radius from the next period's
-    streamline state).  The others (``rk4``, ``dopri5``) run :func:`_generic_kernel` built on
-    :func:`tumblerstudy.model.integrators.generic_period_map` with the study's method
-    settings (``dt``, ``interface``, ``rtol``, ``atol``, ``max_steps``); its positions
-    equal :meth:`Method.orbit <tumblerstudy.model.integrators.Method.orbit>`'s (for
-    ``exact32`` the stored positions are rounded into the half-ball the same way).  A grid
+    Every method runs the one loop :func:`poincare_run`: the driver of
+    :mod:`tumblerstudy.model.driver` with this module's accumulator (:data:`Poincare`; the
+    bulk radius from the next period's streamline state), the method selected by the type of
+    its stepper record, with the study's method settings (``dt``, ``interface``, ``rtol``,
+    ``atol``, ``max_steps``); positions equal :meth:`Method.orbit
+    <tumblerstudy.model.integrators.Method.orbit>`'s (for ``exact32`` the stored positions are
+    rounded into the half-ball the same way, and the radii are those of the rounded points;
+    for the ODE methods the radii are computed from the stored points).  A grid
     point whose settings are unfit (rk4's ``dt`` too large for the layer:
     ``StiffnessError``) or where some tracer's integration fails (dopri5 ``max_steps``
     exhausted or step-size underflow: ``NonConvergenceError``) is stored as failed with
@@ -49,9 +50,11 @@ import math
 import numba
 import numpy as np
 
-from ..model.exact import BLOCK
-from ..protocol import rbar_message, rbar_violation
-from ..model.lanes import block_arrays, flat_rows, lane_radius, lane_step, load_block
+from collections import namedtuple
+
+from ..model.driver import accumulator, drive
+from ..model.stepper import block_radius, flat_rows
+from ..protocol import param_record, rbar_message, rbar_violation
 from .base import Knob, KnobError, Output, Variable, all_methods, register_output, resolve_method
 from .escape import bulk_action, seed_points
 
@@ -116,14 +119,16 @@ def _seed_all(P, seeds_in, n_tracers, mode):
 
 
 @numba.njit(**_JIT)
-def _store_block(bx, by, bz, start, m, n_tracers, k, out):
+def _store_block(bx, by, bz, status, start, m, n_tracers, k, out):
+    """Positions of the ``m`` lanes at stored period ``k`` (NaN for a lane that has failed)."""
     for j in range(m):
         t = start + j
         jr = t // n_tracers
         i = t - jr * n_tracers
-        out[jr, i, k, 0] = bx[j]
-        out[jr, i, k, 1] = by[j]
-        out[jr, i, k, 2] = bz[j]
+        ok = status[j] == 0
+        out[jr, i, k, 0] = bx[j] if ok else np.nan
+        out[jr, i, k, 1] = by[j] if ok else np.nan
+        out[jr, i, k, 2] = bz[j] if ok else np.nan
 
 
 @numba.njit(**_JIT)
@@ -134,115 +139,83 @@ def _store_rad(br, start, m, n_tracers, k, rad):
         rad[jr, t - jr * n_tracers, k] = br[j]
 
 
+#: The poincare accumulator on the driver (:mod:`tumblerstudy.model.driver`): ``store`` the
+#: sorted stored periods, ``out``/``rad`` the results, ``status`` per flat tracer, and the
+#: block's state ``kp = (k, pending)``: the next stored index, and whether the positions of
+#: stored period ``k`` wait for their bulk radius (the next period's ``br``).
+Poincare = namedtuple("Poincare", ("store", "n_tracers", "out", "rad", "status", "kp"))
+
+
 @numba.njit(**_JIT)
-def poincare_kernel(P, seeds_in, n_tracers, mode, store, out, rad, like):
-    """Per grid row of ``P`` (``eps_z, eps_x, theta_z, theta_x, rbar``), iterate and store,
-    on the exact lanes (:mod:`tumblerstudy.model.lanes`; blocks mix the rows' tracers).
+def _poincare_hit(a, blk, start, m, n):
+    k = a.kp[0]
+    if k < a.store.shape[0] and n == a.store[k]:
+        _store_block(blk.x, blk.y, blk.z, blk.status, start, m, a.n_tracers, k, a.out)
+        a.kp[1] = 1
+
+
+@numba.njit(**_JIT)
+def _poincare_init(a, blk, start, m):
+    a.kp[0] = 0
+    a.kp[1] = 0
+    _poincare_hit(a, blk, start, m, 0)
+
+
+@numba.njit(**_JIT)
+def _poincare_update(a, blk, start, m, n):
+    if a.kp[1] == 1:                            # blk.br = r(X_{n-1}), the stored period's radius
+        _store_rad(blk.br, start, m, a.n_tracers, a.kp[0], a.rad)
+        a.kp[0] += 1
+        a.kp[1] = 0
+    _poincare_hit(a, blk, start, m, n)
+
+
+@numba.njit(**_JIT)
+def _poincare_finish(a, blk, start, m, n):
+    if a.kp[1] == 1:                            # the last stored period: its own radius
+        block_radius(blk, m)
+        _store_rad(blk.br, start, m, a.n_tracers, a.kp[0], a.rad)
+    for j in range(m):
+        a.status[start + j] = blk.status[j]
+
+
+accumulator(Poincare, _poincare_init, _poincare_update, _poincare_finish)
+
+
+@numba.njit(**_JIT)
+def poincare_run(kernel, R, P, seeds_in, n_tracers, mode, store, out, rad, status):
+    """Per grid row of ``P`` (``eps_z, eps_x, theta_z, theta_x, rbar``; parameter record ``R``),
+    iterate under the method ``kernel`` (:mod:`tumblerstudy.model.stepper`) and store, on the
+    driver (blocks mix the rows' tracers).
 
     ``mode`` 0/1: transect/uniform seeds on the shell rbar; 2: ``seeds_in``.
     ``store``: sorted period numbers; ``out[j, i, k]`` the position of tracer ``i`` of
-    row ``j`` after ``store[k]`` periods and ``rad[j, i, k]`` its bulk radius (z rotation),
-    taken from the streamline state of the next period's z rotation.  ``like``: an array
-    of the lanes' dtype (float64: ``exact``, float32: ``exact32``).
+    row ``j`` after ``store[k]`` periods (NaN from the period a tracer's integration failed
+    in; ``status[j * n_tracers + i]`` its failure code) and ``rad[j, i, k]`` its bulk radius
+    (z rotation), taken from the streamline state of the next period's z rotation.
     """
     seeds = _seed_all(P, seeds_in, n_tracers, mode)
-    row = flat_rows(P.shape[0], n_tracers)
-    bx, by, bz, br, ez, ex, tz, tx = block_arrays(like)
+    rows = flat_rows(P.shape[0], n_tracers)
     nk = store.shape[0]
     last = store[nk - 1] if nk > 0 else 0
-    for start in range(0, seeds.shape[0], BLOCK):
-        m = load_block(seeds, row, P, start, bx, by, bz, ez, ex, tz, tx)
-        k = 0
-        n = 0
-        while k < nk:
-            hit = n == store[k]
-            if hit:
-                _store_block(bx, by, bz, start, m, n_tracers, k, out)
-            if n >= last:
-                lane_radius(bx, by, bz, br, m, ez)
-                _store_rad(br, start, m, n_tracers, k, rad)
-                break
-            lane_step(bx, by, bz, br, m, ez, ex, tz, tx)       # br = r(X_n)
-            if hit:
-                _store_rad(br, start, m, n_tracers, k, rad)
-                k += 1
-            n += 1
+    drive(kernel, R, rows, seeds, last, Poincare(store, n_tracers, out, rad, status,
+                                                 np.zeros(2, dtype=np.int64)))
 
 
 @numba.njit(**_JIT)
 def _bulk_radius_kernel(eps_z, pos, rad):
-    """``rad[j, i, k]``: z bulk-radius action of ``pos[j, i, k]`` (a separate pass, so the
-    iteration loop is the same code as :func:`tumblerstudy.orbit`'s)."""
+    """``rad[j, i, k]``: z bulk-radius action of ``pos[j, i, k]`` (a separate pass over the
+    stored points, for methods whose stored positions are rounded or may be NaN)."""
     for j in range(pos.shape[0]):
         for i in range(pos.shape[1]):
             for k in range(pos.shape[2]):
                 rad[j, i, k] = bulk_action(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2], eps_z[j])
 
 
-_GENERIC = None
-
-
-def _generic_kernel():
-    """Twin of :func:`poincare_kernel` for the integrator registry's methods (compiled on first use).
-
-    Kept apart (as in :mod:`.escape`) so that the exact kernel's cache does not depend on
-    the integrators.  ``status[j, i]`` is the failure code of tracer ``i`` of row ``j``
-    (0 ok); a failing tracer stops there and its later stored periods are NaN.
-    """
-    global _GENERIC
-    if _GENERIC is not None:
-        return _GENERIC
-    from ..model.integrators import OK, generic_period_map
-
-    @numba.njit(**_JIT)
-    def poincare_kernel_method(P, seeds_in, n_tracers, mode, store, mparams, out, status):
-        seeds = np.empty((n_tracers, 3))
-        nk = store.shape[0]
-        last = store[nk - 1] if nk > 0 else 0
-        for j in range(P.shape[0]):
-            ez = P[j, 0]
-            ex = P[j, 1]
-            tz = P[j, 2]
-            tx = P[j, 3]
-            _seeds(P[j, 4], max(ez, ex), seeds_in, n_tracers, mode, seeds)
-            for i in range(n_tracers):
-                x = seeds[i, 0]
-                y = seeds[i, 1]
-                z = seeds[i, 2]
-                st = OK
-                k = 0
-                n = 0
-                while k < nk:
-                    if n == store[k]:
-                        out[j, i, k, 0] = x
-                        out[j, i, k, 1] = y
-                        out[j, i, k, 2] = z
-                        k += 1
-                    if n >= last:
-                        break
-                    x, y, z, st = generic_period_map(x, y, z, ez, ex, tz, tx, mparams)
-                    if st != OK:
-                        break
-                    n += 1
-                while k < nk:
-                    out[j, i, k, 0] = np.nan
-                    out[j, i, k, 1] = np.nan
-                    out[j, i, k, 2] = np.nan
-                    k += 1
-                status[j, i] = st
-
-    _GENERIC = poincare_kernel_method
-    return _GENERIC
-
-
-def _method_points(P, seeds, nt, mode, store, meth, out, what=""):
-    """Fill ``out`` with the method's positions; raise the method's error on failure."""
+def _raise_failed(P, nt, meth, status, what=""):
+    """The method's error for the first row where a tracer failed."""
     from ..model.integrators import STATUS_TEXT, NonConvergenceError
 
-    for row in P:
-        meth.check(row[0], row[1], row[2], row[3])     # rk4: StiffnessError for a too large dt
-    status = np.zeros((P.shape[0], nt), dtype=np.int8)
-    _generic_kernel()(P, seeds, nt, mode, store, meth.params, out, status)
     bad = np.flatnonzero(status.any(axis=1))
     if bad.size:
         st = status[bad[0]]
@@ -253,7 +226,6 @@ def _method_points(P, seeds, nt, mode, store, meth, out, what=""):
             f"{meth!r} did not converge for {np.count_nonzero(st)} of {nt} tracers{part} ({what}) at "
             f"eps_z={P[bad[0], 0]:g}, eps_x={P[bad[0], 1]:g}; raise max_steps or loosen "
             f"rtol/atol, or use method='exact'")
-    meth.round_positions(out)
 
 
 def poincare_points(P, knobs, method=None, part=None):
@@ -293,14 +265,14 @@ def _poincare_rows(P, seeds, nt, mode, knobs, method, what=""):
     out = np.empty((m, nt, store.size, 3))
     rad = np.empty((m, nt, store.size))
     meth = resolve_method(method)
-    if meth.lane_dtype is not None:              # vectorised lanes (exact, exact32)
-        poincare_kernel(P, seeds, nt, mode, store, out, rad, np.empty(0, dtype=meth.lane_dtype))
-        if meth.entry.round_positions is not None:
-            meth.round_positions(out)            # e.g. exact32: into the half-ball, as orbit()
-            _bulk_radius_kernel(P[:, 0].copy(), out, rad)   # the radii of the stored points
-    else:
-        _method_points(P, seeds, nt, mode, store, meth, out, what)
-        _bulk_radius_kernel(P[:, 0].copy(), out, rad)
+    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    meth.check_record(R)                           # rk4: StiffnessError for a too large dt
+    status = np.zeros(m * nt, dtype=np.int8)
+    poincare_run(meth.kernel, R, P, seeds, nt, mode, store, out, rad, status)
+    _raise_failed(P, nt, meth, status.reshape(m, nt), what)
+    if meth.lane_dtype is None or meth.entry.round_positions is not None:
+        meth.round_positions(out)            # e.g. exact32: into the half-ball, as orbit()
+        _bulk_radius_kernel(P[:, 0].copy(), out, rad)   # the radii of the stored points
     return out, rad
 
 
