@@ -21,9 +21,11 @@ driver selects them by the record's type at compile time.  It reads the block
 :func:`~.stepper.block_radius` gives the bulk radius of the present state (e.g. in
 ``acc_finish``).  ``docs/contract.md`` has a minimal example.
 
-Caching: :func:`drive` is not cached by itself -- call it from an ``@njit(cache=True)`` kernel
-of the output's own module (numba links it into that kernel's cached code, so a second
-process loads it and does not recompile).  The CUDA backend (issue 21) reimplements this one
+Caching: :func:`drive` (and the accumulator dispatch) is not cached by itself -- call it from
+an ``@njit(cache=True)`` kernel of the output's own module (numba links it into that kernel's
+cached code, so a second process loads it and does not recompile).  A cached function here
+would record the accumulator classes of every output in this module's cache index, and loading
+that index would import them all.  The CUDA backend (issue 21) reimplements this one
 loop and the accumulators' three functions; everything else is shared.
 """
 
@@ -69,7 +71,7 @@ def acc_finish(acc, blk, start, m, n):
     raise NotImplementedError("acc_finish is for numba-compiled code")
 
 
-@overload(acc_init, jit_options=_JIT)
+@overload(acc_init, jit_options=_DRIVE)
 def _ov_init(acc, blk, start, m):
     f = _impl(acc, 0)
     if f is not None:
@@ -77,7 +79,7 @@ def _ov_init(acc, blk, start, m):
     return None
 
 
-@overload(acc_update, jit_options=_JIT)
+@overload(acc_update, jit_options=_DRIVE)
 def _ov_update(acc, blk, start, m, n):
     f = _impl(acc, 1)
     if f is not None:
@@ -85,7 +87,7 @@ def _ov_update(acc, blk, start, m, n):
     return None
 
 
-@overload(acc_finish, jit_options=_JIT)
+@overload(acc_finish, jit_options=_DRIVE)
 def _ov_finish(acc, blk, start, m, n):
     f = _impl(acc, 2)
     if f is not None:
