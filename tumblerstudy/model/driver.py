@@ -16,7 +16,10 @@ method ``kernel`` (:mod:`.stepper`; negative: the inverse map), in blocks of
 
 An accumulator is any numba-typable record (a ``namedtuple`` of arrays and scalars) of a
 class registered with :func:`accumulator` together with its three njit functions; the
-driver selects them by the record's type at compile time.  It reads the block
+driver selects them by the record's type at compile time and inlines them.  Make the update
+an ``inline="always"`` njit function (and what it calls once per period, if it passes the
+record on): a numba call that passes a record of arrays increfs and decrefs every array, once
+per period and block.  It reads the block
 (``blk.x, blk.y, blk.z``, ``blk.br``, ``blk.status``, ``blk.par``) and writes its own arrays;
 :func:`~.stepper.block_radius` gives the bulk radius of the present state (e.g. in
 ``acc_finish``).  ``docs/contract.md`` has a minimal example.
@@ -40,16 +43,20 @@ from .stepper import BLOCK, load, new_block, step
 
 _DRIVE = dict(nogil=True, error_model="numpy")
 _JIT = dict(_DRIVE, cache=True)
+#: an accumulator's update runs once per period and block: inlined at numba-IR level there is
+#: no call, so no reference counting of the record's arrays per period (measured: a call that
+#: passes a record of ~15 arrays costs ~10 % of escape_rate's float32 period)
+_INLINE = dict(_JIT, inline="always")
 
-#: accumulator class -> (init, update, finish) njit functions
+#: accumulator class -> (init, update, finish, radius)
 _ACCUMULATORS = {}
 
 
-def accumulator(cls, init, update, finish):
+def accumulator(cls, init, update, finish, radius=True):
     """Register ``cls`` (a namedtuple class) as an accumulator with its njit functions
     ``init(acc, blk, start, m)``, ``update(acc, blk, start, m, n)``, ``finish(acc, blk, start, m, n)``.
-    Returns ``cls``."""
-    _ACCUMULATORS[cls] = (init, update, finish)
+    ``radius=False``: the update does not read ``blk.br`` (the steps may skip it).  Returns ``cls``."""
+    _ACCUMULATORS[cls] = (init, update, finish, radius)
     return cls
 
 
@@ -71,7 +78,20 @@ def acc_finish(acc, blk, start, m, n):
     raise NotImplementedError("acc_finish is for numba-compiled code")
 
 
-@overload(acc_init, jit_options=_DRIVE)
+def acc_radius(acc):
+    raise NotImplementedError("acc_radius is for numba-compiled code")
+
+
+@overload(acc_radius, inline="always", jit_options=_DRIVE)
+def _ov_radius(acc):
+    if isinstance(acc, types.BaseNamedTuple) and acc.instance_class in _ACCUMULATORS:
+        if _ACCUMULATORS[acc.instance_class][3]:
+            return lambda acc: True
+        return lambda acc: False
+    return None
+
+
+@overload(acc_init, inline="always", jit_options=_DRIVE)
 def _ov_init(acc, blk, start, m):
     f = _impl(acc, 0)
     if f is not None:
@@ -79,7 +99,7 @@ def _ov_init(acc, blk, start, m):
     return None
 
 
-@overload(acc_update, jit_options=_DRIVE)
+@overload(acc_update, inline="always", jit_options=_DRIVE)
 def _ov_update(acc, blk, start, m, n):
     f = _impl(acc, 1)
     if f is not None:
@@ -87,7 +107,7 @@ def _ov_update(acc, blk, start, m, n):
     return None
 
 
-@overload(acc_finish, jit_options=_DRIVE)
+@overload(acc_finish, inline="always", jit_options=_DRIVE)
 def _ov_finish(acc, blk, start, m, n):
     f = _impl(acc, 2)
     if f is not None:
@@ -101,8 +121,9 @@ def _block_run(kernel, R, rows, seeds, n_periods, acc, blk, start):
     acc_init(acc, blk, start, m)
     forward = n_periods >= 0
     N = abs(n_periods)
+    radius = acc_radius(acc)
     for n in range(1, N + 1):
-        step(kernel, blk, m, forward)
+        step(kernel, blk, m, forward, radius)
         acc_update(acc, blk, start, m, n)
     acc_finish(acc, blk, start, m, N)
 
@@ -134,17 +155,17 @@ Final = namedtuple("Final", ("out", "status"))
 Path = namedtuple("Path", ("out", "status"))
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _nothing(acc, blk, start, m):
     pass
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _nothing_n(acc, blk, start, m, n):
     pass
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _final_finish(acc, blk, start, m, n):
     for j in range(m):
         acc.status[start + j] = blk.status[j]
@@ -153,7 +174,7 @@ def _final_finish(acc, blk, start, m, n):
         acc.out[start + j, 2] = blk.z[j]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _path_store(acc, blk, start, m, n):
     for j in range(m):
         acc.out[start + j, n, 0] = blk.x[j]
@@ -161,19 +182,19 @@ def _path_store(acc, blk, start, m, n):
         acc.out[start + j, n, 2] = blk.z[j]
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _path_init(acc, blk, start, m):
     _path_store(acc, blk, start, m, 0)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _path_finish(acc, blk, start, m, n):
     for j in range(m):
         acc.status[start + j] = blk.status[j]
 
 
-accumulator(Final, _nothing, _nothing_n, _final_finish)
-accumulator(Path, _path_init, _path_store, _path_finish)
+accumulator(Final, _nothing, _nothing_n, _final_finish, radius=False)
+accumulator(Path, _path_init, _path_store, _path_finish, radius=False)
 
 
 @numba.njit(**_JIT)

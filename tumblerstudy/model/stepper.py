@@ -38,6 +38,7 @@ from numba.extending import overload
 
 from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z
 from .closed_form import advance_rb, bulk_radius_bf
+from .fastmath import select
 from .ode import OK, ode_inverse_period_map, ode_period_map
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -69,8 +70,11 @@ def new_block(kernel):
     raise NotImplementedError("new_block is for numba-compiled code")
 
 
-def step(kernel, blk, m, forward):
-    """One period (``forward``) or one inverse period of lanes ``0..m-1`` (njit only)."""
+def step(kernel, blk, m, forward, radius=True):
+    """One period (``forward``) or one inverse period of lanes ``0..m-1`` (njit only).
+
+    ``radius=False`` (a constant at the call site): ``blk.br`` is not needed, and the closed
+    form skips it (``ts.iterate`` / ``ts.orbit``)."""
     raise NotImplementedError("step is for numba-compiled code")
 
 
@@ -126,7 +130,10 @@ def _closed_forward(bx, by, bz, br, par, m):
 
 
 @numba.njit(**_JIT)
-def _closed_inverse(bx, by, bz, par, m):
+def _closed_plain(bx, by, bz, par, m, forward):
+    """One period or one inverse period without the bulk radius (``ts.iterate``, ``ts.orbit``):
+    the direction is a select on a loop-invariant flag, so the loop body stays branch-free and
+    two inlined copies of the closed form serve both directions."""
     ez = par[EPS_Z]
     ex = par[EPS_X]
     tz = par[THETA_Z]
@@ -135,8 +142,18 @@ def _closed_inverse(bx, by, bz, par, m):
         x = bx[j]
         y = by[j]
         z = bz[j]
-        z, y, r = advance_rb(z, y, x, ex[j], -tx[j])    # undo the x rotation, then the z one
-        x, y, r2 = advance_rb(x, y, z, ez[j], -tz[j])
+        e1 = select(forward, ez[j], ex[j])
+        e2 = select(forward, ex[j], ez[j])
+        t1 = select(forward, tz[j], -tx[j])
+        t2 = select(forward, tx[j], -tz[j])
+        # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
+        a, y, r = advance_rb(select(forward, x, z), y, select(forward, z, x), e1, t1)
+        x = select(forward, a, x)
+        z = select(forward, z, a)
+        # second rotation: the other axis
+        a, y, r = advance_rb(select(forward, z, x), y, select(forward, x, z), e2, t2)
+        z = select(forward, a, z)
+        x = select(forward, x, a)
         bx[j] = x
         by[j] = y
         bz[j] = z
@@ -164,17 +181,17 @@ def _rk_lanes(k, bx, by, bz, br, st, par, m, forward):
         st[j] = s
 
 
-@overload(step, jit_options=_JIT)
-def _ov_step(kernel, blk, m, forward):
+@overload(step, inline="always", jit_options=_JIT)
+def _ov_step(kernel, blk, m, forward, radius=True):
     if _is(kernel, ClosedForm) or _is(kernel, ClosedForm32):
-        def closed(kernel, blk, m, forward):
-            if forward:
+        def closed(kernel, blk, m, forward, radius=True):
+            if forward and radius:
                 _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
             else:
-                _closed_inverse(blk.x, blk.y, blk.z, blk.par, m)
+                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return closed
     if _is(kernel, RungeKutta):
-        def rk(kernel, blk, m, forward):
+        def rk(kernel, blk, m, forward, radius=True):
             _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward)
         return rk
     return None

@@ -81,6 +81,9 @@ from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # 
                                 window_rate)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: the per-period accumulator functions are inlined into the driver's loop (no call per period:
+#: see tumblerstudy.model.driver)
+_INLINE = dict(_JIT, inline="always")
 #: the grid rows ``P`` of this output are ``(eps_z, eps_x, theta_z, theta_x, rbar)``: their first
 #: columns are those of the parameter record
 _P_IS_RECORD = (EPS_Z, EPS_X, THETA_Z, THETA_X) == (0, 1, 2, 3) == tuple(range(FILL))
@@ -258,17 +261,18 @@ def _escape_init(e, blk, start, m):
     e.cnt[2] = 0.0
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _escape_fold(e, br, m, n):
     """Fold ``r_n = br`` of the ``m`` lanes into the sums."""
-    k, mn, m2n, dn = _count(e.cnt[0], e.cnt[1], e.cnt[2], n)
-    e.cnt[0] = k
-    e.cnt[1] = mn
-    e.cnt[2] = m2n
+    c = e.cnt
+    k, mn, m2n, dn = _count(c[0], c[1], c[2], n)
+    c[0] = k
+    c[1] = mn
+    c[2] = m2n
     _acc_update(e.acc, br, e.rowl, m, n, k, dn, e.window, e.delta, e.hist, e.msd)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _escape_update(e, blk, start, m, n):
     """After period ``n``: ``blk.br`` is ``r_{n-1}`` (period 0 was folded by the init)."""
     if n >= 2:

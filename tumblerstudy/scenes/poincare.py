@@ -59,6 +59,8 @@ from .base import Knob, KnobError, Output, Variable, all_methods, register_outpu
 from .escape import bulk_action, seed_points
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: the per-period accumulator functions are inlined into the driver's loop (no call per period)
+_INLINE = dict(_JIT, inline="always")
 SEEDINGS = ("transect", "uniform", "points")
 #: The ``coord`` dimension is numbered (0 x, 1 y, 2 z): string coordinates are awkward in
 #: netCDF and in the engine's summaries (``tumblerstudy info``).
@@ -146,7 +148,7 @@ def _store_rad(br, start, m, n_tracers, k, rad):
 Poincare = namedtuple("Poincare", ("store", "n_tracers", "out", "rad", "status", "kp"))
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _poincare_hit(a, blk, start, m, n):
     k = a.kp[0]
     if k < a.store.shape[0] and n == a.store[k]:
@@ -161,7 +163,7 @@ def _poincare_init(a, blk, start, m):
     _poincare_hit(a, blk, start, m, 0)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _poincare_update(a, blk, start, m, n):
     if a.kp[1] == 1:                            # blk.br = r(X_{n-1}), the stored period's radius
         _store_rad(blk.br, start, m, a.n_tracers, a.kp[0], a.rad)
