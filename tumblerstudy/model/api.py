@@ -80,7 +80,18 @@ def _n_periods(n):
     return int(n)
 
 
-def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", **settings):
+def _on_device(device, name, m, pts, R, n):
+    """``(out, status)`` of :mod:`.backends.cuda`'s ``name`` (``iterate_record`` /
+    ``orbit_record``) for ``device="cuda"``, or ``None`` for ``"cpu"`` (the hook of issue 21)."""
+    from .backends import check_device, cuda_backend
+
+    if check_device(device) == "cpu":
+        return None
+    return getattr(cuda_backend(), name)(m, pts, R, n)
+
+
+def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", device="cpu",
+            **settings):
     """Apply the period map ``Phi`` (z rotation then x rotation) ``n_periods`` times.
 
     Negative ``n_periods`` applies the inverse ``Phi^{-1}``.  Returns an array of the
@@ -91,27 +102,33 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", **
     ``"exact32"`` (returns float32), ``"rk4"`` (``dt``, ``interface``), ``"dopri5"``
     (``rtol``, ``atol``, ``max_steps``, ``interface``)); its settings are keyword
     arguments, e.g. ``iterate(pts, p, 10, method="rk4", dt=1e-3)``.
+
+    ``device="cuda"`` runs the closed forms (``exact``, ``exact32``) on the GPU, one thread
+    per point (:mod:`.backends.cuda`, ``docs/gpu.md``; ``parallel`` does not apply); without
+    a GPU it raises :class:`~.backends.DeviceUnavailable` (a ``ValueError``).
     """
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
     m = integrators.get_method(method, **settings)
-    out, status = m.iterate_record(pts, p.record, n, parallel=parallel)
+    res = _on_device(device, "iterate_record", m, pts, p.record, n)
+    out, status = res if res is not None else m.iterate_record(pts, p.record, n, parallel=parallel)
     integrators._raise_failed(m, out, status)
     return out[0] if single else out
 
 
-def orbit(points, protocol, n_periods, *, method="exact", **settings):
+def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settings):
     """Positions after ``0, 1, ..., n_periods`` periods: array ``(n, |n_periods|+1, 3)``.
 
-    Negative ``n_periods`` follows the inverse map.  ``method`` and its settings as in
-    :func:`iterate`.
+    Negative ``n_periods`` follows the inverse map.  ``method``, its settings and ``device``
+    as in :func:`iterate`.
     """
     pts, single = as_points(points)
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
     m = integrators.get_method(method, **settings)
-    out, status = m.orbit_record(pts, p.record, n)
+    res = _on_device(device, "orbit_record", m, pts, p.record, n)
+    out, status = res if res is not None else m.orbit_record(pts, p.record, n)
     integrators._raise_failed(m, out, status)
     return out[0] if single else out
 

@@ -148,25 +148,30 @@ def kernel_for(acc):
     return _KERNELS[acc.name]
 
 
-def launch(acc, kernel, R, rows, seeds, n_periods, out):
+def launch(acc, kernel, R, rows, seeds, n_periods, out, copy_back=True):
     """Run the driver of ``acc`` under the method record ``kernel`` on host arrays: ``R`` the
     parameter record (float64), ``rows`` (int64), ``seeds`` (``(n, 3)`` float64); ``out`` a
-    tuple of host arrays, copied to the device and back (filled in place)."""
+    tuple of host arrays, copied to the device and back (filled in place).  Returns the
+    device copies of ``out`` (``copy_back=False``: left there, for a second kernel)."""
     require()
     dt = lane_dtype(kernel)
     n = int(np.shape(seeds)[0])
-    if n == 0:
-        return out
-    d_seeds = cuda.to_device(np.ascontiguousarray(seeds, dtype=dt))
-    d_rows = cuda.to_device(np.ascontiguousarray(rows, dtype=np.int64))
-    d_R = cuda.to_device(np.ascontiguousarray(R, dtype=dt))
     d_out = tuple(cuda.to_device(a) for a in out)
-    blocks = (n + THREADS - 1) // THREADS
-    kernel_for(acc)[blocks, THREADS](d_seeds, d_rows, d_R, np.int64(n_periods), d_out)
-    for a, d in zip(out, d_out):
-        d.copy_to_host(a)
+    if n > 0:
+        d_seeds = cuda.to_device(np.ascontiguousarray(seeds, dtype=dt))
+        d_rows = cuda.to_device(np.ascontiguousarray(rows, dtype=np.int64))
+        d_R = cuda.to_device(np.ascontiguousarray(R, dtype=dt))
+        kernel_for(acc)[blocks(n), THREADS](d_seeds, d_rows, d_R, np.int64(n_periods), d_out)
+    if copy_back:
+        for a, d in zip(out, d_out):
+            d.copy_to_host(a)
     cuda.synchronize()
-    return out
+    return d_out
+
+
+def blocks(n):
+    """Blocks of :data:`THREADS` threads for ``n`` threads."""
+    return max(1, (int(n) + THREADS - 1) // THREADS)
 
 
 # --- ts.iterate / ts.orbit --------------------------------------------------------------

@@ -63,6 +63,18 @@ def _py_atan2(y, x):
 _SIM_NAMES = {id(_f64.select): _py_select, id(precision.consts): _py_consts,
               id(precision.sincos): _py_sincos, id(precision.atan2_xpos): _py_atan2}
 
+def _min2(a, b):
+    return b if b < a else a
+
+
+def _max2(a, b):
+    return b if b > a else a
+
+
+#: Builtins numba 0.68's CUDA target fails to type for two integers ("Signature mismatch"):
+#: the device code gets these, with Python's semantics (the first argument on a tie).
+_CUDA_BUILTINS = {"min": _min2, "max": _max2}
+
 _registered = []
 
 
@@ -119,19 +131,22 @@ def rebuilt(f):
             g[name] = device(v)
         elif SIMULATOR and id(v) in _SIM_NAMES:
             g[name] = _SIM_NAMES[id(v)]
+        elif not SIMULATOR and v is None and name in _CUDA_BUILTINS:
+            g[name] = device(_CUDA_BUILTINS[name])
     return pytypes.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__)
 
 
 def device(f):
     """``f`` (an ``@njit`` function, or a plain Python one written for numba) as a CUDA device
     function compiled from the same source; one object per ``f``.  Under the simulator it is
-    the rebuilt Python function itself (no per-call wrapper: the simulator is slow enough)."""
+    the rebuilt Python function itself (no per-call wrapper: the simulator is slow enough),
+    unless it uses ``cuda.*`` (atomics), which only the simulator's wrapper provides."""
     key = id(f)
     if key not in _BUILT:
         _register_cuda_overloads()
         fn = rebuilt(f)
-        if not SIMULATOR:
-            from numba import cuda
+        if not SIMULATOR or "cuda" in fn.__code__.co_names:
+            from numba import cuda          # (the simulator's wrapper provides cuda.atomic)
 
             fn = cuda.jit(device=True)(fn)
         _BUILT[key] = (f, fn)          # f kept alive: its id stays unique

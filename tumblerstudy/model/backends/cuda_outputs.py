@@ -1,0 +1,334 @@
+"""The tracer outputs on the GPU: ``escape_rate``, ``poincare`` and ``mixing`` as accumulators of
+the CUDA driver (:mod:`.cuda`), reductions over tracers on the device.
+
+Each output's per-tracer science is its CPU source, compiled for the device by
+:func:`.cuda_source.device`: the escape statistics' Welford update, slope and histogram bin
+(:mod:`tumblerstudy.scenes.escape`), the mixing cell of a point and the intensity of a period
+(:mod:`tumblerstudy.dynamics.mixing`).  What comes back per grid point:
+
+* ``escape_rate``: the per-tracer numbers that are output variables themselves (slope, its
+  standard error, max deviation, first passage); the window-change histogram and the MSD sums
+  are reduced over tracers on the device (atomic adds).  The per-point finish (medians,
+  quantiles, dispersion fit) is :func:`~tumblerstudy.scenes.escape_estimators.finish_rows`,
+  the CPU step of the CPU path, so both backends give the same variables from the same sums;
+* ``poincare``: the stored positions (the output itself) and their bulk radii;
+* ``mixing``: ``I(n)``, its floor and the count per period -- the bin counts of every period
+  are atomic adds on the device and the intensity of each (point, period) is one thread.
+
+Layer: these functions belong with the outputs (they import them, lazily, at first use);
+they sit beside the backend so that the CUDA code is one module set (``docs/gpu.md``).
+"""
+
+from __future__ import annotations
+
+import types as pytypes
+
+import numpy as np
+from numba import cuda
+from numba import float64 as f64     # numba's float() keeps float32: the sums are float64
+
+from ...protocol import param_record
+from ..closed_form import bulk_radius_bf
+from .cuda import THREADS, DeviceAccumulator, blocks, launch, lane_dtype, require
+from .cuda_source import device
+
+_SCI = {}
+
+
+def _science():
+    """The outputs' njit functions compiled for the device (imported at first use)."""
+    if not _SCI:
+        from ...dynamics import mixing as mx
+        from ...scenes import escape as es
+
+        _SCI.update(welford=es._welford, finish=es._finish, hist_bin=es._hist_bin,
+                    cell=mx._cell_bf, intensity=mx.intensity)
+    return _SCI
+
+
+# --- escape_rate -------------------------------------------------------------------------
+# out = (rbar[row], slope[t], stderr[t], maxdev[t], fpt[t], hist[row, bin], msd[row, lag],
+#        iconf = [window], fconf = [delta]);  st = (r0, md, cnd, m2d, dmax, fp, rw, k, mn, m2n)
+def _esc_sample(out, st, row, n, r):
+    """Fold ``r_n = r`` into the tracer's sums (escape._acc_update for one lane)."""
+    r0, md, cnd, m2d, dmax, fp, rw, k, mn, m2n = st
+    d = r - r0
+    k, mn, md, cnd, m2n, m2d, dmax = _welford(k, mn, md, cnd, m2n, m2d, dmax, float(n), d)
+    if fp < 0.0 and abs(r - out[0][row]) > out[8][0]:
+        fp = float(n)
+    msd = out[6]
+    if n <= msd.shape[1]:
+        cuda.atomic.add(msd, (row, n - 1), d * d)
+    if n % out[7][0] == 0:
+        cuda.atomic.add(out[5], (row, _hist_bin(abs(r - rw))), 1)
+        rw = r
+    return r0, md, cnd, m2d, dmax, fp, rw, k, mn, m2n
+
+
+def _esc_init(out, t, row, x, y, z, ez):
+    r0 = f64(bulk_radius_bf(x, y, z, ez))
+    return r0, 0.0, 0.0, 0.0, 0.0, -1.0, r0, 1.0, 0.0, 0.0
+
+
+def _esc_update(out, st, t, row, n, x, y, z, rb):
+    if n >= 2:                     # rb = r_{n-1}: the bulk radius before this period
+        st = _esc_sample(out, st, row, n - 1, f64(rb))
+    return st
+
+
+def _esc_finish(out, st, t, row, N, x, y, z, ez):
+    if N >= 1:
+        st = _esc_sample(out, st, row, N, f64(bulk_radius_bf(x, y, z, ez)))
+    r0, md, cnd, m2d, dmax, fp, rw, k, mn, m2n = st
+    b, se = _finish(k, cnd, m2n, m2d)
+    out[1][t] = b
+    out[2][t] = se
+    out[3][t] = dmax
+    out[4][t] = fp
+
+
+# --- poincare ----------------------------------------------------------------------------
+# out = (store[k], pos[t, k, 3], rad[t, k]);  st = the index of the next stored period
+def _store_pos(out, st, t, n, x, y, z):
+    store = out[0]
+    if st < store.shape[0] and n == store[st]:
+        out[1][t, st, 0] = x
+        out[1][t, st, 1] = y
+        out[1][t, st, 2] = z
+
+
+def _poi_init(out, t, row, x, y, z, ez):
+    _store_pos(out, 0, t, 0, x, y, z)
+    return 0
+
+
+def _poi_update(out, st, t, row, n, x, y, z, rb):
+    store = out[0]
+    if st < store.shape[0] and n - 1 == store[st]:   # rb = r(X_{n-1}) of the stored X_{n-1}
+        out[2][t, st] = rb
+        st += 1
+    _store_pos(out, st, t, n, x, y, z)
+    return st
+
+
+def _poi_finish(out, st, t, row, N, x, y, z, ez):
+    store = out[0]
+    if st < store.shape[0] and N == store[st]:
+        out[2][t, st] = bulk_radius_bf(x, y, z, ez)
+
+
+# --- mixing ------------------------------------------------------------------------------
+# out = (species[t], lay[row, 8], cnt[row, n, cell], cnt1[row, n, cell])
+def _bin(out, t, row, n, x, y, z):
+    L = out[1]
+    c = _cell_bf(f64(x), f64(y), f64(z), L[row, 0], L[row, 1], L[row, 2], L[row, 3],
+                 L[row, 4], L[row, 5], L[row, 6], L[row, 7])
+    if c >= 0.0:
+        cuda.atomic.add(out[2], (row, n, int(c)), 1)
+        cuda.atomic.add(out[3], (row, n, int(c)), out[0][t])
+
+
+def _mix_init(out, t, row, x, y, z, ez):
+    _bin(out, t, row, 0, x, y, z)
+    return 0
+
+
+def _mix_update(out, st, t, row, n, x, y, z, rb):
+    _bin(out, t, row, n, x, y, z)
+    return st
+
+
+def _mix_finish(out, st, t, row, N, x, y, z, ez):
+    pass
+
+
+_ACCS = {}
+_LOCAL = {}
+#: The helpers above that the accumulators call (made device code with them).
+_HELPERS = ("_esc_sample", "_store_pos", "_bin")
+
+
+def _with_science(f):
+    """``f`` as device code, with the outputs' functions and the helpers it calls bound."""
+    if f.__name__ not in _LOCAL:
+        g = dict(f.__globals__)
+        sci = _science()
+        g.update(_welford=sci["welford"], _finish=sci["finish"], _hist_bin=sci["hist_bin"],
+                 _cell_bf=sci["cell"])
+        for h in _HELPERS:
+            if h in f.__code__.co_names:
+                g[h] = _with_science(globals()[h])
+        _LOCAL[f.__name__] = device(pytypes.FunctionType(f.__code__, g, f.__name__,
+                                                         f.__defaults__))
+    return _LOCAL[f.__name__]
+
+
+def accumulator(name):
+    """The device accumulators of the outputs (``"escape"``, ``"poincare"``, ``"mixing"``)."""
+    if not _ACCS:
+        for nm, fns in (("escape", (_esc_init, _esc_update, _esc_finish)),
+                        ("poincare", (_poi_init, _poi_update, _poi_finish)),
+                        ("mixing", (_mix_init, _mix_update, _mix_finish))):
+            _ACCS[nm] = DeviceAccumulator(nm, *(_with_science(f) for f in fns))
+    return _ACCS[name]
+
+
+# --- host side: the same inputs and results as the CPU functions --------------------------
+def escape_chunk_statistics(P, tracers, periods, seeding, window, delta, lags, tolerance,
+                            method=None):
+    """:func:`tumblerstudy.scenes.escape.chunk_statistics` on the GPU: every variable of
+    ``escape_rate`` except the estimator's choice, for the rows of ``P`` (``(m, 5)``)."""
+    from ...scenes import escape as es
+    from ...scenes.escape_estimators import NBINS, NSTAT, STATS, finish_rows
+
+    require()
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    es._check_points(P)
+    k = es.resolve_method(method).kernel
+    lane_dtype(k)                                   # the closed forms only, else one line
+    m, nt, L = P.shape[0], int(tracers), int(min(lags, periods))
+    seeds = es._seed_all(P, nt, es.SEEDINGS.index(seeding))
+    rows = np.repeat(np.arange(m, dtype=np.int64), nt)
+    flat = [np.empty(m * nt) for _ in range(4)]
+    hist = np.zeros((m, NBINS), dtype=np.int64)
+    msd = np.zeros((m, L))
+    out = (P[:, 4].copy(), *flat, hist, msd, np.array([int(window)], dtype=np.int64),
+           np.array([float(delta)]))
+    launch(accumulator("escape"), k, param_record(*P[:, :4].T), rows, seeds, int(periods), out)
+    stats = np.empty((NSTAT, m))
+    msd_out = np.empty((m, int(lags)))
+    fpt_out = np.empty(m * nt)
+    finish_rows(0, nt, *flat, hist, msd, float(window), float(tolerance), 10.0, stats, msd_out,
+                fpt_out, False)
+    res = dict(zip(STATS, stats))
+    res["escape_slope"] = flat[0].reshape(m, nt)
+    res["escape_msd"] = msd_out
+    res["escape_first_passage_tracer"] = fpt_out.reshape(m, nt)
+    return res
+
+
+def escape_compute_chunk(params, knobs, method=None):
+    """``escape_rate``'s ``compute_chunk`` on the GPU (the engine's hook)."""
+    from ...scenes import escape as es
+
+    knobs, P, w = es._chunk_inputs(params, knobs)
+    r = escape_chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
+                                knobs["band"], knobs["dispersion_periods"], knobs["tolerance"],
+                                method)
+    return es._with_estimator(knobs, r)
+
+
+def poincare_points(P, knobs, method=None):
+    """:func:`tumblerstudy.scenes.poincare.poincare_points` on the GPU (no ``part``):
+    ``(position (m, tracers, stored, 3), bulk_radius (m, tracers, stored))``, float64."""
+    from ...protocol import rbar_message, rbar_violation
+    from ...scenes import poincare as po
+
+    require()
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    if not np.isfinite(P).all():
+        raise ValueError("poincare: parameters must be finite")
+    mode, nt = po.SEEDINGS.index(knobs["seeding"]), po.n_tracers(knobs)
+    seeds_in = np.zeros((1, 3))
+    if mode < 2:
+        j = rbar_violation(P[:, 4], P[:, 0], P[:, 1], strict=True)
+        if j is not None:
+            raise ValueError("poincare: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
+                                                         "poincare seeding on the shell"))
+    else:
+        seeds_in = np.ascontiguousarray(np.asarray(knobs["points"], dtype=float).reshape(-1, 3))
+    meth = po.resolve_method(method)
+    dt = lane_dtype(meth.kernel)
+    store = po.stored_periods(knobs)
+    m, nk = P.shape[0], store.size
+    seeds = po._seed_all(P, seeds_in, nt, mode)
+    pos = np.empty((m * nt, nk, 3), dtype=dt)
+    rad = np.empty((m * nt, nk), dtype=dt)
+    launch(accumulator("poincare"), meth.kernel, param_record(*P[:, :4].T),
+           np.repeat(np.arange(m, dtype=np.int64), nt), seeds, int(store[-1]) if nk else 0,
+           (store, pos, rad))
+    out = pos.reshape(m, nt, nk, 3).astype(np.float64)
+    rad = rad.reshape(m, nt, nk).astype(np.float64)
+    if meth.entry.round_positions is not None:        # exact32: as the CPU path does
+        meth.round_positions(out)
+        po._bulk_radius_kernel(P[:, 0].copy(), out, rad)
+    return out, rad
+
+
+def _mixing_inputs(row, tracers, bins, layout, split, domain, radial, seed):
+    """Seeds, species, layout and bowl of one point: the inputs
+    :func:`tumblerstudy.dynamics.mixing.segregation_curve` prepares (same checks, same draws)."""
+    from ...dynamics import mixing as mx
+
+    ez, ex, tz, tx, rbar = (float(v) for v in row)
+    if domain not in mx.DOMAINS:
+        raise ValueError(f"domain must be one of {mx.DOMAINS}, got {domain!r}")
+    rng = np.random.default_rng(seed)
+    if domain == "surface":
+        if ez != ex:
+            raise ValueError(f"domain='surface' needs the symmetric case eps_z == eps_x, got "
+                             f"eps_z={ez:g}, eps_x={ex:g}; use domain='volume'")
+        if not ez < rbar <= 1.0:
+            raise ValueError(f"domain='surface' needs eps < rbar <= 1 (a bowl below the layer), "
+                             f"got rbar={rbar}, eps={ez:g}")
+        lay = mx.make_layout(bins, layout, h_min=mx.bowl_h_min(rbar, ez))
+        pts, bowl = mx.seed_surface(tracers, rbar, ez, rng), ez
+    else:
+        lay = mx.make_layout(bins, layout, radial=radial)
+        pts, bowl = mx.seed_volume(tracers, lay, rng), 0.0
+    bm = lay.band_m
+    K = bm.shape[0]
+    tab = (lay.h_edges[0], float(K), float(bm[0]), float(bm[0] - bm[1]) if K > 1 else 0.0,
+           float(lay.angular), float(lay.radial), float(lay.angular), bowl)
+    return np.asarray(pts, dtype=np.float64), mx.species_of(pts, split), lay, np.array(tab)
+
+
+_INTENSITY = []
+
+
+def _intensity_kernel():
+    if not _INTENSITY:
+        intensity = device(_science()["intensity"])
+
+        def intensity_kernel(cnt, cnt1, I, fl, count):
+            i = cuda.grid(1)
+            if i < cnt.shape[0] * cnt.shape[1]:
+                row = i // cnt.shape[1]
+                n = i - row * cnt.shape[1]
+                a, b, B, N = intensity(cnt[row, n], cnt1[row, n])
+                I[row, n] = a
+                fl[row, n] = b
+                count[row, n] = N
+
+        _INTENSITY.append(cuda.jit(intensity_kernel))
+    return _INTENSITY[0]
+
+
+def segregation_curves(P, *, tracers=20000, bins=200, periods=100, layout="rings", split="x",
+                       domain="surface", radial=5, seed=0, method="exact"):
+    """:func:`tumblerstudy.dynamics.mixing.segregation_curve` of every row of ``P``
+    (``eps_z, eps_x, theta_z, theta_x, rbar``) in one launch: ``{"I", "floor", "count"}``, each
+    ``(m, periods + 1)``, and ``"layouts"``.  Bin counts and intensities stay on the device."""
+    from ..integrators import get_method
+
+    require()
+    k = get_method(method).kernel
+    lane_dtype(k)
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    m = P.shape[0]
+    ins = [_mixing_inputs(r, tracers, bins, layout, split, domain, radial, seed) for r in P]
+    C = max(i[2].n_cells for i in ins)
+    seeds = np.concatenate([i[0] for i in ins])
+    species = np.concatenate([i[1] for i in ins]).astype(np.int32)
+    cnt = np.zeros((m, periods + 1, C), dtype=np.int32)
+    d = launch(accumulator("mixing"), k, param_record(*P[:, :4].T),
+               np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, int(periods),
+               (species, np.stack([i[3] for i in ins]), cnt, cnt.copy()), copy_back=False)
+    res = {"I": np.empty((m, periods + 1)), "floor": np.empty((m, periods + 1)),
+           "count": np.empty((m, periods + 1), dtype=np.int64)}
+    dres = [cuda.to_device(res[v]) for v in ("I", "floor", "count")]
+    _intensity_kernel()[blocks(m * (periods + 1)), THREADS](d[2], d[3], *dres)
+    for v, a in zip(("I", "floor", "count"), dres):
+        a.copy_to_host(res[v])
+    res["layouts"] = [i[2] for i in ins]
+    return res
