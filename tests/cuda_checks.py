@@ -105,11 +105,32 @@ def mixing(out):
             out[f"mixing {domain} {k}"] = _diff(g[k][1], c[k])
 
 
+def chunks(out):
+    """Each output's chunk on the GPU against ``Output.run_chunk`` on the CPU (the engine's unit)."""
+    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import get_output
+
+    params = {"eps_z": np.array([0.15, 0.12]), "eps_x": np.array([0.15, 0.12]),
+              "theta_z": np.array([2.0, 1.0]), "theta_x": np.array([1.3, 2.5]),
+              "rbar": np.array([0.8, 0.7])}
+    knobs = {"escape_rate": {"tracers": 5, "periods": 20, "dispersion_periods": 6},
+             "poincare": {"tracers": 4, "periods": 9, "every": 3},
+             "mixing": {"tracers": 200, "bins": 40, "periods": 6, "curve": True}}
+    for name, kn in knobs.items():
+        o = get_output(name)
+        kn = o.validate_knobs(kn)
+        for kind in ("exact", "exact32") if name != "mixing" else ("exact",):
+            g = co.compute_chunk(name, params, kn, {"kind": kind, "device": "cuda"})
+            c = o.run_chunk(params, kn, {"kind": kind})
+            for v in c:
+                out[f"chunk {name} {kind} {v}"] = _diff(g[v], c[v])
+
+
 def main():
     from tumblerstudy.model.backends import cuda as cb
 
     out = {"device": cb.device_name()}
-    for f in (positions, against_naive, escape, poincare, mixing):
+    for f in (positions, against_naive, escape, poincare, mixing, chunks):
         f(out)
     print(json.dumps(out))
 

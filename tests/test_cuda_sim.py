@@ -89,6 +89,24 @@ def test_mixing_counts_and_curves(sim):
         assert v["equal"], (k, v)
 
 
+@pytest.mark.parametrize("name", ["escape_rate", "poincare", "mixing"])
+def test_output_chunks_equal_the_cpu_outputs(sim, name):
+    """The engine's unit: ``Output.run_chunk`` on the CPU and the GPU chunk of the hook."""
+    for k, v in _checks(sim, f"chunk {name} ").items():
+        assert v["nan_same"], (k, v)
+        if k.rsplit(" ", 1)[1] in MSD_VARS:
+            assert v["max"] <= 1e-9, (k, v)
+        else:
+            assert v["equal"], (k, v)
+
+
+def test_output_without_a_gpu_path():
+    from tumblerstudy.model.backends import cuda_outputs as co
+
+    with pytest.raises(ValueError, match="output lyapunov has no GPU path"):
+        co.compute_chunk("lyapunov", {}, {}, {"kind": "exact", "device": "cuda"})
+
+
 def _no_gpu():
     r = subprocess.run([sys.executable, "-c", "from numba import cuda; print(cuda.is_available())"],
                        capture_output=True, text=True, env={**os.environ, "NUMBA_ENABLE_CUDASIM": "0"})

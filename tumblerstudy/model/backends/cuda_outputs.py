@@ -332,3 +332,54 @@ def segregation_curves(P, *, tracers=20000, bins=200, periods=100, layout="rings
         a.copy_to_host(res[v])
     res["layouts"] = [i[2] for i in ins]
     return res
+
+
+# --- the engine's hook: an output's chunk on the GPU ---------------------------------------
+def _columns(params):
+    return np.column_stack([np.asarray(params[p], dtype=float)
+                            for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
+
+
+def poincare_compute_chunk(params, knobs, method=None):
+    """``poincare``'s ``compute_chunk`` on the GPU (no ``part``: a GPU task holds whole points)."""
+    pos, rad = poincare_points(_columns(params), knobs, method)
+    return {"poincare_position": pos, "poincare_bulk_radius": rad}
+
+
+def mixing_compute_chunk(params, knobs, method=None):
+    """``mixing``'s variables for a chunk of points, the curves of all points in one launch; the
+    per-point fit is the CPU's (:func:`tumblerstudy.dynamics.mixing.fit_curve`), the variables
+    those of :func:`tumblerstudy.scenes.mixing.point`."""
+    from ...dynamics import mixing as mx
+    from ...scenes import mixing as sm
+
+    kind = dict(method or {}).get("kind", "exact")
+    res = segregation_curves(_columns(params), tracers=knobs["tracers"], bins=knobs["bins"],
+                             periods=knobs["periods"], layout=knobs["layout"],
+                             split=knobs["split"], domain=knobs["domain"],
+                             radial=knobs["radial"], seed=knobs["seed"], method=kind)
+    rows = []
+    for I, fl, cnt, lay in zip(res["I"], res["floor"], res["count"], res["layouts"]):
+        fit = mx.fit_curve(I, knobs["fit_start"], knobs["fit_end"])
+        rows.append({"segregation": I[sm.stored_periods(knobs)], "segregation_final": I[-1],
+                     "segregation_floor": fl[-1], "tau": fit["tau"],
+                     "tau_stderr": fit["tau_stderr"], "bias": fit["bias"],
+                     "bias_stderr": fit["bias_stderr"], "mixing_fit_residual": fit["residual"],
+                     "mixing_fit_status": np.int8(fit["status"]),
+                     "mixing_counted": np.int64(cnt[-1]), "mixing_bins": np.int64(lay.n_cells)})
+    return {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}
+
+
+#: output name -> its chunk on the GPU, with the signature of ``Output.compute_chunk``
+CHUNKS = {"escape_rate": escape_compute_chunk, "poincare": poincare_compute_chunk,
+          "mixing": mixing_compute_chunk}
+
+
+def compute_chunk(name, params, knobs, method=None):
+    """The chunk of output ``name`` on the GPU (``method``: the ``[method]`` dict, its ``device``
+    key ignored); an output without a GPU path is a one-line ``ValueError``."""
+    if name not in CHUNKS:
+        raise ValueError(f"output {name} has no GPU path (device 'cuda' runs "
+                         f"{', '.join(CHUNKS)}); use device 'cpu' for it")
+    method = {k: v for k, v in dict(method or {}).items() if k != "device"}
+    return CHUNKS[name](params, knobs, method)
