@@ -105,6 +105,18 @@ def mixing(out):
             out[f"mixing {domain} {k}"] = _diff(g[k][1], c[k])
 
 
+def lyapunov(out):
+    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import lyapunov as sl
+
+    P = np.array([[0.15, 0.15, 2.0, 1.3, 0.8], [0.1, 0.2, 1.0, 2.5, 0.6]])
+    for seeding in ("uniform", "transect"):
+        g, gk = co.shell_exponents(P, 5, 16, seeding)
+        c, ck = sl.shell_exponents(P, 5, 16, seeding)
+        out[f"lyapunov {seeding} exponents"] = _diff(g, c)
+        out[f"lyapunov {seeding} checkpoints"] = _diff(gk, ck)
+
+
 def chunks(out):
     """Each output's chunk on the GPU against ``Output.run_chunk`` on the CPU (the engine's unit)."""
     from tumblerstudy.model.backends import cuda_outputs as co
@@ -130,7 +142,7 @@ def main():
     from tumblerstudy.model.backends import cuda as cb
 
     out = {"device": cb.device_name()}
-    for f in (positions, against_naive, escape, poincare, mixing, chunks):
+    for f in (positions, against_naive, escape, poincare, mixing, lyapunov, chunks):
         f(out)
     print(json.dumps(out))
 

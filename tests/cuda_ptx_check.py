@@ -31,7 +31,10 @@ OUTS = {
                           i8[::1], f8[::1]),
     "poincare": lambda dt: (i8[::1], dt[:, :, ::1], dt[:, ::1]),
     "mixing": lambda dt: (i4[::1], f8[:, ::1], i4[:, :, ::1], i4[:, :, ::1]),
+    "lyapunov": lambda dt: (f8[:, ::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1]),
 }
+#: Outputs the GPU runs in float64 only (the CPU too: lyapunov's stencil h = 1e-7).
+FLOAT64_ONLY = ("lyapunov",)
 
 
 def _stats(ptx):
@@ -47,7 +50,7 @@ def main():
     for name, outs in OUTS.items():
         acc = cb.accumulator(name) if name in ("final", "path") else co.accumulator(name)
         k = cb.kernel_for(acc)
-        for dt in (f8, T.float32):
+        for dt in (f8,) if name in FLOAT64_ONLY else (f8, T.float32):
             sig = (dt[:, ::1], i8[::1], dt[:, ::1], i8, T.Tuple(outs(dt)))
             ptx, _ = cuda.compile_ptx(k.py_func, sig, cc=(9, 0))
             res[f"{name} {dt}"] = _stats(ptx)

@@ -48,7 +48,7 @@ def ptx():
 
 def test_every_kernel_compiles(ptx):
     names = {k.split()[0] for k in ptx}
-    assert names == {"final", "path", "escape", "poincare", "mixing", "intensity"}
+    assert names == {"final", "path", "escape", "poincare", "mixing", "intensity", "lyapunov"}
     assert all(v["lines"] > 100 for v in ptx.values())
 
 

@@ -6,8 +6,8 @@ Python) and the tests here read its JSON.  Bounds (``docs/gpu.md``):
 
 * under the simulator the device code is the CPU source executed on numpy scalars (IEEE, no
   FMA), so positions (``exact`` float64 and ``exact32`` float32), per-tracer escape numbers,
-  histograms, Poincare sections and mixing counts and curves are **bit for bit** the CPU
-  lanes'; the one exception allowed is the MSD sums over tracers, whose atomic adds may run in
+  histograms, Poincare sections, mixing counts and curves and Lyapunov exponents are **bit
+  for bit** the CPU lanes'; the one exception allowed is the MSD sums over tracers, whose atomic adds may run in
   another order (relative 1e-12, and 1e-9 on the variables fitted from them);
 * one period against the independent scalar ODE reference (``tests/naive.py``): 1e-9.
 
@@ -89,6 +89,11 @@ def test_mixing_counts_and_curves(sim):
         assert v["equal"], (k, v)
 
 
+def test_lyapunov_exponents(sim):
+    for k, v in _checks(sim, "lyapunov").items():
+        assert v["equal"], (k, v)
+
+
 @pytest.mark.parametrize("name", ["escape_rate", "poincare", "mixing"])
 def test_output_chunks_equal_the_cpu_outputs(sim, name):
     """The engine's unit: ``Output.run_chunk`` on the CPU and the GPU chunk of the hook."""
@@ -103,8 +108,8 @@ def test_output_chunks_equal_the_cpu_outputs(sim, name):
 def test_output_without_a_gpu_path():
     from tumblerstudy.model.backends import cuda_outputs as co
 
-    with pytest.raises(ValueError, match="output lyapunov has no GPU path"):
-        co.compute_chunk("lyapunov", {}, {}, {"kind": "exact", "device": "cuda"})
+    with pytest.raises(ValueError, match="output islands has no GPU path"):
+        co.compute_chunk("islands", {}, {}, {"kind": "exact", "device": "cuda"})
 
 
 def _no_gpu():

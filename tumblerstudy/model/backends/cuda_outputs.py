@@ -27,9 +27,10 @@ import numpy as np
 from numba import cuda
 from numba import float64 as f64     # numba's float() keeps float32: the sums are float64
 
-from ...protocol import param_record
+from ...protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
 from ..closed_form import bulk_radius_bf
-from .cuda import THREADS, DeviceAccumulator, blocks, launch, lane_dtype, require
+from ..stepper import ClosedForm
+from .cuda import THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtype, require
 from .cuda_source import device
 
 _SCI = {}
@@ -38,11 +39,13 @@ _SCI = {}
 def _science():
     """The outputs' njit functions compiled for the device (imported at first use)."""
     if not _SCI:
+        from ...dynamics import lyapunov as ly
         from ...dynamics import mixing as mx
         from ...scenes import escape as es
 
         _SCI.update(welford=es._welford, finish=es._finish, hist_bin=es._hist_bin,
-                    cell=mx._cell_bf, intensity=mx.intensity)
+                    cell=mx._cell_bf, intensity=mx.intensity, companions=ly._companions,
+                    tangent=ly._tangent_update)
     return _SCI
 
 
@@ -142,6 +145,48 @@ def _mix_finish(out, st, t, row, N, x, y, z, ez):
     pass
 
 
+# --- lyapunov -----------------------------------------------------------------------------
+# out = (v0[t, 3], checkpoints[k], hist[t, k], final[t, 3], R[row, NPARAM], [h]);
+# st = (X_{n-1}, v, log sum, next checkpoint).  The companions X_{n-1} +- h v advance by the
+# same period as the tracer; lyapunov's own _companions and _tangent_update run on 1-lane
+# local arrays (the same source as its CPU block loop).
+def _lya_init(out, t, row, x, y, z, ez):
+    v0 = out[0]
+    return x, y, z, v0[t, 0], v0[t, 1], v0[t, 2], 0.0, 0
+
+
+def _lya_update(out, st, t, row, n, x, y, z, rb):
+    xp, yp, zp, vx, vy, vz, ls, k = st
+    R = out[4]
+    h = out[5][0]
+    a = cuda.local.array(13, f64)
+    a[0] = xp
+    a[1] = yp
+    a[2] = zp
+    a[3] = vx
+    a[4] = vy
+    a[5] = vz
+    a[12] = ls
+    _companions(a[0:1], a[1:2], a[2:3], a[3:4], a[4:5], a[5:6], a[6:7], a[7:8], a[8:9],
+                a[9:10], a[10:11], a[11:12], 1, h)
+    ez, ex, tz, tx = R[row, EPS_Z], R[row, EPS_X], R[row, THETA_Z], R[row, THETA_X]
+    a[6], a[7], a[8], r = _period(a[6], a[7], a[8], ez, ex, tz, tx)
+    a[9], a[10], a[11], r = _period(a[9], a[10], a[11], ez, ex, tz, tx)
+    _tangent_update(a[3:4], a[4:5], a[5:6], a[6:7], a[7:8], a[8:9], a[9:10], a[10:11],
+                    a[11:12], 1, h, a[12:13])
+    ck = out[1]
+    while k < ck.shape[0] and ck[k] == n:
+        out[2][t, k] = a[12] / n
+        k += 1
+    return x, y, z, a[3], a[4], a[5], a[12], k
+
+
+def _lya_finish(out, st, t, row, N, x, y, z, ez):
+    out[3][t, 0] = x
+    out[3][t, 1] = y
+    out[3][t, 2] = z
+
+
 _ACCS = {}
 _LOCAL = {}
 #: The helpers above that the accumulators call (made device code with them).
@@ -154,7 +199,8 @@ def _with_science(f):
         g = dict(f.__globals__)
         sci = _science()
         g.update(_welford=sci["welford"], _finish=sci["finish"], _hist_bin=sci["hist_bin"],
-                 _cell_bf=sci["cell"])
+                 _cell_bf=sci["cell"], _companions=sci["companions"],
+                 _tangent_update=sci["tangent"], _period=device(_period))
         for h in _HELPERS:
             if h in f.__code__.co_names:
                 g[h] = _with_science(globals()[h])
@@ -168,7 +214,8 @@ def accumulator(name):
     if not _ACCS:
         for nm, fns in (("escape", (_esc_init, _esc_update, _esc_finish)),
                         ("poincare", (_poi_init, _poi_update, _poi_finish)),
-                        ("mixing", (_mix_init, _mix_update, _mix_finish))):
+                        ("mixing", (_mix_init, _mix_update, _mix_finish)),
+                        ("lyapunov", (_lya_init, _lya_update, _lya_finish))):
             _ACCS[nm] = DeviceAccumulator(nm, *(_with_science(f) for f in fns))
     return _ACCS[name]
 
@@ -332,6 +379,31 @@ def segregation_curves(P, *, tracers=20000, bins=200, periods=100, layout="rings
         a.copy_to_host(res[v])
     res["layouts"] = [i[2] for i in ins]
     return res
+
+
+def shell_exponents(P, tracers, periods, seeding="uniform", h=None):
+    """:func:`tumblerstudy.scenes.lyapunov.shell_exponents` on the GPU (method ``exact``):
+    ``(history (m, tracers, k), checkpoints (k,))``, every row's tracers in one launch."""
+    from ...dynamics import lyapunov as ly
+    from ...scenes import escape as es
+    from ...scenes import lyapunov as sl
+
+    require()
+    P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+    sl._check(P)
+    h = ly.H_DEFAULT if h is None else float(h)
+    ck = ly._checkpoints(periods, None)
+    m, mode = P.shape[0], es.SEEDINGS.index(seeding)
+    seeds = np.empty((m * tracers, 3))
+    for j, (ez, ex, tz, tx, rb) in enumerate(P):
+        es.seed_points(rb, max(ez, ex), tracers, mode, seeds[j * tracers:(j + 1) * tracers])
+    R = param_record(*P[:, :4].T)
+    hist = np.empty((m * tracers, ck.size))
+    out = (np.tile(ly._start_vectors(tracers, None), (m, 1)), ck, hist,
+           np.empty((m * tracers, 3)), R, np.array([h]))
+    launch(accumulator("lyapunov"), ClosedForm(0), R,
+           np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, int(ck[-1]), out)
+    return hist.reshape(m, tracers, ck.size), ck
 
 
 # --- the engine's hook: an output's chunk on the GPU ---------------------------------------
