@@ -143,10 +143,8 @@ def workloads(method, gpu_scale, smoke):
                        rows * nt * per, grow * nt * per)
     mt, mp, mrows = (20000, 100, max(1, int(4 * gpu_scale))) if not smoke else (64, 5, 1)
     row = [0.15, 0.15, np.pi, np.pi, 0.9]
-    cpu_mix = None
-    if method == "exact":
-        def cpu_mix():
-            mx.segregation_curve(*row, tracers=mt, periods=mp)
+    cpu_mix = ((lambda: mx.segregation_curve(*row, tracers=mt, periods=mp))
+               if method == "exact" else None)           # the CPU's mixing runs exact only
     out["mixing"] = (cpu_mix,
                      lambda: co.segregation_curves(np.array([row] * mrows), tracers=mt,
                                                    periods=mp, method=method),

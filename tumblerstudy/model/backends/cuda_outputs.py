@@ -34,6 +34,9 @@ from .cuda import THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtyp
 from .cuda_source import device
 
 _SCI = {}
+#: The outputs' functions the accumulators below call: bound in each accumulator's globals at
+#: first use (:func:`_with_science`), so that importing this module imports no output.
+_welford = _finish = _hist_bin = _cell_bf = _companions = _tangent_update = None
 
 
 def _science():
