@@ -22,8 +22,9 @@ AGREE_ATTRS = {"units": "1", "flag_values": np.array([-1, 0, 1], dtype=np.int8),
                "flag_meanings": "not_comparable disagree agree"}
 
 #: verdicts of a summary row: agreement, disagreement, a region the analytic results do
-#: not cover (counts as disagreement for --strict), information only
-VERDICTS = ("agree", "differ", "uncovered", "info")
+#: not cover (counts as disagreement for --strict), information only, points that failed
+#: (no value to compare; also counted by --strict)
+VERDICTS = ("agree", "differ", "uncovered", "info", "failed")
 
 
 class Row:

@@ -31,6 +31,8 @@ def _compare_escape(ds, rows, escape_tol):
         ("symmetric, zero to round-off (section 3)", ok, "agree"),
         ("DISAGREE: symmetric but nonzero", sym & ~ok & np.isfinite(er), "differ"),
         ("non-symmetric (no analytic prediction)", ~sym & np.isfinite(er), "info"),
+        ("FAILED: symmetric, no value (the point failed)", sym & ~np.isfinite(er), "failed"),
+        ("FAILED: non-symmetric, no value (the point failed)", ~sym & ~np.isfinite(er), "failed"),
     ])
 
 

@@ -75,6 +75,7 @@ def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_to
     ds.attrs["compare_tolerances"] = " ".join(f"{k}={v:g}" for k, v in sorted(used.items()))
     ds.attrs["compare_disagreements"] = int(sum(r.n for r in rows if r.verdict == "differ"))
     ds.attrs["compare_uncovered"] = int(sum(r.n for r in rows if r.verdict == "uncovered"))
+    ds.attrs["compare_failed"] = int(sum(r.n for r in rows if r.verdict == "failed"))
     return rows
 
 
@@ -92,7 +93,7 @@ def format_table(rows) -> str:
     lines.append("-" * len(head))
     for r in rows:
         verdict = {"agree": "agree", "differ": "DIFFER", "uncovered": "UNCOVER",
-                   "info": "info"}[r.verdict]
+                   "info": "info", "failed": "FAILED"}[r.verdict]
         lines.append(f"{r.comparison:<34} {verdict:<8} {r.n:>7}  {r.category}")
         if r.ranges:
             parts = []
@@ -105,8 +106,9 @@ def format_table(rows) -> str:
     n_bad = sum(r.n for r in rows if r.verdict == "differ")
     n_unc = sum(r.n for r in rows if r.verdict == "uncovered")
     lines.append("")
+    n_fail = sum(r.n for r in rows if r.verdict == "failed")
     lines.append(f"disagreements: {n_bad} point-comparisons; not covered by the analytic "
-                 f"results: {n_unc}")
+                 f"results: {n_unc}" + (f"; failed points (no value): {n_fail}" if n_fail else ""))
     return "\n".join(lines)
 
 
@@ -128,6 +130,7 @@ def compare(path, out=None, *, in_place=False, **tols):
     from .archive import open_archive
     from .guard import archive_attrs, check_new_output
     from .spec import StudyError
+    from .archive.writer import COMPARE_OUTPUT_ATTR
     from .store import PartStore, write_archive
 
     path = os.fspath(path)
@@ -136,21 +139,28 @@ def compare(path, out=None, *, in_place=False, **tols):
     store = None
     if in_place:
         target = path
-        attrs = archive_attrs(path)
-        if attrs is None:
-            raise StudyError(path, "archive", "not an archive written by tumblerstudy; --in-place "
-                             "rewrites only those (give -o OUT to write the comparison elsewhere)")
         store = PartStore(path, path)
-        store.lock()
+        store.lock()       # the ownership check under the lock, and again before the rename
+
+        def check():
+            if os.path.islink(path) or archive_attrs(path) is None:
+                raise StudyError(path, "archive", "not an archive written by tumblerstudy; "
+                                 "--in-place rewrites only those (give -o OUT to write the "
+                                 "comparison elsewhere)")
     else:
         target = os.fspath(out) if out is not None else compared_path(path)
-        check_new_output(target, label=path, inputs=[path], kind="archive", key="-o")
+
+        def check():
+            check_new_output(target, label=path, inputs=[path], kind="archive", key="-o")
     try:
+        check()
         with open_archive(path) as src:
             ds = src.load()
         ds = ds.copy()
         rows = compare_dataset(ds, **tols)
-        write_archive(ds, target)
+        if not in_place:
+            ds.attrs[COMPARE_OUTPUT_ATTR] = os.path.basename(path)
+        write_archive(ds, target, check=check)
     finally:
         if store is not None:
             store.unlock()
@@ -161,7 +171,7 @@ def main(argv=None) -> int:
     """``tumblerstudy compare ARCHIVE.nc [--strict] [-o OUT | --in-place]``; returns the exit status.
 
     0: compared (also with disagreements, unless ``--strict``); 1: ``--strict`` and
-    something disagrees or is not covered; 2: invalid input (one line on stderr).
+    something disagrees, is not covered, or failed (no value to compare); 2: invalid input (one line on stderr).
     """
     import argparse
     import math
@@ -229,5 +239,11 @@ def main(argv=None) -> int:
               + " ".join(str(exc).split())[:160] + ")", file=sys.stderr)
         return 2
     print(format_table(rows))
-    bad = any(r.verdict in ("differ", "uncovered") for r in rows)
-    return 1 if (bad and args.strict) else 0
+    bad = [r for r in rows if r.verdict in ("differ", "uncovered", "failed")]
+    if bad and args.strict:
+        n = {v: sum(r.n for r in bad if r.verdict == v) for v in ("differ", "uncovered", "failed")}
+        print(f"{args.archive}: compare --strict: {n['differ']} point-comparisons disagree, "
+              f"{n['uncovered']} are not covered by the analytic results, {n['failed']} have no "
+              "value (failed points)", file=sys.stderr)
+        return 1
+    return 0

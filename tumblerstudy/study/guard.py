@@ -143,6 +143,21 @@ def check_run_output(path, spec, *, overwrite=False, explicit=True):
                          "or pass --overwrite")  # noqa: E501
 
 
+def check_work_file(work, spec, *, overwrite=False):
+    """Refuse (one line) to reuse or discard the interrupted work file of *another* study
+    (its ``title``, another ``[study] name``); ``overwrite`` lifts this.  Call under the
+    run lock, after :meth:`~tumblerstudy.study.store.WorkDir.check_entries`."""
+    if overwrite or not os.path.lexists(work):
+        return
+    attrs = netcdf_attrs(work)
+    other = None if attrs is None else attrs.get("title")
+    if other is not None and str(other) != spec.name:
+        parts = os.path.basename(os.path.dirname(work))
+        raise StudyError(spec.label, "output", f"{parts}/work.nc is the interrupted run of study "
+                         f"{str(other)!r}, not {spec.name!r}; rerun that study to finish it, choose "
+                         "another -o, or pass --overwrite")
+
+
 def check_new_output(path, *, label, inputs=(), kind="archive", key="output", overwrite_same_kind=True):
     """Refuse an output path of ``compare`` (``kind="archive"``: an existing file there must
     be an earlier ``compare`` output), ``figure`` (``kind="png"``: a PNG) or ``tradeoff``
@@ -166,10 +181,14 @@ def check_new_output(path, *, label, inputs=(), kind="archive", key="output", ov
             raise StudyError(label, key, f"{path} exists and is not an archive of this command; it "
                              "would be overwritten (choose another -o)")
     else:
+        from .archive.writer import COMPARE_OUTPUT_ATTR
+
         attrs = netcdf_attrs(path)
-        if attrs is None or "compare_disagreements" not in attrs:
-            raise StudyError(label, key, f"{path} exists and is not the output of an earlier compare; "
-                             "it would be overwritten (choose another -o)")
+        if attrs is None or COMPARE_OUTPUT_ATTR not in attrs:
+            # a study archive compared --in-place holds the comparison too: still the
+            # study's archive, never replaced by another comparison
+            raise StudyError(label, key, f"{path} exists and is not the output of an earlier "
+                             "compare -o; it would be overwritten (choose another -o)")
 
 
 def max_workers() -> int:

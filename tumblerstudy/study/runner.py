@@ -96,6 +96,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     :data:`LOAD_RESULT_BYTES` come back loaded, larger ones opened lazily.
     """
     start = _now()
+    explicit = output is not None
     spec, output, executor, client = _prepare(study, output, client, scheduler, workers,
                                               max_points, executor, plugins, overwrite)
     n_workers = int(workers) if workers else default_workers()
@@ -108,7 +109,11 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     writer = None
     study_fp = study_fingerprint(spec)
     try:
-        writer = _open_or_resume(wd, plan, output, study_fp)
+        # the ownership checks again, now under the lock (nothing can change them until
+        # the final rename, where the archive's is checked once more)
+        owner = _Owner(output, spec, overwrite, explicit)
+        owner.check(wd)
+        writer = _open_or_resume(wd, plan, output, study_fp, spec.name)
         _todo(writer, plan, run)
         wd.progress(run.finished, run.total)
         run.failed += _analytic_outputs(writer, plan)
@@ -116,7 +121,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
                          scheduler=scheduler, connect_timeout=connect_timeout, quiet=quiet,
                          task_bytes=memory_report_task(plan))
         _stream(run, writer, plan, wd, ctx, output)
-        _finish(run, writer, spec, wd, start, study_fp, output)
+        _finish(run, writer, spec, wd, start, study_fp, output, owner)
         writer = None
     finally:
         if writer is not None:
@@ -141,6 +146,24 @@ class _Run:
     task_seconds: float = 0.0
     scheduler: str = "none (nothing to compute)"
     executor: object = None
+
+
+@dataclass
+class _Owner:
+    """Whose archive and work file may this run reuse, replace or discard."""
+
+    output: str
+    spec: StudySpec
+    overwrite: bool
+    explicit: bool
+
+    def check(self, wd=None):
+        from . import guard
+
+        guard.check_run_output(self.output, self.spec, overwrite=self.overwrite,
+                               explicit=self.explicit)
+        if wd is not None:
+            guard.check_work_file(wd.work, self.spec, overwrite=self.overwrite)
 
 
 def _prepare(study, output, client, scheduler, workers, max_points, executor, plugins, overwrite):
@@ -174,7 +197,7 @@ def _prepare(study, output, client, scheduler, workers, max_points, executor, pl
     return spec, output, executor, client
 
 
-def _open_or_resume(wd, plan, output, study_fp) -> ArchiveWriter:
+def _open_or_resume(wd, plan, output, study_fp, owner_name) -> ArchiveWriter:
     """The work file: the unfinished one reopened if it has this layout and reads back
     intact, else a copy of the finished archive of this layout (the archive is the cache),
     else a new one (into which the done points of an older archive are copied)."""
@@ -192,7 +215,7 @@ def _open_or_resume(wd, plan, output, study_fp) -> ArchiveWriter:
         if writer is None:
             wd.rejected.append(os.path.basename(output))
     if writer is None:
-        writer = ArchiveWriter.create(wd.work, plan, layout, study_fp)
+        writer = ArchiveWriter.create(wd.work, plan, layout, study_fp, owner=owner_name)
         if os.path.exists(output):
             writer.import_from(output)
     return writer
@@ -295,7 +318,7 @@ def _write_results(run, writer, plan, wd, stream, progress):
     commit()
 
 
-def _finish(run, writer, spec, wd, start, study_fp, output):
+def _finish(run, writer, spec, wd, start, study_fp, output, owner):
     """The run attributes and error tables; the work file becomes the archive."""
     end = _now()
     attrs = global_attrs(spec, study_fp)
@@ -308,7 +331,7 @@ def _finish(run, writer, spec, wd, start, study_fp, output):
                  parts_rejected=len(wd.rejected), task_seconds=round(run.task_seconds, 6))
     writer.finish(attrs)
     writer.close()
-    wd.complete()
+    wd.complete(check=owner.check)
     wd.remove()
     log.info("wrote %s: %d grid points, %d computed, %d reused, %d failed", output,
              spec.n_points, run.computed, run.reused, run.failed)

@@ -40,10 +40,12 @@ Completion
 
 from __future__ import annotations
 
+import errno
 import glob
 import json
 import os
 import shutil
+import stat
 import tempfile
 import uuid
 
@@ -120,26 +122,70 @@ class WorkDir:
         self.rejected = []       # what damage detection threw away (for the log and attrs)
 
     # ---- locking
-    def lock(self):
-        from filelock import FileLock, Timeout
-
+    def _make_dir(self):
         try:
             os.makedirs(self.dir, exist_ok=True)
         except OSError as exc:
             raise StudyError(self.label, "output", f"cannot create {self.dir}: {exc.strerror}") from None
-        lk = FileLock(os.path.join(self.dir, ".lock"), timeout=0)
+        st = os.lstat(self.dir)
+        if not stat.S_ISDIR(st.st_mode):
+            raise StudyError(self.label, "output", f"{self.dir} exists and is not a directory of part "
+                             "files")
+
+    def lock(self):
+        """Take the run lock (:mod:`.lock`); refuse in one line if it is held or is not a
+        plain file, or if a file of the work directory is a link (never followed)."""
+        from .lock import ArchiveLock, LockHeld, LockRefused
+
+        lk = ArchiveLock(os.path.join(self.dir, ".lock"))
         try:
-            lk.acquire()
-        except Timeout:
+            lk.acquire(self._make_dir)
+        except LockHeld:
             raise StudyError(self.label, "output", "another run is writing this archive "
                              f"({os.path.basename(self.dir)}/.lock is held)") from None
+        except LockRefused:
+            raise StudyError(self.label, "output", f"{os.path.basename(self.dir)}/.lock is not a "
+                             "plain file (a link?); remove it") from None
         self._lock = lk
+        try:
+            self.check_entries()
+        except BaseException:
+            self.unlock()
+            raise
         self.clean_leftovers()
 
+    def check_entries(self):
+        """Refuse (one line) a work directory whose work file or progress record is a
+        symbolic link, a hard link or not a regular file: it is never followed, read or
+        replaced (the file it points to stays untouched)."""
+        for name in ("work.nc", "progress.json"):
+            p = os.path.join(self.dir, name)
+            try:
+                st = os.lstat(p)
+            except FileNotFoundError:
+                continue
+            bad = ("a symbolic link" if stat.S_ISLNK(st.st_mode) else
+                   "not a regular file" if not stat.S_ISREG(st.st_mode) else
+                   "a hard link to another file" if st.st_nlink > 1 else None)
+            if bad:
+                raise StudyError(self.label, "output", f"{os.path.basename(self.dir)}/{name} is {bad}; "
+                                 "it is not followed or replaced: remove it to run")
+
     def unlock(self):
-        if self._lock is not None:
-            self._lock.release()
-            self._lock = None
+        """Unlock.  The lock file, and the work directory if nothing else is left in it,
+        are removed while the lock is still held (:mod:`.lock` makes that safe for any
+        other taker), so no lock is left behind."""
+        if self._lock is None:
+            return
+        lk, self._lock = self._lock, None
+        try:
+            os.unlink(lk.path)
+            if not os.listdir(self.dir):
+                os.rmdir(self.dir)
+        except OSError:
+            pass
+        finally:
+            lk.release()
 
     def clean_leftovers(self):
         """Remove temporary files of killed writes of this archive (we hold the lock)."""
@@ -164,27 +210,53 @@ class WorkDir:
             pass
 
     # ---- completion
-    def complete(self):
-        """fsync the finished work file and rename it over the archive; remove the directory."""
-        with open(self.work, "rb") as fh:
-            os.fsync(fh.fileno())
+    def complete(self, check=None):
+        """fsync the finished work file and rename it over the archive (after ``check()``,
+        the last look at the target, under the lock)."""
+        self.check_entries()
+        if not os.path.lexists(self.work):
+            # someone removed the work directory during the run: an environment fault
+            raise OSError(errno.EIO, f"the work file was removed during the run ({self.dir}); "
+                          "nothing was replaced, rerun to compute the study again")
+        fd = os.open(self.work, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        if check is not None:
+            check()
         os.replace(self.work, self.archive)
         fsync_path(os.path.dirname(self.archive))
 
     def remove(self):
-        """Remove the work directory (after completion; the lock file goes last)."""
+        """Remove the work directory's files (never following a link), then unlock: the
+        lock file and the directory go last, while the lock is still held."""
+        if self._lock is not None:
+            for name in os.listdir(self.dir):
+                p = os.path.join(self.dir, name)
+                if name == ".lock":
+                    continue
+                try:
+                    if stat.S_ISDIR(os.lstat(p).st_mode):
+                        shutil.rmtree(p, ignore_errors=True)
+                    else:
+                        os.unlink(p)
+                except OSError:
+                    pass
         self.unlock()
-        shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def write_archive(ds, path):
-    """Write ``ds`` as netCDF4 to ``path`` atomically (temporary file, fsync, rename)."""
+def write_archive(ds, path, check=None):
+    """Write ``ds`` as netCDF4 to ``path`` atomically (temporary file, fsync, rename);
+    ``check()``, the last look at the target, runs just before the rename."""
     ap = os.path.abspath(path)
     tmp = _tmp_name(ap)
     try:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
+        if check is not None:
+            check()
         os.replace(tmp, ap)
     except BaseException:
         try:

@@ -42,6 +42,11 @@ def _disk_full_or(exc: OSError, path) -> OSError:
     return exc
 
 
+#: Global attribute that marks a file written by ``compare -o`` (a copy with the
+#: comparison), the only kind of existing file ``compare -o`` may replace.
+COMPARE_OUTPUT_ATTR = "compare_output_of"
+
+
 class ArchiveWriter(ResumeMixin):
     """The work file of a run: created with every variable up front, filled by region."""
 
@@ -59,7 +64,7 @@ class ArchiveWriter(ResumeMixin):
 
     # ---- create / open
     @classmethod
-    def create(cls, path, plan, layout: Layout, study_fp: str):
+    def create(cls, path, plan, layout: Layout, study_fp: str, owner: str | None = None):
         import netCDF4
 
         try:
@@ -95,6 +100,8 @@ class ArchiveWriter(ResumeMixin):
             nc.setncatts({"tumblerstudy_layout": layout.fingerprint(),
                           "tumblerstudy_archive_format": ARCHIVE_FORMAT,
                           "study_fingerprint": study_fp, "tumblerstudy_complete": np.int8(0)})
+            if owner is not None:       # whose work file this is (see guard.check_work_file)
+                nc.setncattr("title", owner)
             nc.sync()
         except BaseException:
             nc.close()
@@ -269,6 +276,8 @@ class ArchiveWriter(ResumeMixin):
             self.nc[f"{op.name}_error"].setncattr(
                 "error_table", json.dumps({str(k): v for k, v in sorted(self.messages[op.name].items())}))
         self.nc.setncatts({k: cf_attr(v) for k, v in attrs.items()})
+        if COMPARE_OUTPUT_ATTR in self.nc.ncattrs():   # a run's archive is never a compare copy
+            self.nc.delncattr(COMPARE_OUTPUT_ATTR)
         self.nc.setncatts({"tumblerstudy_complete": np.int8(1)})
         self.nc.sync()
 
