@@ -416,7 +416,26 @@ def all_methods() -> tuple[str, ...]:
 
 
 def register_output(output: Output, *, replace: bool = False) -> Output:
-    """Add ``output`` to the registry (``replace=True`` to redefine one, e.g. in tests)."""
+    """Add ``output`` to the registry (``replace=True`` to redefine one, e.g. in tests).
+
+    The names of the built-in outputs cannot be taken by a plugin or an entry point,
+    not even with ``replace=True``: the built-ins are loaded first, and a plugin's
+    output of the same name is refused with a warning naming the plugin (the built-in
+    stays)."""
+    fn = output.compute_chunk if output.compute_chunk is not None else output.compute
+    module = getattr(fn, "__module__", None) or "__main__"
+    if not module.startswith("tumblerstudy."):
+        from . import load_builtin_outputs
+
+        load_builtin_outputs()
+        old = _REGISTRY.get(output.name)
+        if old is not None and old is not output and _is_builtin(old):
+            import warnings
+
+            warnings.warn(f"plugin {module!r} defines output {output.name!r}, the name of a "
+                          "built-in output; refused (the built-in stays): give it another name",
+                          RuntimeWarning, stacklevel=2)
+            return old
     if output.name in _REGISTRY and not replace and _REGISTRY[output.name] is not output:
         raise ValueError(f"output {output.name!r} is already registered")
     taken = {v.name: o.name for o in _REGISTRY.values() if o.name != output.name for v in o.variables}
@@ -430,6 +449,11 @@ def register_output(output: Output, *, replace: bool = False) -> Output:
 
 def unregister_output(name: str) -> None:
     _REGISTRY.pop(name, None)
+
+
+def _is_builtin(out: Output) -> bool:
+    fn = out.compute_chunk if out.compute_chunk is not None else out.compute
+    return (getattr(fn, "__module__", None) or "").startswith("tumblerstudy.")
 
 
 def get_output(name: str) -> Output:
