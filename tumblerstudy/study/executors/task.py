@@ -39,42 +39,65 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
     """
     from ..plugins import ensure_on_worker
 
+    from .isolate import caught, check_result, quiet_stdout
+
     out = ensure_on_worker(name, plugins)
     m = len(next(iter(columns.values()))) if columns else 1
     t0 = time.perf_counter()
     status = np.zeros(m, dtype=np.int8)
     errors = [""] * m
     kw = {} if part is None else {"part": part}     # plain-contract outputs: the old call
-    try:
-        res = out.run_chunk(columns, knobs, method, **kw)
-        results = {v.name: np.asarray(res[v.name]) for v in out.variables}
-        for v in out.variables:
-            if results[v.name].shape[:1] != (m,):
-                raise ValueError(f"{name}.{v.name}: expected leading dimension {m}, "
-                                 f"got shape {results[v.name].shape}")
-    except Exception:
-        rows = []
-        for i in range(m):
-            try:
-                r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method, **kw)
-                rows.append({v.name: np.asarray(r[v.name]) for v in out.variables})
-            except Exception as exc:
-                rows.append(None)
-                status[i] = 1
-                errors[i] = f"{name}: {_one_line(exc)}"
-        # shapes come from the declaration, not from a successful row: a chunk whose
-        # points all fail must still give arrays of the declared shape
-        extra = out.part_dims(knobs, part)
-        results = {}
-        for v in out.variables:
-            shape = tuple(extra[d] for d in v.dims)
-            arr = np.full((m, *shape), v.missing(), dtype=v.dtype)
-            for i, r in enumerate(rows):
-                if r is not None:
-                    arr[i] = r[v.name]
-            results[v.name] = arr
+    plugin = _plugin_of(out)
+    who = name if plugin is None else f"{name} (plugin {plugin})"
+    strict = plugin is not None
+    extra = None
+    with quiet_stdout(plugin is not None):
+        try:
+            res = out.run_chunk(columns, knobs, method, **kw)
+            extra = out.part_dims(knobs, part)
+            results = {v.name: check_result(out, v, res[v.name], (m,) + tuple(extra[d] for d in v.dims),
+                                            strict)
+                       for v in out.variables}
+        except BaseException as exc:
+            if not caught(exc):
+                raise
+            rows = []
+            for i in range(m):
+                try:
+                    r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method, **kw)
+                    if extra is None:
+                        extra = out.part_dims(knobs, part)
+                    rows.append({v.name: np.asarray(r[v.name]) if not strict else
+                                 check_result(out, v, r[v.name], tuple(extra[d] for d in v.dims))
+                                 for v in out.variables})
+                except BaseException as exc:
+                    if not caught(exc):
+                        raise
+                    rows.append(None)
+                    status[i] = 1
+                    errors[i] = f"{who}: {_one_line(exc)}"
+            # shapes come from the declaration, not from a successful row: a chunk whose
+            # points all fail must still give arrays of the declared shape
+            if extra is None:
+                extra = out.part_dims(knobs, part)
+            results = {}
+            for v in out.variables:
+                shape = tuple(extra[d] for d in v.dims)
+                arr = np.full((m, *shape), v.missing(), dtype=v.dtype)
+                for i, r in enumerate(rows):
+                    if r is not None:
+                        arr[i] = r[v.name]
+                results[v.name] = arr
     return {"results": results, "status": status, "errors": errors,
             "seconds": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def _plugin_of(out):
+    """The module of a user's output, ``None`` for a built-in one."""
+    from ..plugins import output_module
+
+    mod = output_module(out)
+    return None if mod.startswith("tumblerstudy.") else mod
 
 
 def failed_task(name, m, variables, shapes, message):
