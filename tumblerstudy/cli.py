@@ -23,6 +23,7 @@ import errno
 import importlib
 import math
 import os
+import io
 import signal
 import sys
 import warnings
@@ -152,12 +153,19 @@ def cmd_plan(args) -> int:
 
     _load_plugins(args)
     spec = load_spec(args.study, max_points=args.max_points)
+    # run's verdict, from the cost model first: time, memory and the disk of the default
+    # archive (NAME.nc here), before any pilot is spent on a study run would refuse
+    from .study.runner import default_output
+
+    here = os.path.dirname(os.path.abspath(default_output(spec)))
+    model = make_plan(spec, args.workers, pilot=False, executor=args.executor)
+    check_budget(model, here)
     plan = None
     if not args.no_pilot:
         plan = _bounded_pilot(spec, args.workers, args.pilot_timeout, args.executor)
     if plan is None:
-        plan = make_plan(spec, args.workers, pilot=False, executor=args.executor)
-    check_budget(plan)               # a task that cannot fit a worker: one line, exit 2
+        plan = model
+    check_budget(plan, here)         # a task that cannot fit a worker: one line, exit 2
     print(describe_plan(plan))
     return 0
 
@@ -205,6 +213,18 @@ def cmd_info(args) -> int:
     if archive_attrs(args.archive) is None:
         raise StudyError(args.archive, "archive", "not a tumblerstudy archive (not netCDF, damaged, "
                          "or written by another tool)")
+    from .study.archive.reading import INFO_READ_BYTES, info_read_bytes
+
+    try:
+        need = info_read_bytes(args.archive)
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        raise StudyError(args.archive, "archive", "not a readable tumblerstudy archive ("
+                         + " ".join(str(exc).split())[:160] + ")") from None
+    if need > INFO_READ_BYTES:
+        raise StudyError(args.archive, "archive", f"its coordinates and status tables claim "
+                         f"{need / 2**30:.3g} GiB (the file has {os.path.getsize(args.archive)} "
+                         f"bytes); more than info reads ({INFO_READ_BYTES / 2**30:g} GiB): damaged or "
+                         "not written by tumblerstudy")
     try:
         text = describe_archive(args.archive)
     except (OSError, ValueError, KeyError, RuntimeError) as exc:
@@ -406,7 +426,27 @@ def main(argv=None) -> int:
                 pass
 
 
+def _stdout_closed() -> bool:
+    if sys.stdout is None:
+        return True
+    try:
+        fd = sys.stdout.fileno()
+    except (ValueError, AttributeError, OSError):     # a stream without a descriptor (tests)
+        return False
+    try:
+        os.fstat(fd)
+    except OSError:
+        return True
+    return False
+
+
 def _main(argv) -> int:
+    if _stdout_closed():
+        if argv and argv[0] in ("info", "plan"):     # their output is what they print
+            print(f"tumblerstudy: standard output is closed; {argv[0]} has nowhere to print",
+                  file=sys.stderr)
+            return EXIT_ENV
+        sys.stdout = open(os.devnull, "w")          # the other commands' summaries are dropped
     if argv and argv[0] in EXTERNAL_COMMANDS:
         return _external(argv[0], argv[1:])
     if argv and argv[0] in ("run", "plan"):

@@ -103,6 +103,32 @@ def open_family(paths, **kw):
     return xr.open_mfdataset([os.fspath(p) for p in paths], **kw)
 
 
+#: Most bytes ``tumblerstudy info`` reads (coordinates, status and error tables, ranges
+#: of float variables of at most :data:`INFO_RANGE_ELEMENTS` values).
+INFO_READ_BYTES = 1 << 30
+INFO_RANGE_ELEMENTS = 10_000_000
+
+
+def info_read_bytes(path) -> int:
+    """Bytes :func:`describe_archive` would read from the archive at ``path``, from the
+    declared sizes alone (nothing read): a crafted file of a few KB can claim dimensions
+    of terabytes."""
+    import netCDF4
+
+    total = 0
+    with netCDF4.Dataset(path, "r") as nc:
+        dims = set(nc.dimensions)
+        for name, var in nc.variables.items():
+            n = 1
+            for d in var.shape:
+                n *= int(d)
+            item = var.dtype.itemsize if hasattr(var.dtype, "itemsize") else 64
+            if (name in dims or name.endswith(("_status", "_error"))
+                    or (var.dtype.kind == "f" and n <= INFO_RANGE_ELEMENTS)):
+                total += n * max(int(item), 1)
+    return total
+
+
 def describe_archive(path) -> str:
     """Human summary printed by ``tumblerstudy info``."""
     with open_archive(path) as ds:

@@ -86,7 +86,22 @@ def seconds_per_point(out: Output, knobs: dict, method: dict, theta: float = mat
     if (not builtin and method.get("kind", "exact") != "exact"
             and c == float(out.cost(knobs, {"kind": "exact"}))):
         c *= method_factor(method, theta)      # the output's cost model ignores the method
+    elif builtin:
+        c *= ode_theta_factor(method, theta)   # their models are priced at theta = pi
     return c * out.seconds_per_unit
+
+
+def ode_theta_factor(method: dict, theta: float) -> float:
+    """``max(1, theta / pi)`` for a method that integrates the flow in time (its steps per
+    period grow with the rotation angle; measured for rk4 ``escape_rate``: per
+    tracer-period 0.58 ms at pi, 234 ms at 1e3, 1.5 s at 1e4, i.e. ~theta/pi within a
+    factor 1.3), else 1 (the exact maps cost the same at any angle)."""
+    from ...model.integrators import METHODS as REGISTRY
+
+    entry = REGISTRY.get((method or {}).get("kind", "exact"))
+    if entry is None or entry.lane_dtype is not None:
+        return 1.0
+    return max(1.0, float(theta) / math.pi)
 
 
 #: A study of at least this many points per sweep block whose model says < PROBE_BELOW_SECONDS

@@ -74,9 +74,13 @@ def _study_section(doc, label, default_name):
     name = st.get("name", default_name)
     if not isinstance(name, str) or not name.strip():
         raise StudyError(label, "study.name", f"got {short(name)}; expected a non-empty string")
-    if len(name.strip()) > MAX_NAME_LEN or len(name.strip().encode("utf-8")) > 2 * MAX_NAME_LEN:
-        raise StudyError(label, "study.name", f"{len(name.strip())} characters; at most {MAX_NAME_LEN} "
-                         "(the archive NAME.nc must fit the file-name limit)")
+    n_chars, n_bytes = len(name.strip()), len(name.strip().encode("utf-8", "surrogateescape"))
+    if n_chars > MAX_NAME_LEN or n_bytes > 2 * MAX_NAME_LEN:
+        # the file-name limit is in bytes: say so where the bytes are what is too many
+        got = (f"{n_bytes} bytes in UTF-8" if n_bytes > 2 * MAX_NAME_LEN
+               else f"{n_chars} characters")
+        raise StudyError(label, "study.name", f"{got}; at most {MAX_NAME_LEN} characters and "
+                         f"{2 * MAX_NAME_LEN} bytes (the archive NAME.nc must fit the file-name limit)")
     desc = st.get("description", "")
     if not isinstance(desc, str):
         raise StudyError(label, "study.description", f"got {short(desc)}; expected a string")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import re
 import warnings
 
 import numpy as np
@@ -21,6 +22,8 @@ _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.Pow: operator.pow}
 _UNOPS = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 _NAMES = {"pi": math.pi}
+#: Python literals that are not decimal numbers ("0x10" would be 16, "1_0" 10, "1j" complex)
+_NOT_DECIMAL = re.compile(r"(?<![\w.])0[xXoObB]|\d_|_\d|\d[jJ]\b")
 
 
 def parse_expr(text: str) -> float:
@@ -31,6 +34,8 @@ def parse_expr(text: str) -> float:
     """
     if len(text) > MAX_EXPR_LEN:
         raise ValueError(f"expression longer than {MAX_EXPR_LEN} characters")
+    if _NOT_DECIMAL.search(text):
+        raise ValueError(f"{text!r}: numbers must be decimal (no 0x, 0o, 0b, _ or j)")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError:
