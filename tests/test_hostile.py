@@ -567,13 +567,13 @@ def test_bad_input_formerly_let_through(tmp_path, capsys, name):
     expect = {"plan": (2,), "run": (2,)}
     if name == "21.8 TiB Poincare":
         # since big points are split (here into parts of one tracer, 320 MB each), a
-        # worker can hold a task: plan accepts the study and shows its size; run refuses
-        # it, before anything runs, for the disk (an environment fault: exit 1, one line)
+        # worker can hold a task; plan and run share one verdict: both refuse it, before
+        # anything runs (no pilot), for the disk (an environment fault: exit 1, one line)
         import shutil
 
         if shutil.disk_usage(tmp_path).free > 2**46:
             pytest.skip("more than 64 TiB free: run would start")
-        expect = {"plan": (0,), "run": (1,)}
+        expect = {"plan": (1,), "run": (1,)}
     for cmd in (["plan", str(f), "--no-pilot"], ["run", str(f), "-o", str(tmp_path / "o.nc"),
                                                 "--executor", "inline", "--quiet"]):
         call("bad input formerly let through", cmd, capsys, root=tmp_path, expect=expect[cmd[0]])

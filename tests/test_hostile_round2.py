@@ -1,0 +1,349 @@
+"""Hostile cases of the second independent round (issue 24): archives and work files of
+another study, planted links, plugins that misbehave, the public API, edges.
+
+Same guarantees as :mod:`test_hostile` (its ``call`` helper): no traceback, bounded time,
+the documented exit status, one line on stderr, no file lost or replaced.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+from test_hostile import STUDY, archives, call, snapshot, work  # noqa: F401 - fixtures
+
+
+def _run(out, study="study.toml"):
+    return ["run", study, "-o", out, "--quiet", "--executor", "inline"]
+
+
+# --------------------------------------------------------------------------- item 2: compare
+
+def test_compare_in_place_leaves_no_parts_or_lock(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    call("compare", ["compare", "A.nc", "--in-place"], capsys, expect=(0,))
+    assert not (work / "A.nc.parts").exists()
+    assert not any(p.name.startswith(".A.nc") for p in work.iterdir())
+
+
+def test_compare_never_replaces_a_study_archive_compared_in_place(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    call("compare", ["compare", "A.nc", "--in-place"], capsys, expect=(0,))
+    call("compare", ["compare", "other.nc", "-o", "A.nc"], capsys, root=work)
+    call("compare", ["compare", "A.nc", "-o", "other.nc"], capsys, root=work)
+
+
+def test_compare_replaces_its_own_earlier_output(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    call("compare", ["compare", "A.nc", "-o", "B.nc"], capsys, expect=(0,))
+    call("compare", ["compare", "other.nc", "-o", "B.nc"], capsys, expect=(0,))
+    # a run of the same study on a compare copy makes it a study archive again
+    call("compare", _run("B.nc", "other.toml"), capsys, expect=(0,))
+    call("compare", ["compare", "A.nc", "-o", "B.nc"], capsys, root=work)
+
+
+# --------------------------------------------------------------------------- item 3: work files
+
+def _plant_work_file(work, target, source="A.nc"):
+    parts = work / (target + ".parts")
+    parts.mkdir()
+    shutil.copy(work / source, parts / "work.nc")
+    return parts
+
+
+@pytest.mark.parametrize("study", ["other.toml", "grown.toml"])
+def test_another_studys_work_file_is_never_discarded(work, capsys, monkeypatch, study):
+    monkeypatch.chdir(work)
+    (work / "grown.toml").write_text(STUDY.replace('"hostile"', '"grown"')
+                                     .replace("[0.6, 0.8]", "[0.5, 0.6, 0.8]"))
+    _plant_work_file(work, "new.nc")            # an interrupted run of study "hostile"
+    rc, _, err = call("work files", _run("new.nc", study), capsys, root=work)
+    assert "interrupted run of study 'hostile'" in err
+    assert not (work / "new.nc").exists()
+
+
+def test_the_owner_of_a_work_file_resumes_it(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    _plant_work_file(work, "new.nc")
+    call("work files", _run("new.nc"), capsys, expect=(0,))
+    assert (work / "new.nc").exists() and not (work / "new.nc.parts").exists()
+
+
+def test_lock_file_removed_only_while_held(tmp_path):
+    from tumblerstudy.study.lock import ArchiveLock, LockHeld
+
+    path = str(tmp_path / ".lock")
+    a, b = ArchiveLock(path), ArchiveLock(path)
+    a.acquire()
+    with pytest.raises(LockHeld):
+        b.acquire()
+    a.release(remove=True)
+    assert not os.path.exists(path)
+    b.acquire()                     # a new lock file; the removed one is not "the" lock
+    with pytest.raises(LockHeld):
+        ArchiveLock(path).acquire()
+    b.release()
+    assert os.path.exists(path)
+
+
+def test_a_taker_of_a_removed_lock_file_starts_over(tmp_path, monkeypatch):
+    """A process that opened the lock file just before its holder removed it must not
+    count the removed file as the lock (inode check)."""
+    import fcntl
+
+    from tumblerstudy.study import lock as lockmod
+
+    path = str(tmp_path / ".lock")
+    holder = lockmod.ArchiveLock(path)
+    holder.acquire()
+    stale = os.open(path, os.O_RDWR)        # opened before the removal
+    holder.release(remove=True)
+    other = lockmod.ArchiveLock(path)
+    other.acquire()                         # the new file
+    real_open = os.open
+    calls = []
+
+    def open_stale_first(p, *a, **k):
+        if p == path and not calls:
+            calls.append(1)
+            return os.dup(stale)
+        return real_open(p, *a, **k)
+
+    monkeypatch.setattr(lockmod.os, "open", open_stale_first)
+    with pytest.raises(lockmod.LockHeld):   # not fooled by the free stale file
+        lockmod.ArchiveLock(path).acquire()
+    assert calls
+    fcntl.flock(stale, fcntl.LOCK_UN)
+    os.close(stale)
+    other.release()
+
+
+# --------------------------------------------------------------------------- item 4: links
+
+@pytest.mark.parametrize("name,target", [("work.nc", "other.nc"), ("work.nc", "text.txt"),
+                                         ("progress.json", "text.txt"), (".lock", "text.txt"),
+                                         ("work.nc", "dangling.nc")])
+def test_links_planted_in_parts_are_never_followed(work, capsys, monkeypatch, name, target):
+    monkeypatch.chdir(work)
+    parts = work / "A.nc.parts"
+    parts.mkdir()
+    os.symlink(os.path.join("..", target), parts / name)
+    rc, _, err = call("planted links", _run("A.nc"), capsys, root=work)
+    assert "link" in err
+
+
+def test_hard_link_planted_as_work_file(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    parts = work / "A.nc.parts"
+    parts.mkdir()
+    os.link(work / "other.nc", parts / "work.nc")
+    call("planted links", _run("A.nc"), capsys, root=work)
+
+
+def test_compare_in_place_refuses_a_planted_lock_link(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    parts = work / "A.nc.parts"
+    parts.mkdir()
+    os.symlink("../text.txt", parts / ".lock")
+    call("planted links", ["compare", "A.nc", "--in-place"], capsys, root=work)
+
+
+# --------------------------------------------------------------------------- item 6: --strict
+
+SYMMETRIC = """
+[study]
+name = "sym"
+[grid]
+eps_z = [0.15, 0.2]
+eps_x = 0.15
+theta_z = "pi"
+theta_x = "pi/2"
+rbar = 0.6
+[outputs]
+escape_rate = {tracers = 2, periods = 3}
+"""
+
+
+def test_compare_strict_counts_a_failed_symmetric_point(tmp_path, capsys, monkeypatch):
+    import netCDF4
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sym.toml").write_text(SYMMETRIC)
+    call("compare", _run("sym.nc", "sym.toml"), capsys, expect=(0,))
+    with netCDF4.Dataset(tmp_path / "sym.nc", "a") as nc:   # the symmetric point failed
+        nc.set_auto_maskandscale(False)
+        er = nc["escape_rate"]
+        ez = nc["eps_z"][:]
+        sel = [slice(None)] * er.ndim
+        sel[list(er.dimensions).index("eps_z")] = int(np.flatnonzero(ez == 0.15)[0])
+        er[tuple(sel)] = np.nan
+    rc, out, _ = call("compare", ["compare", "sym.nc", "--strict", "-o", "c.nc"], capsys,
+                      expect=(1,), allow_new=True)
+    assert "FAILED: symmetric" in out and "holds no" not in out
+
+
+# --------------------------------------------------------------------------- item 9: shadowing
+
+def test_a_plugin_cannot_shadow_a_builtin_output(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "shadow_plugin.py").write_text(
+        "from tumblerstudy.scenes.base import Output, Variable, register_output\n"
+        "def chunk(columns, knobs, method):\n"
+        "    import numpy as np\n"
+        "    return {'escape_rate': np.zeros(len(columns['rbar']))}\n"
+        "register_output(Output(name='escape_rate', description='fake', depends_on=('rbar',), "
+        "variables=(Variable('fake_v', 'x', '1', 'fake'),), compute_chunk=chunk))\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import warnings
+
+    from tumblerstudy.scenes.base import get_output
+    from tumblerstudy.study.plugins import load_plugin
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        load_plugin("shadow_plugin")
+    assert any("shadow_plugin" in str(x.message) and "built-in" in str(x.message) for x in w)
+    out = get_output("escape_rate")
+    assert out.compute_chunk.__module__.startswith("tumblerstudy.")
+    get_output("poincare")        # the other built-ins stay
+
+
+# --------------------------------------------------------------------------- item 8: plugins
+
+PLUGIN = '''
+import sys
+import numpy as np
+from tumblerstudy.scenes.base import Output, Variable, register_output
+
+def _make(name, body):
+    def chunk(columns, knobs, method):
+        return body(len(columns["rbar"]))
+    chunk.__module__ = __name__
+    register_output(Output(name=name, description=name, depends_on=("rbar",),
+                           variables=(Variable(name + "_v", name, "1", name),),
+                           kernel="bad", compute_chunk=chunk))
+
+def _exit(m):
+    sys.exit(0)
+
+def _kbint(m):
+    raise KeyboardInterrupt
+
+def _printing(m):
+    print("PLUGIN-NOISE")
+    return {"printing_v": np.zeros(m)}
+
+_make("bad_exit", _exit)
+_make("bad_kbint", _kbint)
+_make("bad_shape", lambda m: {"bad_shape_v": np.zeros((m, 3))})
+_make("bad_string", lambda m: {"bad_string_v": np.array(["x"] * m)})
+_make("bad_complex", lambda m: {"bad_complex_v": np.ones(m) * 1j})
+_make("printing", _printing)
+'''
+
+PLUGIN_STUDY = """
+[study]
+name = "plug"
+[grid]
+eps_z = 0.15
+eps_x = 0.2
+theta_z = "pi"
+theta_x = "pi/2"
+rbar = [0.6, 0.8]
+[outputs]
+{out} = {{}}
+"""
+
+
+@pytest.mark.parametrize("output", ["bad_exit", "bad_kbint", "bad_shape", "bad_string",
+                                    "bad_complex"])
+@pytest.mark.parametrize("executor", ["threads", "inline"])
+def test_misbehaving_plugin_kernels_fail_their_points(tmp_path, capsys, monkeypatch, output,
+                                                      executor):
+    import netCDF4
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "bad_plugin.py").write_text(PLUGIN)
+    (tmp_path / "s.toml").write_text(PLUGIN_STUDY.format(out=output))
+    argv = ["run", "s.toml", "-o", "s.nc", "--quiet", "--executor", executor,
+            "--plugin", "bad_plugin"]
+    if output == "bad_kbint" and executor == "inline":
+        # a KeyboardInterrupt in the main thread is an interrupt (exit 130), one line
+        call("plugins", argv, capsys, expect=(130,), allow_new=True)
+        return
+    rc, _, err = call("plugins", argv, capsys, expect=(3,), allow_new=True)
+    with netCDF4.Dataset(tmp_path / "s.nc") as nc:
+        assert (nc[f"{output}_status"][:] == 1).all()
+        table = nc[f"{output}_error"].getncattr("error_table")
+    assert "plugin bad_plugin" in table
+
+
+def test_a_plugins_prints_do_not_reach_stdout(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "bad_plugin.py").write_text(PLUGIN)
+    (tmp_path / "s.toml").write_text(PLUGIN_STUDY.format(out="printing"))
+    rc, out, _ = call("plugins", ["run", "s.toml", "-o", "s.nc", "--executor", "threads",
+                                  "--plugin", "bad_plugin"], capsys, expect=(0,))
+    assert "PLUGIN-NOISE" not in out and "wrote s.nc" in out
+
+
+# --------------------------------------------------------------------------- item 11: edges
+
+def test_info_with_closed_stdout_gives_one_line(work):
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    r = subprocess.run(f"{sys.executable} -m tumblerstudy info A.nc >&-", shell=True, cwd=work,
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1, r.stderr
+
+
+def test_info_refuses_an_archive_claiming_huge_dims(tmp_path, capsys, monkeypatch):
+    import netCDF4
+
+    monkeypatch.chdir(tmp_path)
+    with netCDF4.Dataset(tmp_path / "crafted.nc", "w") as nc:
+        nc.createDimension("rbar", 3_000_000_000)
+        v = nc.createVariable("rbar", "f8", ("rbar",), chunksizes=(1024,))
+        v[:4] = [0.1, 0.2, 0.3, 0.4]
+        nc.createVariable("escape_rate_status", "i1", ("rbar",), chunksizes=(1024,))
+        nc.setncatts({"study_fingerprint": "x", "title": "crafted"})
+    assert os.path.getsize(tmp_path / "crafted.nc") < 100_000
+    rc, _, err = call("edges", ["info", "crafted.nc"], capsys, root=tmp_path)
+    assert "GiB" in err
+
+
+@pytest.mark.parametrize("text", ['"0x10"', '"0o7"', '"0b1"', '"1_0"', '"2j"'])
+def test_non_decimal_angles_are_refused(tmp_path, capsys, monkeypatch, text):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(STUDY.replace('theta_z = "pi"', f"theta_z = {text}"))
+    rc, _, err = call("edges", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
+    assert "decimal" in err
+
+
+def test_name_length_message_counts_bytes(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(STUDY.replace('"hostile"', '"' + "\U0001F600" * 60 + '"'))
+    rc, _, err = call("edges", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
+    assert "240 bytes" in err
+
+
+def test_work_directory_removed_mid_run_is_an_environment_fault(work, capsys, monkeypatch):
+    from tumblerstudy.study import store
+
+    monkeypatch.chdir(work)
+    real = store.WorkDir.complete
+
+    def vanish(self, check=None):
+        shutil.rmtree(self.dir)
+        return real(self, check)
+
+    monkeypatch.setattr(store.WorkDir, "complete", vanish)
+    call("edges", _run("new.nc"), capsys, expect=(1,), root=work)
