@@ -168,6 +168,8 @@ class MethodEntry:
     time of one tracer-period relative to the ``exact`` lanes (sizes dask tasks and
     ``tumblerstudy plan``; measured at eps = 0.15, theta = pi, ``benchmarks/TRADEOFF.md``);
     ``round_positions``: applied to stored positions (``exact32``: into the half-ball).
+    ``accurate``: ``{parameter: (lo, hi)}``, the range where the method is accurate (a
+    study outside it is refused); ``accuracy``: the measurement behind it, for the message.
     """
 
     name: str
@@ -177,6 +179,8 @@ class MethodEntry:
     lane_dtype: object = None
     cost_factor: object = None
     round_positions: object = None
+    accurate: dict = field(default_factory=dict)
+    accuracy: str = ""
 
 
 def _cost_one(settings):
@@ -188,7 +192,13 @@ METHODS = {e.name: e for e in (
                 lane_dtype=np.float64, cost_factor=_cost_one),
     MethodEntry("exact32", "piecewise-analytic map, float32 state and arithmetic", {}, EXACT32,
                 lane_dtype=np.float32, cost_factor=lambda s: 0.4,
-                round_positions=_round32_positions),
+                round_positions=_round32_positions,
+                # float32 phase theta: max |exact32 - exact| after one period (200 tracers,
+                # eps = (0.15, 0.2), theta_x = theta_z / 2): 1.3e-6 at pi, 1.0e-5 at 10,
+                # 4.7e-5 at 30, 8.4e-4 at 100, 9.5e-2 at 1e3, 1.1 at 1e4, 1.7 at 1e6
+                accurate={"theta_z": (-30.0, 30.0), "theta_x": (-30.0, 30.0)},
+                accuracy="its float32 phase gives |exact32 - exact| after one period of 4.7e-5 "
+                         "at |theta| = 30, 8.4e-4 at 100, 9.5e-2 at 1e3"),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
