@@ -347,3 +347,41 @@ def test_work_directory_removed_mid_run_is_an_environment_fault(work, capsys, mo
 
     monkeypatch.setattr(store.WorkDir, "complete", vanish)
     call("edges", _run("new.nc"), capsys, expect=(1,), root=work)
+
+
+# --------------------------------------------------------------------------- item 5: exact32
+
+@pytest.mark.parametrize("theta", ["1e3", "100", "1e6"])
+def test_exact32_outside_its_accurate_range_is_refused(tmp_path, capsys, monkeypatch, theta):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(STUDY.replace('theta_z = "pi"', f"theta_z = {theta}")
+                                     + '[method]\nkind = "exact32"\n')
+    rc, _, err = call("method range", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
+    assert "grid.theta_z" in err and "[-30, 30]" in err and "s.toml" in err
+
+
+def test_exact32_range_matches_a_measurement():
+    """The declared range is where exact32 stays within 1e-4 of exact after one period
+    (and 1e3, outside it, is far off): measured here, not taken from the registry."""
+    import numpy as np
+
+    import tumblerstudy as ts
+    from tumblerstudy.model.integrators import METHODS
+
+    lo, hi = METHODS["exact32"].accurate["theta_z"]
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(100, 3))
+    X *= 0.9 * rng.random((100, 1)) ** (1 / 3) / np.linalg.norm(X, axis=1, keepdims=True)
+    X[:, 1] = -np.abs(X[:, 1])
+
+    def err(th):
+        P = ts.Protocol(0.15, 0.2, th, th / 2)
+        return np.max(np.abs(ts.iterate(X, P, 1, method="exact32").astype(float) - ts.iterate(X, P, 1)))
+
+    assert err(hi) < 1e-4 and err(1e3) > 1e-2
+
+
+def test_exact32_inside_its_range_is_accepted(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(STUDY + '[method]\nkind = "exact32"\n')
+    call("method range", ["plan", "s.toml", "--no-pilot"], capsys, expect=(0,))

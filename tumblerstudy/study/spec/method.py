@@ -58,3 +58,23 @@ def method_with_sweeps(method: dict, label):
     return settings, out
 
 
+
+
+def check_method_range(settings: dict, points, axes, label):
+    """Refuse (one line naming the key and the allowed range) a grid outside the range
+    where the method is accurate (the registry's ``accurate``; e.g. ``exact32``'s float32
+    phase limits |theta|): it would be silently wrong there."""
+    import numpy as np
+
+    entry = integrators.METHODS.get(settings.get("kind", "exact"))
+    if entry is None or not entry.accurate:
+        return
+    src = axes if axes is not None else points
+    for p, (lo, hi) in entry.accurate.items():
+        if src is None or p not in src:
+            continue
+        v = np.asarray(src[p], dtype=float)
+        if v.size and (v.min() < lo or v.max() > hi):
+            bad = v.max() if v.max() > hi else v.min()
+            raise StudyError(label, f"grid.{p}", f"{bad:g} is outside [{lo:g}, {hi:g}], where method "
+                             f"{entry.name!r} is accurate ({entry.accuracy}); use kind = \"exact\"")

@@ -15,7 +15,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10 with the tomli bac
 
 from ..errors import StudyError, short
 from .grid import parse_grid
-from .method import method_with_sweeps
+from .method import check_method_range, method_with_sweeps
 from .outputs import parse_outputs
 from .records import StudySpec
 from .run import run_limits, run_options
@@ -58,6 +58,7 @@ def _from_doc(doc, text, label, max_points, default_name) -> StudySpec:
     grid = parse_grid(doc, label, limits["max_points"])
     params, points, axes, ties = grid
     msettings, method_sweeps = method_with_sweeps(dict(doc.get("method", {})), label)
+    check_method_range(msettings, points, axes, label)
     outputs, sweeps = parse_outputs(doc, label, grid, msettings["kind"], method_sweeps)
     return StudySpec(label=label, text=text, name=name, description=desc, params=params,
                      points=points, axes=axes, outputs=outputs, method=msettings,
