@@ -385,3 +385,21 @@ def test_exact32_inside_its_range_is_accepted(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "s.toml").write_text(STUDY + '[method]\nkind = "exact32"\n')
     call("method range", ["plan", "s.toml", "--no-pilot"], capsys, expect=(0,))
+
+
+# --------------------------------------------------------------------------- item 10: the API
+
+def test_api_validation_helpers_give_one_sentence():
+    import numpy as np
+
+    from tumblerstudy.validate import period_count, plain_array, real_number
+
+    for fn, arg, exc in [(real_number, 10**400, ValueError), (real_number, "a", TypeError),
+                         (real_number, 1j, TypeError), (real_number, float("nan"), ValueError),
+                         (period_count, float("inf"), ValueError), (period_count, None, TypeError),
+                         (period_count, 2**63, ValueError),
+                         (plain_array, np.ma.array([1.0], mask=[True]), TypeError)]:
+        with pytest.raises(exc) as e:
+            fn("arg", arg)
+        assert "arg" in str(e.value) and "\n" not in str(e.value)
+    assert period_count("n", np.int64(3)) == 3 and real_number("t", np.float32(1.5)) == 1.5

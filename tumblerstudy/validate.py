@@ -1,0 +1,64 @@
+"""One-sentence argument checks of the public API (``ts.Protocol``, ``ts.iterate``, ...).
+
+Each helper raises ``TypeError`` (wrong kind of value) or ``ValueError`` (a value out of
+range) with one sentence naming the argument and what is allowed, before any numpy or
+numba code can raise an ``OverflowError`` or a ``TypeError`` of its own.
+
+* :func:`real_number` -- a finite real number (not a bool, a string, a complex number,
+  ``None``, or an integer too large for a float);
+* :func:`period_count` -- an integer number of periods within :data:`MAX_PERIODS`;
+* :func:`plain_array` -- refuses masked arrays (their masks would be silently dropped).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+#: Largest |number of periods| any API call accepts (an int64 loop counter, with room).
+MAX_PERIODS = 2**53
+
+
+def real_number(name: str, value) -> float:
+    """``value`` as a finite float, or ``TypeError``/``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r:.60}")
+    try:
+        v = float(value)
+    except (OverflowError, ValueError, TypeError):
+        raise ValueError(f"{name} must be a finite real number; {str(value)[:40]}... does not fit "
+                         "a float") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite real number, got {v!r}")
+    return v
+
+
+def period_count(name: str, value) -> int:
+    """``value`` as an ``int`` number of periods with ``|value| <= MAX_PERIODS``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, numbers.Real) and not isinstance(value, bool):
+            f = float(value)
+            if math.isfinite(f) and f.is_integer():
+                value = int(f)
+            else:
+                raise ValueError(f"{name} must be a whole number of periods, got {value!r}")
+        else:
+            raise TypeError(f"{name} must be an integer number of periods, got "
+                            f"{type(value).__name__} {value!r:.60}")
+    n = int(value)
+    if abs(n) > MAX_PERIODS:
+        raise ValueError(f"{name} must be at most 2**53 in magnitude, got {n}")
+    return n
+
+
+def plain_array(name: str, value):
+    """Refuse a masked array (``numpy.ma``): the kernels would ignore its mask."""
+    import numpy as np
+
+    if isinstance(value, np.ma.MaskedArray):
+        raise TypeError(f"{name} is a masked array; its mask would be ignored: pass "
+                        f"{name}.filled(...) or {name}[~{name}.mask] (plain values)")
+    return value
+
+
+__all__ = ["MAX_PERIODS", "real_number", "period_count", "plain_array"]
