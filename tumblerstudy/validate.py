@@ -15,6 +15,11 @@ from __future__ import annotations
 import math
 import numbers
 
+class ArgumentTypeError(TypeError, ValueError):
+    """A wrong kind of argument: a ``TypeError``, and a ``ValueError`` too, so callers of
+    the API that caught ``ValueError`` for bad arguments keep working."""
+
+
 #: Largest |number of periods| any API call accepts (an int64 loop counter, with room).
 MAX_PERIODS = 2**53
 
@@ -22,7 +27,7 @@ MAX_PERIODS = 2**53
 def real_number(name: str, value) -> float:
     """``value`` as a finite float, or ``TypeError``/``ValueError`` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r:.60}")
+        raise ArgumentTypeError(f"{name} must be a real number, got {type(value).__name__} {value!r:.60}")
     try:
         v = float(value)
     except (OverflowError, ValueError, TypeError):
@@ -43,7 +48,7 @@ def period_count(name: str, value) -> int:
             else:
                 raise ValueError(f"{name} must be a whole number of periods, got {value!r}")
         else:
-            raise TypeError(f"{name} must be an integer number of periods, got "
+            raise ArgumentTypeError(f"{name} must be an integer number of periods, got "
                             f"{type(value).__name__} {value!r:.60}")
     n = int(value)
     if abs(n) > MAX_PERIODS:
@@ -56,9 +61,9 @@ def plain_array(name: str, value):
     import numpy as np
 
     if isinstance(value, np.ma.MaskedArray):
-        raise TypeError(f"{name} is a masked array; its mask would be ignored: pass "
+        raise ArgumentTypeError(f"{name} is a masked array; its mask would be ignored: pass "
                         f"{name}.filled(...) or {name}[~{name}.mask] (plain values)")
     return value
 
 
-__all__ = ["MAX_PERIODS", "real_number", "period_count", "plain_array"]
+__all__ = ["ArgumentTypeError", "MAX_PERIODS", "real_number", "period_count", "plain_array"]
