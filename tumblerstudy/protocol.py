@@ -157,6 +157,10 @@ class Protocol:
     theta_x: float
 
     def __post_init__(self):
+        from .validate import real_number
+
+        for name in ("eps_z", "eps_x", "theta_z", "theta_x"):
+            real_number(name, getattr(self, name))
         object.__setattr__(self, "eps_z", _check_eps("eps_z", self.eps_z))
         object.__setattr__(self, "eps_x", _check_eps("eps_x", self.eps_x))
         object.__setattr__(self, "theta_z", _check_theta("theta_z", self.theta_z))

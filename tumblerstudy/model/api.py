@@ -92,9 +92,11 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", **
     (``rtol``, ``atol``, ``max_steps``, ``interface``)); its settings are keyword
     arguments, e.g. ``iterate(pts, p, 10, method="rk4", dt=1e-3)``.
     """
-    pts, single = as_points(points)
+    from ..validate import period_count, plain_array
+
+    pts, single = as_points(plain_array("points", points))
     p = _as_protocol(protocol)
-    n = _n_periods(n_periods)
+    n = _n_periods(period_count("n_periods", n_periods))
     if method != "exact" or settings:
         m = integrators.get_method(method, **settings)
         out = m.iterate(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n, parallel=parallel)
@@ -111,9 +113,11 @@ def orbit(points, protocol, n_periods, *, method="exact", **settings):
     Negative ``n_periods`` follows the inverse map.  ``method`` and its settings as in
     :func:`iterate`.
     """
-    pts, single = as_points(points)
+    from ..validate import period_count, plain_array
+
+    pts, single = as_points(plain_array("points", points))
     p = _as_protocol(protocol)
-    n = _n_periods(n_periods)
+    n = _n_periods(period_count("n_periods", n_periods))
     if method != "exact" or settings:
         m = integrators.get_method(method, **settings)
         out = m.orbit(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, n)
