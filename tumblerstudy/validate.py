@@ -66,4 +66,31 @@ def plain_array(name: str, value):
     return value
 
 
-__all__ = ["ArgumentTypeError", "MAX_PERIODS", "real_number", "period_count", "plain_array"]
+def real_values(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False,
+                allowed=""):
+    """Check a number or an array of numbers (numpy, xarray) without changing it: every
+    value real, not NaN, within ``lo``/``hi`` (open where told).  Returns ``value``."""
+    import numpy as np
+
+    plain_array(name, value)
+    try:
+        a = np.asarray(value)
+    except Exception:
+        a = np.asarray(None)
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(f"{name} must be a real number or an array of them, got "
+                                f"{type(value).__name__} {value!r:.60}")
+    a = a.astype(float, copy=False)
+    rng = allowed or (("(" if lo_open else "[") + f"{lo}, {hi}" + (")" if hi_open else "]"))
+    bad = np.isnan(a)
+    if lo is not None:
+        bad |= (a <= lo) if lo_open else (a < lo)
+    if hi is not None:
+        bad |= (a >= hi) if hi_open else (a > hi)
+    if bad.any():
+        raise ValueError(f"{name} must be in {rng}, got {float(a[bad].ravel()[0])!r}"
+                         + (f" ({int(bad.sum())} values outside)" if bad.sum() > 1 else ""))
+    return value
+
+
+__all__ = ["ArgumentTypeError", "real_values", "MAX_PERIODS", "real_number", "period_count", "plain_array"]

@@ -132,6 +132,7 @@ def bowl_depth(eps, theta):
     Fig. psecs_dsnbf: ``sqrt(c) = 0.5449...`` at ``theta = pi``, ``eps = 0.15``.
     Valid where :func:`bowl_valid`.
     """
+    _check_eps_theta("bowl_depth", eps, theta)
     return dispatch(lambda e, t: np.sqrt(_c(e, t)), (eps, theta))
 
 
@@ -141,7 +142,16 @@ def bowl_depth_below_layer(eps, theta):
     The layer's deepest point is ``(0, -eps, 0)``.  ``>= 0`` always (``c >= eps^2``);
     ``0`` at the optimum ``theta = eps*pi``.  Valid where :func:`bowl_valid`.
     """
+    _check_eps_theta("bowl_depth_below_layer", eps, theta)
     return dispatch(lambda e, t: np.sqrt(_c(e, t)) - e, (eps, theta))
+
+
+def _check_eps_theta(who, eps, theta):
+    """``0 < eps < 1`` and a finite ``theta >= 0`` (not NaN), else one sentence."""
+    from ..validate import real_values
+
+    real_values(f"{who}: eps", eps, 0.0, 1.0, lo_open=True, hi_open=True)
+    real_values(f"{who}: theta", theta, 0.0, float("inf"), hi_open=True, allowed="[0, inf)")
 
 
 def resonant_bowl_depths(eps, theta, kmax=8):
