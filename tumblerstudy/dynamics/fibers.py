@@ -151,7 +151,7 @@ def fiber(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=3.0, 
     volume error ``det_error`` and the protocol.
     """
 
-    check_curve_args("fiber", kind, periods, alpha)
+    check_curve_args("fiber", kind, periods, alpha, arc_length)
     hd = fiber_data(point, protocol, fixed_tol=fixed_tol, hyperbolic_tol=hyperbolic_tol,
                     max_shift=max_shift)
     p, X0 = hd["protocol"], hd["point"]

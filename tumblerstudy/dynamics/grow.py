@@ -270,8 +270,16 @@ def grow_curve(g1, X0, v, lam, *, periods, arc_length, alpha, dmax, amax, chord_
     return branches, step
 
 
-def check_curve_args(who, kind, periods, alpha):
-    """One-line errors for the arguments :func:`grow_curve`'s callers share."""
+def check_curve_args(who, kind, periods, alpha, arc_length=None):
+    """One-line errors for the arguments :func:`grow_curve`'s callers share
+    (``arc_length``, where given: a finite number > 0)."""
+    if arc_length is not None:
+        try:
+            a = float(arc_length)
+        except (TypeError, ValueError, OverflowError):
+            a = float("nan")
+        if isinstance(arc_length, bool) or not (math.isfinite(a) and a > 0):
+            raise ValueError(f"{who}: arc_length must be a finite number > 0, got {arc_length!r}")
     if kind not in ("unstable", "stable"):
         raise ValueError(f"{who}: kind must be 'unstable' or 'stable', got {kind!r}")
     if int(periods) != periods or periods < 1:

@@ -207,7 +207,7 @@ def manifold(point, protocol, kind="unstable", *, periods=PERIODS, arc_length=10
     ``periods``, ``max_evaluations`` or ``max_vertices``); attributes: the point, eigenvalues,
     ``rbar``, region and settings.
     """
-    check_curve_args("manifold", kind, periods, alpha)
+    check_curve_args("manifold", kind, periods, alpha, arc_length)
     hd = hyperbolic_data(point, protocol, fixed_tol=fixed_tol, hyperbolic_tol=hyperbolic_tol,
                          max_shift=max_shift)
     p = hd["protocol"]
