@@ -7,6 +7,29 @@ SIAM J. Appl. Dyn. Syst. 13 (2014).
 
 __version__ = "0.1.0"
 
+
+def _check_numba_threads():
+    """numba refuses a ``NUMBA_NUM_THREADS`` that is not a positive integer with a
+    traceback at import; say so in one line and use the CPU count instead."""
+    import os
+    import sys
+
+    raw = os.environ.get("NUMBA_NUM_THREADS")
+    if raw is None or "numba" in sys.modules:
+        return
+    try:
+        ok = int(raw) >= 1
+    except ValueError:
+        ok = False
+    if not ok:
+        n = os.cpu_count() or 1
+        os.environ["NUMBA_NUM_THREADS"] = str(n)
+        print(f"tumblerstudy: warning: NUMBA_NUM_THREADS={raw!r} is not a positive integer; "
+              f"using {n} (the CPU count)", file=sys.stderr)
+
+
+_check_numba_threads()
+
 from .protocol import PhysicalLimitWarning, Protocol
 from .model import (DomainError, bulk_radius, in_layer, iterate, layer_entry_point, orbit,
                     rotate, streamline_period)

@@ -175,6 +175,12 @@ def _prepare(study, output, client, scheduler, workers, max_points, executor, pl
     for mod in plugins or ():
         load_plugin(mod)
     spec = load_spec(study, max_points=max_points)
+    if output is not None and not isinstance(output, (str, bytes, os.PathLike)):
+        raise TypeError(f"output must be a path (str or os.PathLike), got {type(output).__name__}")
+    if client is not None and not isinstance(client, str) and not hasattr(client, "submit"):
+        raise TypeError(f"client must be a dask distributed.Client or one of "
+                        f"{', '.join(repr(n) for n in sorted(in_process_executors()))}, got "
+                        f"{type(client).__name__}")
     explicit = output is not None
     output = os.fspath(output) if output is not None else default_output(spec)
     guard.check_run_output(output, spec, overwrite=overwrite, explicit=explicit)
