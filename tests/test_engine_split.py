@@ -251,7 +251,9 @@ def test_a_failing_part_fails_its_point_with_its_message(tmp_path, monkeypatch, 
         st = ds["poincare_status"].values.reshape(2, 2)
         assert st.tolist() == [[0, 0], [0, 1]] and ds.attrs["points_failed"] == 1
         err = archive.error_text(ds, "poincare").reshape(2, 2)
-        assert err[1, 1] == "poincare: RuntimeError: tracer 13 escaped the test" and err[0, 0] == ""
+        # the kernel patched in here is a test module's code: the message names it as a plugin
+        assert err[1, 1] == ("poincare (plugin test_engine_split): RuntimeError: tracer 13 escaped "
+                             "the test") and err[0, 0] == ""
         failed = ds["poincare_position"].isel(eps_x=1, theta_x=1)
         assert np.isnan(failed.values).all()
         assert ds["poincare_part_status"].values.reshape(4, 4)[3].tolist() == [1, 1, 1, 1]

@@ -403,3 +403,45 @@ def test_api_validation_helpers_give_one_sentence():
             fn("arg", arg)
         assert "arg" in str(e.value) and "\n" not in str(e.value)
     assert period_count("n", np.int64(3)) == 3 and real_number("t", np.float32(1.5)) == 1.5
+
+
+@pytest.mark.parametrize("args", [("a", 1.0), (-0.1, 1.0), (0.0, 1.0), (1.0, 1.0), (0.15, -1.0),
+                                  (0.15, float("nan"))])
+def test_bowl_depth_refuses_bad_arguments(args):
+    from tumblerstudy.analytic.bowls import bowl_depth
+
+    with pytest.raises(ValueError) as e:
+        bowl_depth(*args)
+    assert "bowl_depth:" in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("arc", [float("nan"), float("inf"), -1.0, 0.0])
+def test_curve_arc_length_is_checked(arc):
+    from tumblerstudy.dynamics.grow import check_curve_args
+
+    with pytest.raises(ValueError, match="arc_length"):
+        check_curve_args("manifold", "unstable", 5, 1e-6, arc)
+
+
+def test_run_study_argument_types(tmp_path):
+    from tumblerstudy.study import run_study
+
+    (tmp_path / "s.toml").write_text(STUDY)
+    with pytest.raises(TypeError, match="output must be a path"):
+        run_study(str(tmp_path / "s.toml"), output=3)
+    with pytest.raises(TypeError, match="client must be"):
+        run_study(str(tmp_path / "s.toml"), output=str(tmp_path / "o.nc"), client=object())
+    assert not os.listdir(tmp_path) == ["s.toml", "o.nc"]
+
+
+def test_numba_num_threads_zero_gives_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "s.toml").write_text(STUDY)
+    env = dict(os.environ, NUMBA_NUM_THREADS="0",
+               PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy", "plan", "s.toml", "--no-pilot"],
+                       cwd=tmp_path, capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and "NUMBA_NUM_THREADS" in r.stderr

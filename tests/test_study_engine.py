@@ -213,7 +213,9 @@ def test_failed_points_are_marked_and_others_complete(tmp_path, forbid_dask):
     st = ds["test_analytic_status"]
     assert int(st.sel(theta_z=6.5).min()) == 1 and int(st.sel(theta_z=math.pi).max()) == 0
     err = error_text(ds, "test_analytic")[0, 1]
-    assert err == "test_analytic: ValueError: theta_z too large for this test output"
+    # an output defined outside the package: its failed points name the plugin module
+    assert err == ("test_analytic (plugin test_study_engine): ValueError: theta_z too large for "
+                   "this test output")
     assert np.isnan(ds["test_layer_time"].sel(theta_z=6.5)).all()
     assert np.isfinite(ds["test_layer_time"].sel(theta_z=math.pi)).all()
     assert ds.attrs["points_failed"] == 1
