@@ -445,3 +445,69 @@ def test_numba_num_threads_zero_gives_one_line(tmp_path):
                        cwd=tmp_path, capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0 and "Traceback" not in r.stderr
     assert r.stderr.count("\n") == 1 and "NUMBA_NUM_THREADS" in r.stderr
+
+
+# --------------------------------------------------------------------------- item 8: task_timeout
+
+SLOW_PLUGIN = '''
+import time
+import numpy as np
+from tumblerstudy.scenes.base import Output, Variable, register_output
+
+def chunk(columns, knobs, method):
+    rb = np.asarray(columns["rbar"])
+    if (rb > 0.7).any():
+        time.sleep(20)          # "never" returns, as far as the run is concerned
+    return {"slow_v": rb * 2}
+
+register_output(Output(name="slow", description="slow", depends_on=("rbar",),
+                       variables=(Variable("slow_v", "slow", "1", "slow"),),
+                       kernel="slow", compute_chunk=chunk))
+'''
+
+
+def test_task_timeout_on_threads_fails_the_slow_points_only(tmp_path, capsys, monkeypatch):
+    import time
+
+    import netCDF4
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "slow_plugin.py").write_text(SLOW_PLUGIN)
+    (tmp_path / "s.toml").write_text(PLUGIN_STUDY.format(out="slow")
+                                     + "[run]\ntask_timeout = 1\nchunk_size = 1\n")
+    t0 = time.monotonic()
+    call("plugins", ["run", "s.toml", "-o", "s.nc", "--quiet", "--executor", "threads",
+                     "--plugin", "slow_plugin"], capsys, expect=(3,), allow_new=True)
+    assert time.monotonic() - t0 < 15
+    with netCDF4.Dataset(tmp_path / "s.nc") as nc:
+        assert nc["slow_status"][:].ravel().tolist() == [0, 1]
+        assert "task_timeout" in nc["slow_error"].getncattr("error_table")
+
+
+def test_cluster_deadlines_yield_overdue_tasks():
+    """The cluster's time limit (unit test of the loop, with stand-in futures)."""
+    import time
+
+    from tumblerstudy.study.executors.cluster import _Deadlines
+
+    class F:
+        def __init__(self, at):
+            self.at = at
+
+        def done(self):
+            return time.monotonic() >= self.at
+
+    now = time.monotonic()
+    quick, stuck = F(now + 0.1), F(now + 1e9)
+    futs = {stuck: "stuck", quick: "quick"}
+    got = [(futs.get(f) or futs.get(getattr(f, "f", None)), getattr(f, "overdue", False))
+           for f in _Deadlines(futs, 0.5, workers=2)]
+    assert got == [("quick", False), ("stuck", True)]
+
+
+def test_task_timeout_is_validated(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(STUDY + "[run]\ntask_timeout = -1\n")
+    rc, _, err = call("plugins", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
+    assert "run.task_timeout" in err

@@ -119,7 +119,7 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
         run.failed += _analytic_outputs(writer, plan)
         ctx = RunContext(plan, n_workers, compute_task, label=spec.label, client=client,
                          scheduler=scheduler, connect_timeout=connect_timeout, quiet=quiet,
-                         task_bytes=memory_report_task(plan))
+                         task_bytes=memory_report_task(plan), task_timeout=spec.run.task_timeout)
         _stream(run, writer, plan, wd, ctx, output)
         _finish(run, writer, spec, wd, start, study_fp, output, owner)
         writer = None

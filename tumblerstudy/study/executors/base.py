@@ -40,6 +40,7 @@ class RunContext:
     connect_timeout: float = 10.0
     quiet: bool | None = None
     task_bytes: int = 0             # result bytes of the largest task (bounds in-process windows)
+    task_timeout: float | None = None   # [run] task_timeout (seconds), see .timeout
 
 
 class Executor:

@@ -192,13 +192,20 @@ class ClusterExecutor(Executor):
             return f
 
         first = [submit(t) for _, t in zip(range(nwin), it)]   # range first: zip must not eat a task
-        ac = as_completed(first)
+        limit = self.ctx.task_timeout
+        ac = as_completed(first) if limit is None else _Deadlines(futs, limit, self.ctx.workers)
         try:
             for f in ac:
                 t = futs.pop(f)
                 nxt = next(it, None)
                 if nxt is not None:
                     ac.add(submit(nxt))
+                if getattr(f, "overdue", False):
+                    f.cancel()
+                    from .timeout import timeout_message
+
+                    yield t, _failed(plan, t, timeout_message(limit))
+                    continue
                 try:
                     res = f.result()
                 except OutputUnavailable as exc:
@@ -211,6 +218,64 @@ class ClusterExecutor(Executor):
         finally:
             for f in list(futs):
                 f.cancel()
+
+
+class _Overdue:
+    """A future past ``[run] task_timeout`` (see :mod:`.timeout`), as yielded by
+    :class:`_Deadlines`; hashes like the future it wraps."""
+
+    overdue = True
+
+    def __init__(self, f):
+        self.f = f
+
+    def __hash__(self):
+        return hash(self.f)
+
+    def __eq__(self, other):
+        return other is self.f or (isinstance(other, _Overdue) and other.f is self.f)
+
+    def cancel(self):
+        self.f.cancel()
+
+
+class _Deadlines:
+    """``as_completed`` with a per-task time limit: yields finished futures, and an
+    :class:`_Overdue` for a task running longer than ``limit``.  A task's clock starts
+    when it is among the oldest ``workers`` unfinished tasks (dask runs them in order)."""
+
+    def __init__(self, futs, limit, workers):
+        self.futs, self.limit, self.workers = futs, float(limit), max(1, int(workers))
+        self.order = list(futs)
+        self.clock = {}
+
+    def add(self, f):
+        self.order.append(f)
+
+    def __iter__(self):
+        import time
+
+        while self.order:
+            now = time.monotonic()
+            for f in self.order[:self.workers]:
+                self.clock.setdefault(f, now)
+            for f in list(self.order):
+                if f.done():
+                    self.order.remove(f)
+                    self.clock.pop(f, None)
+                    yield f
+                    break
+            else:
+                for f in self.order[:self.workers]:
+                    if now - self.clock[f] > self.limit:
+                        self.order.remove(f)
+                        self.clock.pop(f, None)
+                        o = _Overdue(f)
+                        self.futs[o] = self.futs.pop(f)
+                        yield o
+                        break
+                else:
+                    time.sleep(0.05)
 
 
 def _failed(plan, t, message):

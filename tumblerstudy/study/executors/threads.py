@@ -13,7 +13,8 @@ THREADS_WINDOW_BYTES = 64 * 2**20
 
 
 def thread_pool(workers: int):
-    """A pool of ``workers`` threads in this process."""
+    """A pool of ``workers`` threads in this process (for callers outside the executor,
+    which runs on :class:`~.timeout.DaemonPool`)."""
     from concurrent.futures import ThreadPoolExecutor
 
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="tumblerstudy")
@@ -35,10 +36,15 @@ class ThreadsExecutor(Executor):
         return f"thread pool ({self.ctx.workers} threads in the client process)"
 
     def stream(self, tasks):
+        import time
         from concurrent.futures import FIRST_COMPLETED, wait
 
+        from .timeout import DaemonPool, timeout_message
+
         plan, compute, workers = self.ctx.plan, self.ctx.compute, self.ctx.workers
-        pool = thread_pool(workers)
+        limit = self.ctx.task_timeout
+        pool = DaemonPool(workers)
+        live = workers
         pending = {}
         it = iter(tasks)
         nwin = thread_window(self.ctx.task_bytes, workers)
@@ -52,9 +58,26 @@ class ThreadsExecutor(Executor):
                 if len(pending) >= nwin:
                     break
             while pending:
-                done = list(wait(list(pending), return_when=FIRST_COMPLETED)[0])
+                done = list(wait(list(pending), timeout=None if limit is None else
+                                 min(1.0, limit), return_when=FIRST_COMPLETED)[0])
+                if limit is not None:
+                    now = time.monotonic()
+                    for f, t0 in list(pool.started.items()):
+                        if f in pending and not f.done() and now - t0 > limit:
+                            t = pending.pop(f)          # abandoned: its thread is replaced
+                            pool.started.pop(f, None)
+                            pool.add_worker()
+                            live += 1
+                            nxt = next(it, None)
+                            if nxt is not None:
+                                submit(nxt)
+                            from .cluster import _failed
+
+                            yield t, _failed(plan, t, timeout_message(limit))
                 while done:
                     f = done.pop()
+                    if f not in pending:
+                        continue
                     t = pending.pop(f)
                     nxt = next(it, None)
                     if nxt is not None:
@@ -66,4 +89,4 @@ class ThreadsExecutor(Executor):
         finally:
             for f in pending:
                 f.cancel()
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(live)

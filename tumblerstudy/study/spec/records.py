@@ -27,6 +27,9 @@ class RunOptions:
     compression: str = "fast"
     max_task_seconds: float = DEFAULT_MAX_TASK_SECONDS
     max_memory_gb: float | None = None
+    #: ``[run] task_timeout`` (seconds): a task running longer has its points marked
+    #: failed (:mod:`tumblerstudy.study.executors.timeout`); ``None``: no limit
+    task_timeout: float | None = None
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from .records import DEFAULT_MAX_TASK_SECONDS, RunOptions
 from .values import DEFAULT_MAX_POINTS
 
 RUN_KEYS = ("max_points", "chunk_size", "executor", "max_task_seconds", "max_memory_gb",
-            "compression")
+            "compression", "task_timeout")
 #: ``[run] compression``: ``"fast"`` (default) compresses the integer and flag variables
 #: (zlib level 1 + shuffle) and stores floating-point data uncompressed; ``"zlib"`` also
 #: compresses floating-point records of at least ``archive.ZLIB_MIN_RECORD`` values per
@@ -48,8 +48,9 @@ def run_options(doc, label, limits: dict) -> RunOptions:
     """:class:`~.records.RunOptions` of ``[run]``: ``limits`` (:func:`run_limits`) with the
     executor and the compression (checked after the outputs, as they always were)."""
     run = doc.get("run", {})
+    timeout = _positive(run, "task_timeout", None, label) if "task_timeout" in run else None
     return RunOptions(executor=run_executor(run, label), compression=run_compression(run, label),
-                      **limits)
+                      task_timeout=timeout, **limits)
 
 
 def run_executor(run, label):
