@@ -511,3 +511,56 @@ def test_task_timeout_is_validated(tmp_path, capsys, monkeypatch):
     (tmp_path / "s.toml").write_text(STUDY + "[run]\ntask_timeout = -1\n")
     rc, _, err = call("plugins", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
     assert "run.task_timeout" in err
+
+
+# --------------------------------------------------------------------------- item 7: budget
+
+RK4 = """
+[study]
+name = "rk"
+[grid]
+eps_z = 0.15
+eps_x = 0.2
+theta_z = {theta}
+theta_x = {half}
+rbar = 0.6
+[outputs]
+escape_rate = {{tracers = {tracers}, periods = {periods}}}
+[method]
+kind = "rk4"
+[run]
+max_task_seconds = 3600
+"""
+
+
+def test_rk4_budget_scales_with_theta_and_is_enforced(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(RK4.format(theta=1e4, half=5e3, tracers=100, periods=1000))
+    rc, _, err = call("budget", ["plan", "s.toml", "--no-pilot"], capsys, root=tmp_path)
+    assert "max_task_seconds" in err
+    call("budget", ["plan", "s.toml"], capsys, root=tmp_path)      # no pilot is spent on it
+
+
+def test_rk4_cost_model_matches_a_measurement_at_large_theta():
+    """Estimate vs CPU time of one rk4 escape_rate point at theta = 1e3 (within 3x)."""
+    import time
+
+    from tumblerstudy.study import load_spec, make_plan
+
+    spec = load_spec({"study": {"name": "rk"},
+                      "grid": {"eps_z": 0.15, "eps_x": 0.2, "theta_z": 1e3, "theta_x": 500.0,
+                               "rbar": 0.6},
+                      "outputs": {"escape_rate": {"tracers": 2, "periods": 2}},
+                      "method": {"kind": "rk4"}})
+    est = make_plan(spec, 1, pilot=False).outputs[0].spp[0]
+    from tumblerstudy.scenes.base import get_output
+
+    out = get_output("escape_rate")
+    cols = {"eps_z": [0.15], "eps_x": [0.2], "theta_z": [1e3], "theta_x": [500.0], "rbar": [0.6]}
+    cols = {k: __import__("numpy").asarray(v) for k, v in cols.items()}
+    knobs, method = spec.outputs["escape_rate"], dict(spec.method)
+    out.run_chunk(cols, out.validate_knobs(dict(knobs)), method)        # compile
+    t0 = time.process_time()
+    out.run_chunk(cols, out.validate_knobs(dict(knobs)), method)
+    cpu = time.process_time() - t0
+    assert cpu / 3 < est < cpu * 3, (est, cpu)

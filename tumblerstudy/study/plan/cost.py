@@ -93,9 +93,11 @@ def seconds_per_point(out: Output, knobs: dict, method: dict, theta: float = mat
 
 def ode_theta_factor(method: dict, theta: float) -> float:
     """``max(1, theta / pi)`` for a method that integrates the flow in time (its steps per
-    period grow with the rotation angle; measured for rk4 ``escape_rate``: per
-    tracer-period 0.58 ms at pi, 234 ms at 1e3, 1.5 s at 1e4, i.e. ~theta/pi within a
-    factor 1.3), else 1 (the exact maps cost the same at any angle)."""
+    period grow with the rotation angle; rk4 ``escape_rate``, dt = 1e-3, CPU per
+    tracer-period: 0.22 ms at pi, 50 ms at 1e3, 505 ms at 1e4, i.e. 0.22, 0.16, 0.16 ms
+    x theta/pi: linear in theta, and this factor over-estimates by at most ~1.4x), else 1
+    (the exact maps cost the same at any angle).  The study's largest angle prices every
+    point (conservative for the per-task limit)."""
     from ...model.integrators import METHODS as REGISTRY
 
     entry = REGISTRY.get((method or {}).get("kind", "exact"))
