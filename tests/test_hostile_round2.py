@@ -564,3 +564,32 @@ def test_rk4_cost_model_matches_a_measurement_at_large_theta():
     out.run_chunk(cols, out.validate_knobs(dict(knobs)), method)
     cpu = time.process_time() - t0
     assert cpu / 3 < est < cpu * 3, (est, cpu)
+
+
+@pytest.mark.timeout(240)
+def test_misbehaving_plugins_on_the_cluster_neither_hang_nor_exit_0(tmp_path):
+    """sys.exit and KeyboardInterrupt in a plugin's kernel hung the cluster (the warm-up
+    ran the kernel in the worker's event loop); an endless task is cut by task_timeout."""
+    import subprocess
+    import sys
+    import time
+
+    import netCDF4
+
+    (tmp_path / "bad_plugin.py").write_text(PLUGIN + SLOW_PLUGIN.replace("import time\n", "import time\n", 1))
+    (tmp_path / "s.toml").write_text(
+        PLUGIN_STUDY.format(out="bad_exit").replace("bad_exit = {}", "bad_exit = {}\nbad_kbint = {}\n"
+                                                    "bad_complex = {}\nslow = {}")
+        + "[run]\ntask_timeout = 3\nchunk_size = 1\n")
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy", "run", "s.toml", "-o", "s.nc",
+                        "--executor", "cluster", "--workers", "2", "--plugin", "bad_plugin"],
+                       cwd=tmp_path, capture_output=True, text=True, env=env, timeout=200)
+    assert r.returncode == 3 and "Traceback" not in r.stderr, r.stderr
+    assert time.monotonic() - t0 < 120
+    with netCDF4.Dataset(tmp_path / "s.nc") as nc:
+        for o in ("bad_exit", "bad_kbint", "bad_complex"):
+            assert (nc[f"{o}_status"][:] == 1).all()
+            assert "plugin bad_plugin" in nc[f"{o}_error"].getncattr("error_table")
+        assert nc["slow_status"][:].ravel().tolist() == [0, 1]

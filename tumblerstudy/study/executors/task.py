@@ -137,6 +137,11 @@ def warm_outputs(items) -> dict:
         except OutputUnavailable as exc:
             missing.append((name, str(exc)))
             continue
+        if _plugin_of(out) is not None:
+            # a plugin's kernel never runs here (in the worker's event loop, where a
+            # sys.exit, an endless loop or a print would take the worker down): its
+            # import above is the warm-up
+            continue
         small = cheap_knobs(out, knobs)
         if small is None:
             continue
