@@ -12,10 +12,20 @@ import numpy as np
 from ...scenes.base import PARAMS
 
 def open_archive(path):
-    """Open a study archive lazily (values are read from disk on first use)."""
+    """Open a study archive lazily (values are read from disk on first use).
+
+    ``TypeError`` for a ``path`` that is not one, ``FileNotFoundError`` (one sentence)
+    when there is no such file, ``IsADirectoryError`` for a directory."""
     import xarray as xr
 
-    return xr.open_dataset(os.fspath(path), engine="netcdf4")
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError(f"open_archive: path must be a str or os.PathLike, got {type(path).__name__}")
+    p = os.fsdecode(path)
+    if not os.path.exists(p):
+        raise FileNotFoundError(2, f"open_archive: no archive at {p}", p)
+    if os.path.isdir(p):
+        raise IsADirectoryError(21, f"open_archive: {p} is a directory, not an archive", p)
+    return xr.open_dataset(p, engine="netcdf4")
 
 
 def outputs_of(ds) -> list:
