@@ -54,10 +54,14 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
     with quiet_stdout(plugin is not None):
         try:
             res = out.run_chunk(columns, knobs, method, **kw)
-            extra = out.part_dims(knobs, part)
-            results = {v.name: check_result(out, v, res[v.name], (m,) + tuple(extra[d] for d in v.dims),
-                                            strict)
-                       for v in out.variables}
+            if strict:          # a plugin's results: the declared shape and a storable dtype
+                extra = out.part_dims(knobs, part)
+                results = {v.name: check_result(out, v, res[v.name],
+                                                (m,) + tuple(extra[d] for d in v.dims))
+                           for v in out.variables}
+            else:               # built-in outputs: the leading dimension, as before
+                results = {v.name: check_result(out, v, res[v.name], (m,), strict=False)
+                           for v in out.variables}
         except BaseException as exc:
             if not caught(exc):
                 raise
