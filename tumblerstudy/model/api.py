@@ -107,9 +107,11 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", de
     per point (:mod:`.backends.cuda`, ``docs/gpu.md``; ``parallel`` does not apply); without
     a GPU it raises :class:`~.backends.DeviceUnavailable` (a ``ValueError``).
     """
-    pts, single = as_points(points)
+    from ..validate import period_count, plain_array
+
+    pts, single = as_points(plain_array("points", points))
     p = _as_protocol(protocol)
-    n = _n_periods(n_periods)
+    n = _n_periods(period_count("n_periods", n_periods))
     m = integrators.get_method(method, **settings)
     res = _on_device(device, "iterate_record", m, pts, p.record, n)
     out, status = res if res is not None else m.iterate_record(pts, p.record, n, parallel=parallel)
@@ -123,9 +125,11 @@ def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settin
     Negative ``n_periods`` follows the inverse map.  ``method``, its settings and ``device``
     as in :func:`iterate`.
     """
-    pts, single = as_points(points)
+    from ..validate import period_count, plain_array
+
+    pts, single = as_points(plain_array("points", points))
     p = _as_protocol(protocol)
-    n = _n_periods(n_periods)
+    n = _n_periods(period_count("n_periods", n_periods))
     m = integrators.get_method(method, **settings)
     res = _on_device(device, "orbit_record", m, pts, p.record, n)
     out, status = res if res is not None else m.orbit_record(pts, p.record, n)

@@ -12,10 +12,20 @@ import numpy as np
 from ...scenes.base import PARAMS
 
 def open_archive(path):
-    """Open a study archive lazily (values are read from disk on first use)."""
+    """Open a study archive lazily (values are read from disk on first use).
+
+    ``TypeError`` for a ``path`` that is not one, ``FileNotFoundError`` (one sentence)
+    when there is no such file, ``IsADirectoryError`` for a directory."""
     import xarray as xr
 
-    return xr.open_dataset(os.fspath(path), engine="netcdf4")
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError(f"open_archive: path must be a str or os.PathLike, got {type(path).__name__}")
+    p = os.fsdecode(path)
+    if not os.path.exists(p):
+        raise FileNotFoundError(2, f"open_archive: no archive at {p}", p)
+    if os.path.isdir(p):
+        raise IsADirectoryError(21, f"open_archive: {p} is a directory, not an archive", p)
+    return xr.open_dataset(p, engine="netcdf4")
 
 
 def outputs_of(ds) -> list:
@@ -101,6 +111,32 @@ def open_family(paths, **kw):
     kw.setdefault("combine_attrs", combine_attrs)
     kw.setdefault("engine", "netcdf4")
     return xr.open_mfdataset([os.fspath(p) for p in paths], **kw)
+
+
+#: Most bytes ``tumblerstudy info`` reads (coordinates, status and error tables, ranges
+#: of float variables of at most :data:`INFO_RANGE_ELEMENTS` values).
+INFO_READ_BYTES = 1 << 30
+INFO_RANGE_ELEMENTS = 10_000_000
+
+
+def info_read_bytes(path) -> int:
+    """Bytes :func:`describe_archive` would read from the archive at ``path``, from the
+    declared sizes alone (nothing read): a crafted file of a few KB can claim dimensions
+    of terabytes."""
+    import netCDF4
+
+    total = 0
+    with netCDF4.Dataset(path, "r") as nc:
+        dims = set(nc.dimensions)
+        for name, var in nc.variables.items():
+            n = 1
+            for d in var.shape:
+                n *= int(d)
+            item = var.dtype.itemsize if hasattr(var.dtype, "itemsize") else 64
+            if (name in dims or name.endswith(("_status", "_error"))
+                    or (var.dtype.kind == "f" and n <= INFO_RANGE_ELEMENTS)):
+                total += n * max(int(item), 1)
+    return total
 
 
 def describe_archive(path) -> str:

@@ -86,7 +86,24 @@ def seconds_per_point(out: Output, knobs: dict, method: dict, theta: float = mat
     if (not builtin and method.get("kind", "exact") != "exact"
             and c == float(out.cost(knobs, {"kind": "exact"}))):
         c *= method_factor(method, theta)      # the output's cost model ignores the method
+    elif builtin:
+        c *= ode_theta_factor(method, theta)   # their models are priced at theta = pi
     return c * out.seconds_per_unit
+
+
+def ode_theta_factor(method: dict, theta: float) -> float:
+    """``max(1, theta / pi)`` for a method that integrates the flow in time (its steps per
+    period grow with the rotation angle; rk4 ``escape_rate``, dt = 1e-3, CPU per
+    tracer-period: 0.22 ms at pi, 50 ms at 1e3, 505 ms at 1e4, i.e. 0.22, 0.16, 0.16 ms
+    x theta/pi: linear in theta, and this factor over-estimates by at most ~1.4x), else 1
+    (the exact maps cost the same at any angle).  The study's largest angle prices every
+    point (conservative for the per-task limit)."""
+    from ...model.integrators import METHODS as REGISTRY
+
+    entry = REGISTRY.get((method or {}).get("kind", "exact"))
+    if entry is None or entry.lane_dtype is not None:
+        return 1.0
+    return max(1.0, float(theta) / math.pi)
 
 
 #: A study of at least this many points per sweep block whose model says < PROBE_BELOW_SECONDS

@@ -15,7 +15,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10 with the tomli bac
 
 from ..errors import StudyError, short
 from .grid import parse_grid
-from .method import method_with_sweeps
+from .method import check_method_range, method_with_sweeps
 from .outputs import parse_outputs
 from .records import StudySpec
 from .run import run_limits, run_options
@@ -58,6 +58,7 @@ def _from_doc(doc, text, label, max_points, default_name) -> StudySpec:
     grid = parse_grid(doc, label, limits["max_points"])
     params, points, axes, ties = grid
     msettings, method_sweeps = method_with_sweeps(dict(doc.get("method", {})), label)
+    check_method_range(msettings, points, axes, label)
     outputs, sweeps = parse_outputs(doc, label, grid, msettings["kind"], method_sweeps)
     return StudySpec(label=label, text=text, name=name, description=desc, params=params,
                      points=points, axes=axes, outputs=outputs, method=msettings,
@@ -74,9 +75,13 @@ def _study_section(doc, label, default_name):
     name = st.get("name", default_name)
     if not isinstance(name, str) or not name.strip():
         raise StudyError(label, "study.name", f"got {short(name)}; expected a non-empty string")
-    if len(name.strip()) > MAX_NAME_LEN or len(name.strip().encode("utf-8")) > 2 * MAX_NAME_LEN:
-        raise StudyError(label, "study.name", f"{len(name.strip())} characters; at most {MAX_NAME_LEN} "
-                         "(the archive NAME.nc must fit the file-name limit)")
+    n_chars, n_bytes = len(name.strip()), len(name.strip().encode("utf-8", "surrogateescape"))
+    if n_chars > MAX_NAME_LEN or n_bytes > 2 * MAX_NAME_LEN:
+        # the file-name limit is in bytes: say so where the bytes are what is too many
+        got = (f"{n_bytes} bytes in UTF-8" if n_bytes > 2 * MAX_NAME_LEN
+               else f"{n_chars} characters")
+        raise StudyError(label, "study.name", f"{got}; at most {MAX_NAME_LEN} characters and "
+                         f"{2 * MAX_NAME_LEN} bytes (the archive NAME.nc must fit the file-name limit)")
     desc = st.get("description", "")
     if not isinstance(desc, str):
         raise StudyError(label, "study.description", f"got {short(desc)}; expected a string")
