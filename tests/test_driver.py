@@ -3,7 +3,7 @@ scalar maps (every method), the contract doc's minimal accumulator, and the on-d
 
 References are computed here, tracer by tracer and period by period, from the scalar map of the
 method (``exact.period_map``, ``exact32.period_map32`` on float32 scalars, the ODE method's
-``Method.period_map``) and the bulk radius of ``escape.bulk_action`` (float64) or the float32
+``Method.period_map``) and the bulk radius of ``dynamics.actions.bulk_action`` (float64) or the float32
 closed form; the escape statistics are recomputed in Python with the streamed updates'
 operations in their order, so every comparison is exact (bit for bit).
 """
@@ -28,6 +28,8 @@ from tumblerstudy.model.driver import accumulator, drive
 from tumblerstudy.model.integrators import get_method
 from tumblerstudy.model.stepper import BLOCK, block_radius
 from tumblerstudy.protocol import param_record
+from tumblerstudy.dynamics.actions import bulk_action
+from tumblerstudy.dynamics.seeds import seed_points
 from tumblerstudy.scenes import escape, poincare
 
 P = np.array([[0.15, 0.165, math.pi, math.pi, 0.9],
@@ -51,7 +53,7 @@ def scalar_map(name, settings):
         return step, radius, f
     pm = m.period_map
     return (lambda x, y, z, row: pm(x, y, z, *row[:4]),
-            lambda x, y, z, row: escape.bulk_action(x, y, z, row[0]), float)
+            lambda x, y, z, row: bulk_action(x, y, z, row[0]), float)
 
 
 def plain(name, settings, nper, seeds_of_row):
@@ -72,7 +74,7 @@ def plain(name, settings, nper, seeds_of_row):
 
 def seeds(j, mode=1):
     out = np.empty((NT, 3))
-    escape.seed_points(P[j, 4], max(P[j, 0], P[j, 1]), NT, mode, out)
+    seed_points(P[j, 4], max(P[j, 0], P[j, 1]), NT, mode, out)
     return out
 
 
@@ -136,7 +138,7 @@ def test_poincare_on_the_driver_equals_the_plain_loop_exactly(name):
     ref = pos[:, :, store].copy()
     if name == "exact32":                         # stored points rounded into the half-ball,
         get_method(name).round_positions(ref)     # their radii those of the rounded points
-        rad = np.array([[[escape.bulk_action(*ref[j, i, k], P[j, 0]) for k in range(store.size)]
+        rad = np.array([[[bulk_action(*ref[j, i, k], P[j, 0]) for k in range(store.size)]
                          for i in range(NT)] for j in range(P.shape[0])])
     else:
         rad = rad[:, :, store]
@@ -192,6 +194,8 @@ _CHILD = r"""
 import json, math, numpy as np
 import tumblerstudy as ts
 from tumblerstudy.model import driver
+from tumblerstudy.dynamics.actions import bulk_action
+from tumblerstudy.dynamics.seeds import seed_points
 from tumblerstudy.scenes import escape, poincare
 P = np.array([[0.15, 0.165, math.pi, math.pi, 0.9]])
 ts.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 2)

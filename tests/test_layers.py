@@ -25,7 +25,7 @@ PKG = pathlib.Path(tumblerstudy.__file__).resolve().parent
 ROOT = "tumblerstudy"
 
 #: ``(prefix, layer)``: the longest matching prefix of a module's name gives its layer.
-LAYERS = [("tumblerstudy.protocol", 0), ("tumblerstudy.analytic", 0),
+LAYERS = [("tumblerstudy.protocol", 0), ("tumblerstudy.analytic", 0), ("tumblerstudy.validate", 0),
           ("tumblerstudy.model", 1), ("tumblerstudy.dynamics", 2), ("tumblerstudy.scenes", 3),
           ("tumblerstudy.study", 4), ("tumblerstudy.cli", 5), ("tumblerstudy.figures", 5),
           ("tumblerstudy.demo", 5), ("tumblerstudy.findings", 5), ("tumblerstudy.tradeoff", 5),

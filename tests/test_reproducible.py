@@ -34,6 +34,7 @@ import json, math
 import numpy as np
 import tumblerstudy as ts
 from tumblerstudy.dynamics import mixing as mx
+from tumblerstudy.dynamics import seeds
 from tumblerstudy.scenes import escape
 
 def hx(a):
@@ -42,9 +43,9 @@ def hx(a):
 out = {}
 proto = ts.Protocol(0.15, 0.165, math.pi, math.pi)
 P = np.array([[0.15, 0.165, math.pi, math.pi, 0.9]])
-for mode, name in enumerate(escape.SEEDINGS):
+for mode, name in enumerate(seeds.SEEDINGS):
     s = np.empty((24, 3))
-    escape.seed_points(0.9, 0.165, 24, mode, s)
+    seeds.seed_points(0.9, 0.165, 24, mode, s)
     out["seed_" + name] = hx(s)
     out["orbit_" + name] = hx(ts.iterate(s, proto, 25))
     out["escape_" + name] = hx(escape.tracer_statistics(P, 16, 60, seeding=name))

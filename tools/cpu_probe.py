@@ -34,12 +34,13 @@ def _h(*arrays) -> str:
 
 def seeding_items() -> dict:
     from tumblerstudy.dynamics import mixing as mx
+    from tumblerstudy.dynamics import seeds
     from tumblerstudy.scenes import escape
 
     out = {}
-    for mode, name in enumerate(escape.SEEDINGS):
+    for mode, name in enumerate(seeds.SEEDINGS):
         s = np.empty((400, 3))
-        escape.seed_points(0.62, 0.15, 400, mode, s)
+        seeds.seed_points(0.62, 0.15, 400, mode, s)
         out[f"seed/escape_{name}"] = _h(s)
     out["seed/mixing_surface"] = _h(mx.seed_surface(2000, 0.8, 0.15, np.random.default_rng(0)))
     lay = mx.make_layout(60, "rings", radial=5)
@@ -50,13 +51,14 @@ def seeding_items() -> dict:
 def orbit_items() -> dict:
     import tumblerstudy as ts
     from tumblerstudy.dynamics import mixing as mx
+    from tumblerstudy.dynamics import seeds
     from tumblerstudy.scenes import escape
 
     out = {}
     proto = dict(eps_z=0.15, eps_x=0.15, theta_z=np.pi / 3, theta_x=2 * np.pi / 3)
-    for mode, name in enumerate(escape.SEEDINGS):
+    for mode, name in enumerate(seeds.SEEDINGS):
         s = np.empty((64, 3))
-        escape.seed_points(0.62, 0.15, 64, mode, s)
+        seeds.seed_points(0.62, 0.15, 64, mode, s)
         out[f"orbit/escape_{name}"] = _h(ts.iterate(s, ts.Protocol(**proto), 30))
     for dom in ("surface", "volume"):
         r = mx.segregation_curve(0.15, 0.15, np.pi / 3, 2 * np.pi / 3, 0.8, tracers=1500,
