@@ -10,7 +10,7 @@ method ``kernel`` (:mod:`.stepper`; negative: the inverse map), in blocks of
     for each block of m lanes (tracers start .. start + m - 1):
         acc_init(acc, blk, start, m)          # blk holds the seeds, status 0
         for n in 1 .. N:
-            step(kernel, blk, m, forward)     # X_{n-1} -> X_n; forward: blk.br = r(X_{n-1})
+            step(kernel, blk, m, forward)     # X_{n-1} -> X_n (step_rb: also blk.br = r(X_{n-1}))
             acc_update(acc, blk, start, m, n)
         acc_finish(acc, blk, start, m, N)
 
@@ -39,7 +39,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from .stepper import BLOCK, load, new_block, step
+from .stepper import BLOCK, load, new_block, step, step_rb
 
 _DRIVE = dict(nogil=True, error_model="numpy")
 _JIT = dict(_DRIVE, cache=True)
@@ -55,7 +55,9 @@ _ACCUMULATORS = {}
 def accumulator(cls, init, update, finish, radius=True):
     """Register ``cls`` (a namedtuple class) as an accumulator with its njit functions
     ``init(acc, blk, start, m)``, ``update(acc, blk, start, m, n)``, ``finish(acc, blk, start, m, n)``.
-    ``radius=False``: the update does not read ``blk.br`` (the steps may skip it).  Returns ``cls``."""
+    ``radius``: whether the update reads ``blk.br`` (the driver then steps with
+    :func:`~.stepper.step_rb`, forward only; else with :func:`~.stepper.step`, which skips it).
+    Returns ``cls``."""
     _ACCUMULATORS[cls] = (init, update, finish, radius)
     return cls
 
@@ -78,17 +80,27 @@ def acc_finish(acc, blk, start, m, n):
     raise NotImplementedError("acc_finish is for numba-compiled code")
 
 
-def acc_radius(acc):
-    raise NotImplementedError("acc_radius is for numba-compiled code")
+def advance(acc, kernel, blk, m, forward):
+    """The period of the driver's loop: :func:`~.stepper.step_rb` for an accumulator that reads
+    ``blk.br`` (forward only), else :func:`~.stepper.step` -- chosen by the accumulator's type,
+    so that a kernel compiles one lane loop (njit only)."""
+    raise NotImplementedError("advance is for numba-compiled code")
 
 
-@overload(acc_radius, inline="always", jit_options=_DRIVE)
-def _ov_radius(acc):
-    if isinstance(acc, types.BaseNamedTuple) and acc.instance_class in _ACCUMULATORS:
-        if _ACCUMULATORS[acc.instance_class][3]:
-            return lambda acc: True
-        return lambda acc: False
-    return None
+@overload(advance, inline="always", jit_options=_DRIVE)
+def _ov_advance(acc, kernel, blk, m, forward):
+    if not (isinstance(acc, types.BaseNamedTuple) and acc.instance_class in _ACCUMULATORS):
+        return None
+    if _ACCUMULATORS[acc.instance_class][3]:
+        def with_radius(acc, kernel, blk, m, forward):
+            if not forward:
+                raise ValueError("this accumulator reads the bulk radius: forward periods only")
+            step_rb(kernel, blk, m)
+        return with_radius
+
+    def plain(acc, kernel, blk, m, forward):
+        step(kernel, blk, m, forward)
+    return plain
 
 
 @overload(acc_init, inline="always", jit_options=_DRIVE)
@@ -121,9 +133,8 @@ def _block_run(kernel, R, rows, seeds, n_periods, acc, blk, start):
     acc_init(acc, blk, start, m)
     forward = n_periods >= 0
     N = abs(n_periods)
-    radius = acc_radius(acc)
     for n in range(1, N + 1):
-        step(kernel, blk, m, forward, radius)
+        advance(acc, kernel, blk, m, forward)
         acc_update(acc, blk, start, m, n)
     acc_finish(acc, blk, start, m, N)
 

@@ -1,11 +1,11 @@
 """The stepper contract: advance a block of lanes one period (or its inverse) under a method.
 
-    step(kernel, blk, m, forward)
+    step(kernel, blk, m, forward)       step_rb(kernel, blk, m)
 
-advances lanes ``0..m-1`` of the block ``blk`` by one period of the map (``forward``) or
-of its inverse, in place, and sets ``blk.status[j]`` (0 ok, else the first failure code of
-lane ``j``; a failed lane stops moving).  A forward step also leaves in ``blk.br[j]`` the
-bulk radius of lane ``j``'s state *before* the period (the radius in the bulk of its z
+advance lanes ``0..m-1`` of the block ``blk`` by one period of the map (``forward``) or
+of its inverse, in place, and set ``blk.status[j]`` (0 ok, else the first failure code of
+lane ``j``; a failed lane stops moving).  :func:`step_rb` (forward only) also leaves in
+``blk.br[j]`` the bulk radius of lane ``j``'s state *before* the period (the radius in the bulk of its z
 rotation: ``|X|`` in the bulk, else ``sqrt(1 - (1 - eps_z^2) D)``, the semantics of
 :func:`tumblerstudy.bulk_radius`); :func:`block_radius` gives it for the present state.
 
@@ -70,12 +70,16 @@ def new_block(kernel):
     raise NotImplementedError("new_block is for numba-compiled code")
 
 
-def step(kernel, blk, m, forward, radius=True):
-    """One period (``forward``) or one inverse period of lanes ``0..m-1`` (njit only).
-
-    ``radius=False`` (a constant at the call site): ``blk.br`` is not needed, and the closed
-    form skips it (``ts.iterate`` / ``ts.orbit``)."""
+def step(kernel, blk, m, forward):
+    """One period (``forward``) or one inverse period of lanes ``0..m-1`` (njit only); ``blk.br``
+    is not guaranteed (the closed form skips it)."""
     raise NotImplementedError("step is for numba-compiled code")
+
+
+def step_rb(kernel, blk, m):
+    """One forward period of lanes ``0..m-1`` that also leaves in ``blk.br`` the bulk radius of
+    each lane's state before it (njit only)."""
+    raise NotImplementedError("step_rb is for numba-compiled code")
 
 
 @numba.njit(**_JIT)
@@ -181,18 +185,30 @@ def _rk_lanes(k, bx, by, bz, br, st, par, m, forward):
         st[j] = s
 
 
+# each entry point compiles one lane loop only (two inlined copies of the closed form): cold
+# compile grows with every inlined copy
 @overload(step, inline="always", jit_options=_JIT)
-def _ov_step(kernel, blk, m, forward, radius=True):
+def _ov_step(kernel, blk, m, forward):
     if _is(kernel, ClosedForm) or _is(kernel, ClosedForm32):
-        def closed(kernel, blk, m, forward, radius=True):
-            if forward and radius:
-                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
-            else:
-                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+        def closed(kernel, blk, m, forward):
+            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return closed
     if _is(kernel, RungeKutta):
-        def rk(kernel, blk, m, forward, radius=True):
+        def rk(kernel, blk, m, forward):
             _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward)
+        return rk
+    return None
+
+
+@overload(step_rb, inline="always", jit_options=_JIT)
+def _ov_step_rb(kernel, blk, m):
+    if _is(kernel, ClosedForm) or _is(kernel, ClosedForm32):
+        def closed(kernel, blk, m):
+            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+        return closed
+    if _is(kernel, RungeKutta):
+        def rk(kernel, blk, m):
+            _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, True)
         return rk
     return None
 
