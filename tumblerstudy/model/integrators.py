@@ -61,18 +61,18 @@ the ``A = L`` streamline they are therefore only low-order accurate.
 Use from an output's kernel
 ---------------------------
 ``get_method(name, **settings)`` returns a :class:`Method`.  Chunk-level:
-``m.iterate(pts, eps_z, eps_x, theta_z, theta_x, n)`` (float64 ``(n, 3)`` in, the
-method's dtype out; raises :class:`NonConvergenceError` if any point was flagged) or
-``m.iterate_status(...)`` returning ``(out, status)``.  Inside a numba kernel: call
-``generic_period_map(x, y, z, eps_z, eps_x, theta_z, theta_x, m.params)`` (one
-cached njit function for every method; returns ``(x, y, z, status)``) passing
-``m.params`` (a plain tuple) as a kernel argument, or use ``m.period_map`` (a
+``m.iterate(pts, eps_z, eps_x, theta_z, theta_x, n)`` / ``m.iterate_record(pts, R, n)``
+(float64 ``(n, 3)`` in, the method's dtype out; :class:`NonConvergenceError` if any point
+was flagged, or ``(out, status)`` from ``iterate_record``).  Inside a numba kernel: the
+stepper contract (:mod:`.stepper`, :mod:`.driver`, ``docs/contract.md``) with ``m.kernel``,
+the method as a record whose type selects the stepper -- every tracer output runs on it.
+The scalar entry points remain: ``generic_period_map(x, y, z, eps_z, eps_x, theta_z,
+theta_x, m.params)`` (any method, returns ``(x, y, z, status)``) and ``m.period_map`` (a
 scalar njit function with exactly :func:`.exact.period_map`'s signature).
 
-Caching: numba's on-disk cache keys a function on its own source file only, and
-:func:`generic_period_map` links :func:`.exact.period_map` and
-:func:`.exact32.period_map32` into its cached code; :mod:`.cache_guard` drops the
-package's caches whenever any kernel source changes, so no manual step is needed.
+Caching: numba's on-disk cache keys a function on its own source file only;
+:mod:`.cache_guard` drops the package's caches whenever any kernel source changes, so no
+manual step is needed.
 """
 
 from __future__ import annotations
