@@ -34,8 +34,9 @@ loop and the accumulators' three functions; everything else is shared.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
-import numpy as np
 from numba import types
 from numba.extending import overload
 
@@ -158,8 +159,6 @@ def drive_parallel(kernel, R, rows, seeds, n_periods, acc):
 
 
 # --- iterate and orbit: the accumulators of ts.iterate / ts.orbit ----------------------
-from collections import namedtuple  # noqa: E402
-
 #: ``out[t] = Phi^n(seeds[t])`` (``out``: the lanes' dtype), ``status[t]`` its failure code.
 Final = namedtuple("Final", ("out", "status"))
 #: ``out[t, k] = Phi^{±k}(seeds[t])``, ``k = 0..N``, and ``status[t]``.
