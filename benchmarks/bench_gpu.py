@@ -113,7 +113,7 @@ def workloads(method, gpu_scale, smoke):
     """``{name: (cpu_fn, gpu_fn, tracer_periods_cpu, tracer_periods_gpu)}``."""
     import tumblerstudy as ts
     from tumblerstudy.dynamics import mixing as mx
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
     from tumblerstudy.scenes import escape as es
     from tumblerstudy.scenes import poincare as po
 

@@ -63,7 +63,7 @@ def against_naive(out):
 
 
 def escape(out):
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
     from tumblerstudy.scenes import escape as es
 
     P = np.array([[0.15, 0.15, 2.0, 1.3, 0.8], [0.1, 0.2, 1.0, 2.5, 0.6], [0.2, 0.1, 3.0, 3.0, 0.9]])
@@ -77,7 +77,7 @@ def escape(out):
 
 
 def poincare(out):
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
     from tumblerstudy.scenes import poincare as po
 
     P = np.array([[0.15, 0.15, 2.0, 1.3, 0.8], [0.1, 0.2, 1.0, 2.5, 0.6]])
@@ -93,7 +93,7 @@ def poincare(out):
 
 def mixing(out):
     from tumblerstudy.dynamics import mixing as mx
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
 
     for domain, row, kw in (("surface", [0.15, 0.15, 2.0, 1.3, 0.8], {"layout": "rings"}),
                             ("volume", [0.15, 0.25, 2.0, 1.3, 0.8],
@@ -106,7 +106,7 @@ def mixing(out):
 
 
 def lyapunov(out):
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
     from tumblerstudy.scenes import lyapunov as sl
 
     P = np.array([[0.15, 0.15, 2.0, 1.3, 0.8], [0.1, 0.2, 1.0, 2.5, 0.6]])
@@ -119,7 +119,7 @@ def lyapunov(out):
 
 def chunks(out):
     """Each output's chunk on the GPU against ``Output.run_chunk`` on the CPU (the engine's unit)."""
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
     from tumblerstudy.scenes import get_output
 
     params = {"eps_z": np.array([0.15, 0.12]), "eps_x": np.array([0.15, 0.12]),

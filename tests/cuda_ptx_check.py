@@ -21,7 +21,8 @@ _disp.get_current_device = lambda: _H100()     # noqa: E305 - the one question n
 
 from numba import cuda, types as T  # noqa: E402
 
-from tumblerstudy.model.backends import cuda as cb, cuda_outputs as co  # noqa: E402
+from tumblerstudy.model.backends import cuda as cb  # noqa: E402
+from tumblerstudy.scenes import _cuda_outputs as co  # noqa: E402
 
 f8, i8, i4 = T.float64, T.int64, T.int32
 OUTS = {

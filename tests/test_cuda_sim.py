@@ -106,10 +106,13 @@ def test_output_chunks_equal_the_cpu_outputs(sim, name):
 
 
 def test_output_without_a_gpu_path():
-    from tumblerstudy.model.backends import cuda_outputs as co
+    from tumblerstudy.scenes import _cuda_outputs as co
+    from tumblerstudy.scenes import gpu
 
-    with pytest.raises(ValueError, match="output islands has no GPU path"):
-        co.compute_chunk("islands", {}, {}, {"kind": "exact", "device": "cuda"})
+    assert tuple(co.CHUNKS) == gpu.GPU_OUTPUTS      # the light facade names the same outputs
+    for f in (gpu.compute_chunk, co.compute_chunk):
+        with pytest.raises(ValueError, match="output 'islands' has no GPU path"):
+            f("islands", {}, {}, {"kind": "exact", "device": "cuda"})
 
 
 def _no_gpu():

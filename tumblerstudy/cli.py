@@ -120,6 +120,10 @@ def cmd_run(args) -> int:
 
     _load_plugins(args)
     spec = load_spec(args.study, max_points=args.max_points)
+    if args.device:
+        from .study.spec.method import spec_with_device
+
+        spec = spec_with_device(spec, args.device)
     out = args.output or default_output(spec)
     from .study import guard
 
@@ -152,6 +156,10 @@ def cmd_plan(args) -> int:
 
     _load_plugins(args)
     spec = load_spec(args.study, max_points=args.max_points)
+    if args.device:
+        from .study.spec.method import spec_with_device
+
+        spec = spec_with_device(spec, args.device)
     plan = None
     if not args.no_pilot:
         plan = _bounded_pilot(spec, args.workers, args.pilot_timeout, args.executor)
@@ -238,6 +246,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message}\n")
 
 
+DEVICE_HELP = "where the period loop runs (overrides [method] device; cuda: docs/gpu.md)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .study.executors import executor_choices
 
@@ -259,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "when the estimated kernel time is short, else cluster")
     r.add_argument("--connect-timeout", type=_timeout, default=10.0, metavar="SECONDS",
                    help="how long to try reaching --scheduler (default 10)")
+    r.add_argument("--device", choices=("cpu", "cuda"), default=None, help=DEVICE_HELP)
     r.add_argument("--plugin", action="append", metavar="MODULE",
                    help="import MODULE (and on every worker) for outputs of your own; repeatable")
     r.add_argument("--allow-partial", action="store_true",
@@ -277,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="as for run")
     pl.add_argument("--pilot-timeout", type=_timeout, default=60.0, metavar="SECONDS",
                     help="give up the pilot after this long and use the cost model (default 60)")
+    pl.add_argument("--device", choices=("cpu", "cuda"), default=None, help=DEVICE_HELP)
     pl.add_argument("--plugin", action="append", metavar="MODULE", help="import MODULE for outputs of your own")
     pl.set_defaults(func=cmd_plan)
 

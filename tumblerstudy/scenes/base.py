@@ -155,6 +155,7 @@ def resolve_method(method):
 
     method = dict(method or {})
     kind = method.pop("kind", "exact")
+    method.pop("device", None)        # where the loop runs, not a setting of the method
     return get_method(kind, **method)
 
 

@@ -29,8 +29,18 @@ ARCHIVE_FORMAT = "tumblerstudy-archive-2"
 
 
 def output_method(out: Output, method: dict) -> dict:
-    """The method settings ``out`` honours (kind plus its ``method_keys``)."""
-    return {"kind": method["kind"], **{k: method[k] for k in out.method_keys if k in method}}
+    """The method settings ``out`` honours (kind plus its ``method_keys``), and the
+    ``device`` where it is not the CPU.
+
+    The device is part of the fingerprint: on a GPU, NVVM contracts ``a * b + c`` into
+    fused multiply-adds, so float64 positions may differ from the CPU lanes' in the last
+    bits, growing with the map's stretching (docs/gpu.md); the values are close, not
+    interchangeable, and a changed method must never reuse old results.  A CPU method has
+    no ``device`` key, so CPU fingerprints are those of archives written before the key."""
+    om = {"kind": method["kind"], **{k: method[k] for k in out.method_keys if k in method}}
+    if method.get("device", "cpu") != "cpu":
+        om["device"] = method["device"]
+    return om
 
 
 def output_fingerprint(out: Output, knobs: dict, method: dict, sweeps: dict | None = None,

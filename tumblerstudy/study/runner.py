@@ -33,6 +33,7 @@ from .fingerprint import study_fingerprint
 from .plan import Task, check_budget, default_workers, make_plan, memory_report_task
 from .progress import Progress
 from .spec import StudySpec, load_spec
+from .spec.method import spec_with_device
 from .store import WorkDir, check_writable
 
 log = logging.getLogger("tumblerstudy.study")
@@ -65,7 +66,7 @@ class StudyInterrupted(KeyboardInterrupt):
 
 def run_study(study, output=None, client=None, *, scheduler=None, workers=None, quiet=None,
               max_points=None, connect_timeout=10.0, pilot=False, executor=None, plugins=None,
-              overwrite=False, result="dataset"):
+              overwrite=False, result="dataset", device=None):
     """Run a study and write its archive; returns the dataset (an ``xarray.Dataset``).
 
     ``result="attrs"`` returns only the archive's global attributes as a ``dict`` (read
@@ -89,6 +90,9 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     outputs of your own (docs/plugins.md), imported here and on every worker.
     ``quiet=None`` shows progress on a terminal, in a notebook, or as periodic log lines.
     ``overwrite``: replace an existing file at ``output`` that is not this study's archive.
+    ``device``: ``"cpu"`` or ``"cuda"``, overriding ``[method] device`` (docs/gpu.md); a GPU
+    is checked for at plan time in this process, or on the workers with ``client`` or
+    ``scheduler``.
 
     Raises :class:`~tumblerstudy.study.spec.StudyError` for invalid input before
     anything is computed or written.  Finished tasks are durable in the work file as
@@ -97,9 +101,11 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
     """
     start = _now()
     spec, output, executor, client = _prepare(study, output, client, scheduler, workers,
-                                              max_points, executor, plugins, overwrite)
+                                              max_points, executor, plugins, overwrite, device)
     n_workers = int(workers) if workers else default_workers()
-    plan = make_plan(spec, n_workers, pilot=pilot, executor=executor, probe=True)
+    on_dask = bool(scheduler) or (client is not None and not isinstance(client, str))
+    plan = make_plan(spec, n_workers, pilot=pilot, executor=executor, probe=True,
+                     check_device=not on_dask)
     wd = WorkDir(output, spec.label)
     # the disk check only for a fresh archive (a resumed work file holds its space already)
     check_budget(plan, None if os.path.exists(wd.work) else os.path.dirname(wd.archive))
@@ -143,7 +149,8 @@ class _Run:
     executor: object = None
 
 
-def _prepare(study, output, client, scheduler, workers, max_points, executor, plugins, overwrite):
+def _prepare(study, output, client, scheduler, workers, max_points, executor, plugins, overwrite,
+             device=None):
     """Plugins, the validated study, the checked output path and the executor choice:
     ``(spec, output, executor, client)``."""
     from . import guard
@@ -152,6 +159,8 @@ def _prepare(study, output, client, scheduler, workers, max_points, executor, pl
     for mod in plugins or ():
         load_plugin(mod)
     spec = load_spec(study, max_points=max_points)
+    if device is not None:
+        spec = spec_with_device(spec, device)
     explicit = output is not None
     output = os.fspath(output) if output is not None else default_output(spec)
     guard.check_run_output(output, spec, overwrite=overwrite, explicit=explicit)

@@ -111,6 +111,7 @@ def global_attrs(spec, study_fp: str) -> dict:
     a.update(study_file=os.path.basename(spec.label), study_text=spec.text,
              study_sha256=spec.sha256, study_fingerprint=study_fp,
              method=json.dumps(canonical(spec.method)), method_kind=spec.method["kind"],
+             method_device=spec.method.get("device", "cpu"),
              outputs=json.dumps(canonical(spec.outputs)), host=socket.gethostname())
     sweeps = {"method": spec.sweeps.method, "knobs": spec.sweeps.knobs}
     if sweeps["method"] or sweeps["knobs"]:

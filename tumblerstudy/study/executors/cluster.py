@@ -7,6 +7,12 @@ gives.  The workers need not share the client's filesystem: tasks return plain a
   DESIGN.md).
 * :func:`connect` reaches an existing scheduler.
 * Dask is imported only when this executor starts.
+* A GPU study (``device = "cuda"``): every task is submitted with ``resources={"GPU": 1}``,
+  so it runs only on workers started with ``--resources GPU=1`` (one per GPU: ``dask
+  worker ... --nthreads 1 --resources GPU=1`` or dask-cuda's ``LocalCUDACluster(...,
+  resources={"GPU": 1})``, docs/gpu.md); before the first task the workers are asked whether
+  their GPU is usable (the client may have none).  The embedded cluster of a GPU study is one
+  worker holding this machine's GPU.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS
               "OPENBLAS_NUM_THREADS": "1"}
 
 
-def local_cluster(workers: int):
+def local_cluster(workers: int, gpu: bool = False):
     """Start an embedded ``LocalCluster`` (processes, one thread each) and a client for it.
 
     The workers import the package while the client plans (``preload``); their numba
@@ -57,8 +63,11 @@ def local_cluster(workers: int):
             signal.signal(signal.SIGTERM, old_term)
             signal.signal(signal.SIGINT, old_int)
 
+    extra = {"resources": {"GPU": 1}} if gpu else {}
+    if gpu:
+        workers = 1           # this machine's GPU; several GPUs: LocalCUDACluster (docs/gpu.md)
     try:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, **extra,
                                dashboard_address="127.0.0.1:0", host="127.0.0.1", env=dict(WORKER_ENV),
                                silence_logs=40, worker_class="distributed.Nanny",
                                preload=["tumblerstudy.study._preload"])
@@ -131,14 +140,46 @@ class ClusterExecutor(Executor):
                                                          ctx.connect_timeout)
                 desc = f"dask scheduler {ctx.scheduler}"
             else:
-                self._own_client, self._own_cluster = local_cluster(ctx.workers)
+                self._own_client, self._own_cluster = local_cluster(ctx.workers, gpu=self._gpu)
                 self.client = self._own_client
-                desc = f"embedded LocalCluster ({ctx.workers} worker processes, 1 thread each)"
+                n = 1 if self._gpu else ctx.workers
+                desc = f"embedded LocalCluster ({n} worker processes, 1 thread each)"
                 guard.announce_dashboard(self.client, ctx.quiet)
         else:
             desc = f"dask client {getattr(self.client, 'scheduler', None) and self.client.scheduler.address}"
+        if self._gpu:
+            self._check_gpu_workers()
         self._warm(tasks)
         return desc
+
+    @property
+    def _gpu(self) -> bool:
+        from ..plan.device import is_gpu
+
+        return is_gpu(self.ctx.plan)
+
+    def _gpu_workers(self) -> list:
+        info = self.client.scheduler_info().get("workers", {})
+        return [a for a, w in info.items() if (w.get("resources") or {}).get("GPU", 0) >= 1]
+
+    def _check_gpu_workers(self):
+        """A GPU study needs a worker that advertises ``GPU`` and can use it: else the tasks
+        would wait for ever (one line naming ``method.device``)."""
+        from .task import device_status
+
+        label, key = self.ctx.label, "method.device"
+        gpus = self._gpu_workers()
+        if not gpus:
+            raise StudyError(label, key, "no dask worker advertises a GPU; start one per GPU with "
+                             "'dask worker ADDRESS --nthreads 1 --resources GPU=1' (or dask-cuda's "
+                             "LocalCUDACluster(resources={'GPU': 1}))")
+        res = self.client.run(device_status, "cuda", workers=gpus)
+        bad = {a: why for a, why in res.items() if why}
+        if len(bad) == len(res):
+            a, why = next(iter(bad.items()))
+            raise StudyError(label, key, f"no GPU worker can use its GPU (worker {a}: {why})")
+        for a, why in bad.items():
+            log.warning("worker %s advertises a GPU it cannot use: %s", a, why)
 
     def close(self):
         if self._own_client is not None:
@@ -160,7 +201,8 @@ class ClusterExecutor(Executor):
             name, cols, knobs, method = task_args(plan, type(t)(t.output, t.index[:1]))
             items.append((name, cols, knobs, method, worker_payload([name])))
         try:
-            res = self.client.run(warm_outputs, items)
+            res = self.client.run(warm_outputs, items, **({"workers": self._gpu_workers()}
+                                                          if self._gpu else {}))
         except Exception as exc:  # a worker died while warming: the tasks will be retried anyway
             log.warning("warming the workers failed: %s", describe_exception(exc))
             return
@@ -183,11 +225,12 @@ class ClusterExecutor(Executor):
         futs = {}
         it = iter(tasks)
         payloads = {}
+        resources = {"resources": {"GPU": 1}} if self._gpu else {}
 
         def submit(t):
             f = client.submit(compute, *task_args(plan, t),
                               payloads.setdefault(t.output, worker_payload([t.output])), pure=False,
-                              **part_kw(plan, t))
+                              **resources, **part_kw(plan, t))
             futs[f] = t
             return f
 

@@ -2,7 +2,8 @@
 
 * :func:`compute_task` computes one task: it looks the output up by name (a dask worker
   imports :mod:`tumblerstudy.scenes`), runs the vectorised chunk and, if that raises,
-  retries point by point so that only the failing points are marked failed.  It
+  retries point by point so that only the failing points are marked failed; a task of
+  ``device = "cuda"`` runs the output's GPU path (:mod:`tumblerstudy.scenes.gpu`).  It
   returns plain numpy arrays; the client writes them into the work file.
 * :func:`failed_task` is the result of a task that could not run at all.
 * :func:`warm_outputs` / :func:`warm_worker` load an output's kernels on a worker before
@@ -21,6 +22,36 @@ import numpy as np
 def _one_line(exc: BaseException) -> str:
     msg = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def _chunk(out, columns, knobs, method, kw):
+    """The output's chunk where ``method`` says: ``device = "cuda"`` runs its GPU path
+    (:func:`tumblerstudy.scenes.gpu.compute_chunk`, the same contract), else the CPU."""
+    if method.get("device", "cpu") == "cuda":
+        if kw:
+            raise ValueError(f"output {out.name}: the GPU computes whole points, not parts")
+        from ...scenes import gpu
+
+        return gpu.compute_chunk(out.name, columns, knobs, method)
+    return out.run_chunk(columns, knobs, method, **kw)
+
+
+def _point(out, row, knobs, method, kw):
+    if method.get("device", "cpu") == "cuda":
+        res = _chunk(out, {k: np.array([v], dtype=float) for k, v in row.items()}, knobs, method, kw)
+        return {k: np.asarray(v)[0] for k, v in res.items()}
+    return out.run_point(row, knobs, method, **kw)
+
+
+def device_status(device: str) -> str:
+    """Run on a worker: ``""`` if ``device`` is usable there, else the one-line reason."""
+    from ...model.backends import check_device
+
+    try:
+        check_device(device)
+    except ValueError as exc:
+        return " ".join(str(exc).split())
+    return ""
 
 
 def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=None,
@@ -46,7 +77,7 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
     errors = [""] * m
     kw = {} if part is None else {"part": part}     # plain-contract outputs: the old call
     try:
-        res = out.run_chunk(columns, knobs, method, **kw)
+        res = _chunk(out, columns, knobs, method, kw)
         results = {v.name: np.asarray(res[v.name]) for v in out.variables}
         for v in out.variables:
             if results[v.name].shape[:1] != (m,):
@@ -56,7 +87,7 @@ def compute_task(name: str, columns: dict, knobs: dict, method: dict, plugins=No
         rows = []
         for i in range(m):
             try:
-                r = out.run_point({k: float(c[i]) for k, c in columns.items()}, knobs, method, **kw)
+                r = _point(out, {k: float(c[i]) for k, c in columns.items()}, knobs, method, kw)
                 rows.append({v.name: np.asarray(r[v.name]) for v in out.variables})
             except Exception as exc:
                 rows.append(None)
@@ -118,7 +149,7 @@ def warm_outputs(items) -> dict:
         if small is None:
             continue
         try:
-            out.run_chunk(columns, small, method)
+            _chunk(out, columns, small, method, {})    # a GPU task's kernels compile here
         except Exception:
             pass                      # a failing point is the task's business, not the warm-up's
     return {"worker": f"{socket.gethostname()}:{os.getpid()}", "seconds": time.perf_counter() - t0,

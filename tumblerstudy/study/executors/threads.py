@@ -1,7 +1,11 @@
 """``threads``: a pool of threads in the client process.  The kernels are ``nogil``, so
 the threads compute in parallel; no cluster start, no worker imports.  Finished results
 wait in this process until the client writes them, so the window of tasks in flight is
-bounded by :data:`THREADS_WINDOW_BYTES`."""
+bounded by :data:`THREADS_WINDOW_BYTES`.
+
+A GPU study (``device = "cuda"``) runs on one thread: the process has one GPU (numba's current
+device), each task is one launch sized to fill it, and a second thread would only queue its
+launch behind the first while doubling the device memory in use."""
 
 from __future__ import annotations
 
@@ -31,13 +35,20 @@ class ThreadsExecutor(Executor):
     order = 10
     help = "a thread pool in this process"
 
+    def _workers(self) -> int:
+        from ..plan.device import is_gpu
+
+        return 1 if is_gpu(self.ctx.plan) else self.ctx.workers
+
     def start(self, tasks) -> str:
+        if self._workers() == 1 and self.ctx.workers != 1:
+            return "thread pool (1 thread in the client process: device cuda, one task at a time)"
         return f"thread pool ({self.ctx.workers} threads in the client process)"
 
     def stream(self, tasks):
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        plan, compute, workers = self.ctx.plan, self.ctx.compute, self.ctx.workers
+        plan, compute, workers = self.ctx.plan, self.ctx.compute, self._workers()
         pool = thread_pool(workers)
         pending = {}
         it = iter(tasks)

@@ -19,6 +19,8 @@ from ..spec.records import StudySpec
 from .budget import (check_budget, fmt_bytes, machine_memory, memory_cap_points, memory_report,
                      memory_report_task)
 from .cost import max_theta, pilot_seconds, probe_seconds, seconds_per_point, task_size
+from .device import (check_plan_device, gpu_memory_cap_points, gpu_rate_note,
+                     gpu_seconds_per_point, gpu_task_size, is_gpu)
 from .tasks import OutputPlan, Task, part_layout
 
 #: Studies estimated at most this many seconds of kernel time (one core) run on threads.
@@ -48,6 +50,8 @@ class Plan:
         return next(o for o in self.outputs if o.name == name)
 
     def memory_cap_points(self, op: OutputPlan) -> int:
+        if is_gpu(self):
+            return gpu_memory_cap_points(op, self.worker_memory)
         return memory_cap_points(op, self.worker_memory)
 
     def task_overhead(self) -> float:
@@ -59,6 +63,8 @@ class Plan:
         mem = self.memory_cap_points(op)
         if self.spec.chunk_size:
             return int(max(1, min(self.spec.chunk_size, mem)))
+        if is_gpu(self):
+            return gpu_task_size(op, n_todo, spp, mem)
         return task_size(n_todo, spp, self.workers, self.task_overhead(), mem)
 
 
@@ -112,6 +118,9 @@ class Plan:
         est = self.estimated_seconds(todo_only)
         if self.executor != "auto":
             return self.executor, f"forced ({self.executor})"
+        if is_gpu(self):
+            return "threads", ("device cuda: the GPU of this process, one task at a time "
+                               "(several GPUs: a dask cluster, docs/gpu.md)")
         inflight = self.workers * memory_report_task(self)
         if inflight > THREADS_MAX_INFLIGHT_BYTES:
             return "cluster", (f"{self.workers} tasks in flight would hold ~{fmt_bytes(inflight)} "
@@ -127,15 +136,21 @@ class Plan:
 
 def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = False,
               executor: str | None = None, worker_memory: int | None = None,
-              probe: bool = False) -> Plan:
+              probe: bool = False, check_device: bool = True) -> Plan:
     """Plan ``spec``; ``pilot=True`` times a few points of each kernel output in this process;
     ``probe=True`` (``run`` uses it) measures the per-point cost of studies of many cheap
-    points (:func:`~.cost.probe_seconds`), where the kernel-work model misses the per-point overhead."""
+    points (:func:`~.cost.probe_seconds`), where the kernel-work model misses the per-point overhead.
+    A GPU study (``[method] device = "cuda"``) is checked first (:func:`~.device.check_plan_device`;
+    ``check_device=False`` leaves the GPU check to the dask workers) and priced by the GPU
+    cost model: the pilot and the probe time the CPU, so they are skipped."""
     workers = workers or default_workers()
     executor = executor or spec.run.executor or AUTO
     choices = executor_choices()
     if executor not in choices:
         raise StudyError(spec.label, "executor", f"got {executor!r}; allowed: {', '.join(choices)}")
+    check_plan_device(spec, here=check_device)
+    if is_gpu(spec):
+        pilot = probe = False
     ties = dict(spec.ties) if spec.is_product else {}
     theta = max_theta(spec)
     outputs = [_output_plan(spec, name, knobs, ties, theta) for name, knobs in spec.outputs.items()]
@@ -179,8 +194,11 @@ def _output_plan(spec, name, knobs, ties, theta) -> OutputPlan:
     op = OutputPlan(out, knobs, meth, output_fingerprint(out, knobs, spec.method, sweeps, ties),
                     sweeps, pdims, pshape, axes, pts, inv, [],
                     ties={f: lead for f, lead in ties.items() if f in out.depends_on})
-    op.spp = [seconds_per_point(out, k, {**spec.method, **m}, theta) for k, m in op.combos()]
-    op.parts, op.part_len, op.split_chunk = part_layout(out, [k for k, _ in op.combos()])
+    if is_gpu(spec):            # whole points: the GPU chunk computes no parts
+        op.spp = [gpu_seconds_per_point(out, k, {**spec.method, **m}) for k, m in op.combos()]
+    else:
+        op.spp = [seconds_per_point(out, k, {**spec.method, **m}, theta) for k, m in op.combos()]
+        op.parts, op.part_len, op.split_chunk = part_layout(out, [k for k, _ in op.combos()])
     op.todo = np.arange(op.n, dtype=np.int64)
     return op
 
@@ -222,8 +240,12 @@ def describe_plan(plan: Plan) -> str:
             lines.append(f"output {o.name}: analytic, no kernel, no task; {op.n} distinct points")
     est = plan.estimated_seconds()
     how = "pilot" if plan.pilot else "calibrated model"
-    lines.append(f"tasks: {plan.n_tasks()}; estimated kernel time {est:.3g} s on one core, "
-                 f"~{est / plan.workers:.3g} s on {plan.workers} workers ({how})")
+    if is_gpu(plan):
+        lines.append(f"tasks: {plan.n_tasks()}; estimated GPU time {est:.3g} s on one GPU "
+                     f"({gpu_rate_note()})")
+    else:
+        lines.append(f"tasks: {plan.n_tasks()}; estimated kernel time {est:.3g} s on one core, "
+                     f"~{est / plan.workers:.3g} s on {plan.workers} workers ({how})")
     ex, why = plan.choose_executor(todo_only=False)
     lines.append(f"executor: {ex} ({why})")
     m = memory_report(plan)

@@ -1,9 +1,17 @@
 """``[method]``: the method kind and its settings, validated against the method registry
-(:mod:`tumblerstudy.model.integrators`); a setting given as a list is a sweep."""
+(:mod:`tumblerstudy.model.integrators`); a setting given as a list is a sweep.
+
+``device`` (``"cpu"``, the default, or ``"cuda"``: docs/gpu.md) says where the period loop
+runs.  It is kept in the method settings only when it is not the default, so a CPU study's
+settings, fingerprints and archive are what they were before the key existed; a ``"cuda"``
+study's outputs get fingerprints of their own (the engine never reuses a CPU result as a GPU
+one or back: :func:`tumblerstudy.study.fingerprint.output_method`).  Whether a GPU is there,
+and whether each output has a GPU path, is checked when the study is planned."""
 
 from __future__ import annotations
 
 from ...model import integrators
+from ...model.backends import DEVICES
 from ..errors import StudyError, short
 from .values import sweep_values
 
@@ -43,9 +51,26 @@ def _method(method, label):
     return out
 
 
+def method_device(value, label, key="method.device") -> str:
+    """A ``device`` value validated (``key`` names it in the one-line error)."""
+    if not isinstance(value, str) or value not in DEVICES:
+        raise StudyError(label, key, f"got {short(value)}; allowed: {', '.join(DEVICES)}")
+    return value
+
+
+def with_device(settings: dict, device: str) -> dict:
+    """``settings`` (validated ``[method]``) with ``device`` set (absent when ``"cpu"``)."""
+    out = {k: v for k, v in settings.items() if k != "device"}
+    if device != "cpu":
+        out["device"] = device
+    return out
+
+
 def method_with_sweeps(method: dict, label):
-    """``_method`` with list-valued settings as sweeps: ``(settings, {setting: values})``."""
+    """``_method`` with list-valued settings as sweeps: ``(settings, {setting: values})``;
+    ``device`` is validated here (it cannot be swept) and kept unless it is ``"cpu"``."""
     raw = dict(method)
+    device = method_device(raw.pop("device", "cpu"), label)
     sweeps = {k: v for k, v in raw.items() if isinstance(v, list) and k != "kind"}
     base_raw = {k: (v[0] if k in sweeps and v else v) for k, v in raw.items()}
     settings = _method(dict(base_raw), label)
@@ -55,6 +80,15 @@ def method_with_sweeps(method: dict, label):
             return _method({**base_raw, k: x}, label)[k]
         out[k] = sweep_values(vals, f"method.{k}", label, check)
         settings[k] = out[k][0]
-    return settings, out
+    return with_device(settings, device), out
 
 
+
+
+def spec_with_device(spec, device, key="--device"):
+    """``spec`` (a :class:`~.records.StudySpec`) with its method's ``device`` replaced
+    (``--device`` on the command line, ``run_study(device=...)``)."""
+    import dataclasses
+
+    method_device(device, spec.label, key)
+    return dataclasses.replace(spec, method=with_device(spec.method, device))

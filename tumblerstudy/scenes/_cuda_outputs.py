@@ -1,8 +1,8 @@
 """The tracer outputs on the GPU: ``escape_rate``, ``poincare`` and ``mixing`` as accumulators of
-the CUDA driver (:mod:`.cuda`), reductions over tracers on the device.
+the CUDA driver (:mod:`tumblerstudy.model.backends.cuda`), reductions over tracers on the device.
 
 Each output's per-tracer science is its CPU source, compiled for the device by
-:func:`.cuda_source.device`: the escape statistics' Welford update, slope and histogram bin
+:func:`tumblerstudy.model.backends.cuda_source.device`: the escape statistics' Welford update, slope and histogram bin
 (:mod:`tumblerstudy.scenes.escape`), the mixing cell of a point and the intensity of a period
 (:mod:`tumblerstudy.dynamics.mixing`).  What comes back per grid point:
 
@@ -15,8 +15,10 @@ Each output's per-tracer science is its CPU source, compiled for the device by
 * ``mixing``: ``I(n)``, its floor and the count per period -- the bin counts of every period
   are atomic adds on the device and the intensity of each (point, period) is one thread.
 
-Layer: these functions belong with the outputs (they import them, lazily, at first use);
-they sit beside the backend so that the CUDA code is one module set (``docs/gpu.md``).
+Layer: the outputs' layer (it imports the outputs and :mod:`tumblerstudy.dynamics` at first
+use, and the model's CUDA backend below it).  Not imported by the output registry's loader
+(the leading underscore) nor by any CPU path: :mod:`tumblerstudy.scenes.gpu` is its light
+facade (which outputs have a GPU path, ``compute_chunk``), importing it on first use.
 """
 
 from __future__ import annotations
@@ -27,11 +29,11 @@ import numpy as np
 from numba import cuda
 from numba import float64 as f64     # numba's float() keeps float32: the sums are float64
 
-from ...protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
-from ..closed_form import bulk_radius_bf
-from ..stepper import ClosedForm
-from .cuda import THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtype, require
-from .cuda_source import device
+from ..protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
+from ..model.closed_form import bulk_radius_bf
+from ..model.stepper import ClosedForm
+from ..model.backends.cuda import THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtype, require
+from ..model.backends.cuda_source import device
 
 _SCI = {}
 #: The outputs' functions the accumulators below call: bound in each accumulator's globals at
@@ -42,9 +44,9 @@ _welford = _finish = _hist_bin = _cell_bf = _companions = _tangent_update = None
 def _science():
     """The outputs' njit functions compiled for the device (imported at first use)."""
     if not _SCI:
-        from ...dynamics import lyapunov as ly
-        from ...dynamics import mixing as mx
-        from ...scenes import escape as es
+        from ..dynamics import lyapunov as ly
+        from ..dynamics import mixing as mx
+        from . import escape as es
 
         _SCI.update(welford=es._welford, finish=es._finish, hist_bin=es._hist_bin,
                     cell=mx._cell_bf, intensity=mx.intensity, companions=ly._companions,
@@ -228,8 +230,8 @@ def escape_chunk_statistics(P, tracers, periods, seeding, window, delta, lags, t
                             method=None):
     """:func:`tumblerstudy.scenes.escape.chunk_statistics` on the GPU: every variable of
     ``escape_rate`` except the estimator's choice, for the rows of ``P`` (``(m, 5)``)."""
-    from ...scenes import escape as es
-    from ...scenes.escape_estimators import NBINS, NSTAT, STATS, finish_rows
+    from . import escape as es
+    from .escape_estimators import NBINS, NSTAT, STATS, finish_rows
 
     require()
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
@@ -259,7 +261,7 @@ def escape_chunk_statistics(P, tracers, periods, seeding, window, delta, lags, t
 
 def escape_compute_chunk(params, knobs, method=None):
     """``escape_rate``'s ``compute_chunk`` on the GPU (the engine's hook)."""
-    from ...scenes import escape as es
+    from . import escape as es
 
     knobs, P, w = es._chunk_inputs(params, knobs)
     r = escape_chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
@@ -271,8 +273,8 @@ def escape_compute_chunk(params, knobs, method=None):
 def poincare_points(P, knobs, method=None):
     """:func:`tumblerstudy.scenes.poincare.poincare_points` on the GPU (no ``part``):
     ``(position (m, tracers, stored, 3), bulk_radius (m, tracers, stored))``, float64."""
-    from ...protocol import rbar_message, rbar_violation
-    from ...scenes import poincare as po
+    from ..protocol import rbar_message, rbar_violation
+    from . import poincare as po
 
     require()
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
@@ -308,7 +310,7 @@ def poincare_points(P, knobs, method=None):
 def _mixing_inputs(row, tracers, bins, layout, split, domain, radial, seed):
     """Seeds, species, layout and bowl of one point: the inputs
     :func:`tumblerstudy.dynamics.mixing.segregation_curve` prepares (same checks, same draws)."""
-    from ...dynamics import mixing as mx
+    from ..dynamics import mixing as mx
 
     ez, ex, tz, tx, rbar = (float(v) for v in row)
     if domain not in mx.DOMAINS:
@@ -359,7 +361,7 @@ def segregation_curves(P, *, tracers=20000, bins=200, periods=100, layout="rings
     """:func:`tumblerstudy.dynamics.mixing.segregation_curve` of every row of ``P``
     (``eps_z, eps_x, theta_z, theta_x, rbar``) in one launch: ``{"I", "floor", "count"}``, each
     ``(m, periods + 1)``, and ``"layouts"``.  Bin counts and intensities stay on the device."""
-    from ..integrators import get_method
+    from ..model.integrators import get_method
 
     require()
     k = get_method(method).kernel
@@ -387,9 +389,9 @@ def segregation_curves(P, *, tracers=20000, bins=200, periods=100, layout="rings
 def shell_exponents(P, tracers, periods, seeding="uniform", h=None):
     """:func:`tumblerstudy.scenes.lyapunov.shell_exponents` on the GPU (method ``exact``):
     ``(history (m, tracers, k), checkpoints (k,))``, every row's tracers in one launch."""
-    from ...dynamics import lyapunov as ly
-    from ...scenes import escape as es
-    from ...scenes import lyapunov as sl
+    from ..dynamics import lyapunov as ly
+    from . import escape as es
+    from . import lyapunov as sl
 
     require()
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
@@ -425,8 +427,8 @@ def mixing_compute_chunk(params, knobs, method=None):
     """``mixing``'s variables for a chunk of points, the curves of all points in one launch; the
     per-point fit is the CPU's (:func:`tumblerstudy.dynamics.mixing.fit_curve`), the variables
     those of :func:`tumblerstudy.scenes.mixing.point`."""
-    from ...dynamics import mixing as mx
-    from ...scenes import mixing as sm
+    from ..dynamics import mixing as mx
+    from . import mixing as sm
 
     kind = dict(method or {}).get("kind", "exact")
     res = segregation_curves(_columns(params), tracers=knobs["tracers"], bins=knobs["bins"],
@@ -453,8 +455,9 @@ CHUNKS = {"escape_rate": escape_compute_chunk, "poincare": poincare_compute_chun
 def compute_chunk(name, params, knobs, method=None):
     """The chunk of output ``name`` on the GPU (``method``: the ``[method]`` dict, its ``device``
     key ignored); an output without a GPU path is a one-line ``ValueError``."""
+    from .gpu import no_gpu_path
+
     if name not in CHUNKS:
-        raise ValueError(f"output {name} has no GPU path (device 'cuda' runs "
-                         f"{', '.join(CHUNKS)}); use device 'cpu' for it")
+        raise ValueError(no_gpu_path(name))
     method = {k: v for k, v in dict(method or {}).items() if k != "device"}
     return CHUNKS[name](params, knobs, method)
