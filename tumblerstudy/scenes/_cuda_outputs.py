@@ -455,7 +455,7 @@ CHUNKS = {"escape_rate": escape_compute_chunk, "poincare": poincare_compute_chun
 def compute_chunk(name, params, knobs, method=None):
     """The chunk of output ``name`` on the GPU (``method``: the ``[method]`` dict, its ``device``
     key ignored); an output without a GPU path is a one-line ``ValueError``."""
-    from .gpu import no_gpu_path
+    from ._gpu_names import no_gpu_path
 
     if name not in CHUNKS:
         raise ValueError(no_gpu_path(name))

@@ -9,14 +9,9 @@ module of :mod:`tumblerstudy.scenes`) stays CPU-only.  Other names (``segregatio
 
 from __future__ import annotations
 
-#: The outputs with a GPU path (the keys of ``_cuda_outputs.CHUNKS``; a test keeps them equal).
-GPU_OUTPUTS = ("escape_rate", "poincare", "mixing")
+from ._gpu_names import GPU_OUTPUTS, no_gpu_path
 
-
-def no_gpu_path(name: str) -> str:
-    """The one-line reason output ``name`` cannot run with ``device = "cuda"``."""
-    return (f"output {name!r} has no GPU path (device 'cuda' runs {', '.join(GPU_OUTPUTS)}); "
-            "use device 'cpu' for it")
+__all__ = ["GPU_OUTPUTS", "no_gpu_path", "compute_chunk"]
 
 
 def compute_chunk(name, params, knobs, method=None):

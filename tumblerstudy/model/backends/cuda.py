@@ -45,7 +45,7 @@ else:
 from ...protocol import EPS_X, EPS_Z, THETA_X, THETA_Z
 from ..closed_form import advance_rb
 from ..stepper import ClosedForm, ClosedForm32
-from . import DeviceUnavailable
+from .device import DeviceUnavailable
 from .cuda_source import SIMULATOR, device
 
 #: Threads per block (the simulator runs every thread as a Python thread: keep it small there).
