@@ -19,8 +19,17 @@ the machine's load average is printed beside them); the GPU columns are wall tim
 ``cuda.synchronize()``), the best of ``--repeats`` after one warm-up call (compilation) on both sides.  The
 mixing GPU column includes the host-side seeding (numpy, as on the CPU); ``cost vs iterate``
 is the workload's time per tracer-period over ``iterate``'s on the same side (GPU).
-Without a GPU the script prints one line saying so and exits 0.  The whole-study row (plan,
-tasks, archive) needs the engine's ``[method] device`` key, not wired yet (``docs/gpu.md``).
+Without a GPU the script prints one line saying so and exits 0.
+
+Whole study end to end (plan, tasks, archive): an ``escape_rate`` study of ``--study-points``
+grid points (default 10^4; 20 tracers x 500 periods) run twice by ``run_study`` -- on the CPU
+(thread pool of 2, CPU time of the process, i.e. both threads, and wall time) and with
+``device = "cuda"`` (wall time) -- and the largest difference between the two archives.
+
+Calibration: the last line is ``GPU_RATES = {...}`` from the ``iterate`` rows (GPU wall time,
+transfers included), to paste into ``tumblerstudy/model/backends/device.py`` with
+``GPU_RATES_MEASURED = "DEVICE, DATE"`` (not under ``--smoke``: the simulator's numbers mean
+nothing).
 """
 
 from __future__ import annotations
@@ -37,6 +46,8 @@ def _args():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scale", type=float, default=1.0, help="multiply every size by this")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--study-points", type=int, default=10_000,
+                    help="grid points of the end-to-end escape_rate study")
     ap.add_argument("--smoke", action="store_true",
                     help="run tiny sizes on numba's CUDA simulator (numbers mean nothing)")
     return ap.parse_args()
@@ -167,6 +178,7 @@ def main(args):
           f"transfers, best of {args.repeats}")
     print(f"{'workload':<16}{'method':<9}{'CPU tp/s':>12}{'GPU tp/s':>12}{'GPU/CPU':>9}"
           f"{'cost vs iterate':>17}")
+    rates = {}
     for method in ("exact", "exact32"):
         w, (p_g, per) = workloads(method, scale, args.smoke)
         base = None
@@ -179,8 +191,68 @@ def main(args):
         tk = _kernel_only(method, p_g, per, args.repeats)
         rk = len(p_g) * per / tk if tk > 0 else np.nan        # the simulator answers 0
         print(f"{'iterate kernel':<16}{method:<9}{'':>12}{rk:>12.3g}   (CUDA events, no transfers)")
-    print("study end to end: not run (the engine has no [method] device key yet; docs/gpu.md)")
+        rates[method] = base
+    study_end_to_end(args)
+    if not args.smoke:
+        print("GPU_RATES = {" + ", ".join(f'"{k}": {v:.3g}' for k, v in rates.items()) + "}"
+              f"  # paste into model/backends/device.py; GPU_RATES_MEASURED = "
+              f'"{cb.device_name()}, {time.strftime("%Y-%m-%d")}"')
     return 0
+
+
+STUDY = """
+[study]
+name = "bench_gpu_{dev}"
+[grid]
+eps_z = 0.15
+eps_x = {{start = 0.15, stop = 0.18, num = {n}}}
+theta_z = "pi"
+theta_x = "pi"
+rbar = 0.9
+[method]
+kind = "exact"
+device = "{dev}"
+[outputs.escape_rate]
+tracers = {tracers}
+periods = {periods}
+[run]
+executor = "threads"
+"""
+
+
+def study_end_to_end(args):
+    """The whole escape_rate study on the CPU (2 threads) and on the GPU, archives compared."""
+    import tempfile
+
+    import netCDF4
+
+    import tumblerstudy as ts
+
+    n, tracers, periods = ((4, 4, 10) if args.smoke else (max(1, args.study_points), 20, 500))
+    res = {}
+    with tempfile.TemporaryDirectory() as d:
+        for dev in ("cpu", "cuda"):
+            f = os.path.join(d, f"{dev}.toml")
+            with open(f, "w") as fh:
+                fh.write(STUDY.format(dev=dev, n=n, tracers=tracers, periods=periods))
+            c0, w0 = time.process_time(), time.perf_counter()
+            a = ts.run_study(f, output=os.path.join(d, f"{dev}.nc"), workers=2, quiet=True,
+                             result="attrs")
+            res[dev] = (time.process_time() - c0, time.perf_counter() - w0, a)
+        diff = 0.0
+        with netCDF4.Dataset(os.path.join(d, "cpu.nc")) as c, netCDF4.Dataset(os.path.join(d, "cuda.nc")) as g:
+            for k in c.variables:
+                if k.startswith("escape") and c[k].dtype.kind == "f":
+                    x, y = np.ma.filled(c[k][...], np.nan), np.ma.filled(g[k][...], np.nan)
+                    dd = np.abs(x - y)
+                    diff = max(diff, float(np.nanmax(dd)) if np.isfinite(dd).any() else 0.0)
+    (cc, cw, ca), (gc, gw, ga) = res["cpu"], res["cuda"]
+    tp = n * tracers * (periods + 1)
+    print(f"study end to end: escape_rate, {n} points x {tracers} tracers x {periods} periods "
+          f"({ga['tasks']} GPU tasks, {ca['tasks']} CPU tasks)")
+    print(f"  CPU (2 threads): {cc:.3g} s CPU time, {cw:.3g} s wall, {tp / cw:.3g} tp/s wall")
+    print(f"  GPU:             {gw:.3g} s wall, {tp / gw:.3g} tp/s; CPU wall / GPU wall = "
+          f"{cw / gw:.1f}x; max |CPU - GPU| over the archives' float variables {diff:.3g}")
 
 
 if __name__ == "__main__":
