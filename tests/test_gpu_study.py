@@ -201,3 +201,20 @@ def test_escape_study_end_to_end_under_the_simulator(tmp_path):
                 assert v["max"] <= 1e-9, (kind, name, v)
             else:
                 assert v["equal"], (kind, name, v)
+
+
+def test_embedded_cluster_gpu_worker_under_the_simulator(tmp_path):
+    """``--executor cluster`` with device cuda: one embedded worker advertising GPU=1 gets the
+    tasks (submitted with ``resources={"GPU": 1}``; they would wait for ever elsewhere)."""
+    p = _write(tmp_path)
+    env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy", "run", p.name, "-o", "c.nc",
+                        "--executor", "cluster", "--workers", "2"], capture_output=True,
+                       text=True, env=env, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "2 computed, 0 reused, 0 failed" in r.stdout
+    import netCDF4
+
+    with netCDF4.Dataset(str(tmp_path / "c.nc")) as nc:
+        assert nc.getncattr("method_device") == "cuda"
+        assert "1 worker processes" in nc.getncattr("scheduler")
