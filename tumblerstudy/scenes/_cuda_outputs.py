@@ -2,7 +2,8 @@
 the CUDA driver (:mod:`tumblerstudy.model.backends.cuda`), reductions over tracers on the device.
 
 Each output's per-tracer science is its CPU source, compiled for the device by
-:func:`tumblerstudy.model.backends.cuda_source.device`: the escape statistics' Welford update, slope and histogram bin
+:func:`tumblerstudy.model.backends.cuda_source.device`:
+the escape statistics' Welford update, slope and histogram bin
 (:mod:`tumblerstudy.scenes.escape`), the mixing cell of a point and the intensity of a period
 (:mod:`tumblerstudy.dynamics.mixing`).  What comes back per grid point:
 
@@ -32,7 +33,8 @@ from numba import float64 as f64     # numba's float() keeps float32: the sums a
 from ..protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
 from ..model.closed_form import bulk_radius_bf
 from ..model.stepper import ClosedForm
-from ..model.backends.cuda import THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtype, require
+from ..model.backends.cuda import (THREADS, DeviceAccumulator, _period, blocks, launch, lane_dtype,
+                                   require)
 from ..model.backends.cuda_source import device
 
 _SCI = {}

@@ -22,7 +22,8 @@ the host, as :func:`..stepper.load` rounds them into a float32 block).
 The closed form, the shape and the polynomials are the CPU source (:mod:`.cuda_source`);
 here are only the composition of the two rotations (the body of
 :func:`..stepper._closed_forward` for one lane), the loop, and the accumulators of
-``ts.iterate`` / ``ts.orbit``.  The outputs' accumulators are in :mod:`tumblerstudy.scenes._cuda_outputs` (the outputs' layer).
+``ts.iterate`` / ``ts.orbit``.  The outputs' accumulators are in
+:mod:`tumblerstudy.scenes._cuda_outputs` (the outputs' layer).
 
 Without a GPU (and without ``NUMBA_ENABLE_CUDASIM=1``) :func:`require` raises
 :class:`~tumblerstudy.model.backends.DeviceUnavailable` with one sentence.
