@@ -8,12 +8,11 @@ toolkit.  ``docs/gpu.md`` describes the backend.
 
 from __future__ import annotations
 
-#: The devices a study or ``ts.iterate`` may name.
-DEVICES = ("cpu", "cuda")
+from .device import (DEVICES, GPU_HOST_SECONDS_PER_POINT, GPU_RATES, GPU_RATES_MEASURED,
+                     GPU_TASK_SECONDS, DeviceUnavailable)
 
-
-class DeviceUnavailable(ValueError):
-    """The device asked for cannot run here (no GPU, no CUDA driver, no ``numba.cuda``)."""
+__all__ = ["DEVICES", "DeviceUnavailable", "check_device", "cuda_backend", "GPU_RATES",
+           "GPU_RATES_MEASURED", "GPU_TASK_SECONDS", "GPU_HOST_SECONDS_PER_POINT"]
 
 
 def check_device(device) -> str:
