@@ -16,7 +16,7 @@ from . import analytic
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
            "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "trajectory", "analytic",
            "__version__", "run_study", "open_archive", "period_one_curves", "lyapunov", "kam_tube",
-           "manifold", "Study", "StudyError"]
+           "manifold", "island_intervals", "Study", "StudyError"]
 
 
 def __getattr__(name):
@@ -36,6 +36,9 @@ def __getattr__(name):
     if name == "kam_tube":
         from .dynamics.islands import kam_tube
         return kam_tube
+    if name == "island_intervals":
+        from .dynamics.island_grid import island_intervals
+        return island_intervals
     if name == "manifold":
         from .dynamics.manifolds import manifold
         return manifold

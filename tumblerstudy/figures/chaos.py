@@ -44,7 +44,7 @@ theta_x = "pi"
 rbar = [0.55, 0.555, 0.565, 0.58, 0.6, 0.62, 0.64, 0.66]
 
 [outputs]
-islands = {rays = 16, seeds = 24, birkhoff_turns = 30}
+islands = {rays = 16, seeds = 24, birkhoff_turns = 30, grid_spacing = 0}
 """
 
 MAP_STUDY = """
@@ -61,7 +61,7 @@ rbar = {start = 0.2, stop = 0.95, num = 12}
 
 [outputs]
 lyapunov = {tracers = 32, periods = 400}
-islands = {rays = 12, seeds = 16, birkhoff_periods = 100, digits = 4.0, birkhoff_turns = 0}
+islands = {rays = 12, seeds = 16, birkhoff_periods = 100, digits = 4.0, birkhoff_turns = 0, grid_spacing = 0}
 """
 
 SP_SETS = ((0.15, 0.15, PI, PI), (0.2, 0.1, 12 * PI / 11, PI))

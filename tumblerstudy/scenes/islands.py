@@ -38,13 +38,21 @@ counted and measured by region of the elliptic point (dimension ``island_region`
 variables keep their meaning (bulk islands cut at the layer, fractions of ``2 pi rbar^2``);
 they come from the same orbits (rays cut at their first layer seed).
 
+Version 3 brackets each region's area (:mod:`tumblerstudy.dynamics.island_grid`):
+``island_region_area_lower`` / ``_upper`` from the ray criteria and a Lyapunov-classified
+seed grid on each sheet (``island_region_area_lyapunov[_outer]``), and
+``island_region_count_connected`` (regular regions that merge count once).
+
 Methods: the exact map only.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..dynamics.island_grid import intervals_of
 from ..dynamics.surface_islands import surface_islands
 from .base import Knob, Output, Variable, register_output
 
@@ -61,6 +69,13 @@ KNOBS = (
          doc="Birkhoff averages run at least this many linearised turns about the point"),
     Knob("reach", 1.5, float, min=0.1, max=10.0,
          doc="ray length over the distance to the nearest hyperbolic point"),
+    Knob("grid_spacing", 0.01, float, min=0.0, max=0.1,
+         doc="spacing in (x, z) of the Lyapunov-classified seed grid on each sheet, at least "
+             "0.001; 0: no grid (the intervals from the ray criteria alone)"),
+    Knob("grid_periods", 1000, int, min=10, max=1_000_000,
+         doc="periods of the grid seeds' finite-time Lyapunov exponent"),
+    Knob("grid_threshold", 0.02, float, min=0.0, max=1.0, min_open=True, max_open=True,
+         doc="a grid seed is regular when its exponent is at most this (per period)"),
 )
 
 
@@ -143,6 +158,24 @@ def _point(params, knobs, method):
         "island_layer_edge_resolution": l_res,
         "island_layer_rotation_number": l_omega,
     }
+    # version 3: intervals from the ray criteria and the Lyapunov grid
+    gs = knobs["grid_spacing"]
+    if 0.0 < gs < 1e-3:
+        raise ValueError(f"islands: grid_spacing must be 0 (off) or lie in [0.001, 0.1], got {gs!r}")
+    if gs > 0:
+        iv = intervals_of(r, gs, knobs["grid_periods"], knobs["grid_threshold"])
+        inner = np.array([g.inner if g is not None else 0.0 for g in iv.grid])
+        outer = np.array([g.outer if g is not None else 0.0 for g in iv.grid])
+    else:
+        iv = intervals_of(r, 0.0)
+        inner = outer = np.full(2, np.nan)
+    extra.update({
+        "island_region_area_lower": iv.lower,
+        "island_region_area_upper": iv.upper,
+        "island_region_area_lyapunov": inner,
+        "island_region_area_lyapunov_outer": outer,
+        "island_region_count_connected": iv.count,
+    })
     return {
         "island_count": n_pos(cut["divergence"]),
         "island_count_birkhoff": n_pos(cut["birkhoff"]),
@@ -246,6 +279,29 @@ ISLANDS = register_output(Output(
                  dims=("island",)),
         Variable("island_layer_rotation_number", "rotation per period about the cap elliptic "
                  "point", "1", "acos((tr DPhi - 1)/2)/(2 pi), linearised", dims=("island",)),
+        # version 3: intervals that bracket the area (docs/chaos.md)
+        Variable("island_region_area_lower", "lower estimate of the regular area by region", "1",
+                 "smallest of the divergence, Birkhoff and Lyapunov-grid (inner) areas, over "
+                 "island_surface_area; 0 where the region has no elliptic point",
+                 dims=("island_region",)),
+        Variable("island_region_area_upper", "upper estimate of the regular area by region", "1",
+                 "largest of the divergence, Birkhoff and Lyapunov-grid (outer: + the chaotic "
+                 "cells next to the region) areas, over island_surface_area",
+                 dims=("island_region",)),
+        Variable("island_region_area_lyapunov", "regular area by region, Lyapunov grid", "1",
+                 "area of the grid cells (spacing grid_spacing in x, z, on the sheet of the "
+                 "region) with exponent <= grid_threshold after grid_periods periods, 4-connected "
+                 "to a cell of an elliptic point, over island_surface_area",
+                 dims=("island_region",)),
+        Variable("island_region_area_lyapunov_outer", "regular area by region, Lyapunov grid, "
+                 "with its boundary cells", "1",
+                 "island_region_area_lyapunov plus the chaotic cells 8-adjacent to the region",
+                 dims=("island_region",)),
+        Variable("island_region_count_connected", "connected regular regions by region", "1",
+                 "distinct connected components of the Lyapunov grid's regular cells that hold "
+                 "the region's elliptic points (islands that merge count once); -1 without "
+                 "the grid",
+                 dims=("island_region",), dtype="i8"),
     ),
     extra_dims=lambda knobs: {"island": 2, "island_region": 2, "island_ray": knobs["rays"],
                               "coord": 3},
@@ -260,10 +316,13 @@ ISLANDS = register_output(Output(
     # Birkhoff periods grow near the pinch-off (up to 20000); the estimate uses ~70 turns
     # of 26 periods (rbar = 0.62), the typical mid-range value
     # two bulk and up to two cap points, the cap ones measured twice (ray refinement)
+    # + the Lyapunov grid: two sheets of ~pi 0.3 / spacing^2 seeds, 3.3 lanes per period
     cost=lambda knobs, method: float(6 * knobs["rays"] * knobs["seeds"] * max(
-        knobs["periods"], 2 * knobs["birkhoff_periods"], 2 * 26 * knobs["birkhoff_turns"])),
+        knobs["periods"], 2 * knobs["birkhoff_periods"], 2 * 26 * knobs["birkhoff_turns"])
+        + (2 * 3.3 * math.pi * 0.3 / knobs["grid_spacing"] ** 2 * knobs["grid_periods"]
+           if knobs["grid_spacing"] > 0 else 0.0)),
     cost_unit="tracer-periods",
     seconds_per_unit=9e-8,
     compute=_point,
-    version="2",
+    version="3",
 ))
