@@ -25,6 +25,7 @@ name                   paper               archive output needed
 ``chaos_map``          (new)               ``lyapunov`` / ``islands`` (angle x ``rbar``)
 ``manifolds``          Fig. 3d_manifolds   none (model: ``tumblerstudy.manifold``)
 ``barriers``           Fig. barriers       none (model; ``connections`` for the status)
+``homoclinic_critical`` (new, §5 open q.)  ``homoclinic_critical`` (grid theta_z x theta_x)
 =====================  ==================  =======================================
 """
 
@@ -55,6 +56,8 @@ FIGURES = {
     "manifolds": ("manifolds", "manifolds", "Fig. 3d_manifolds: W^s, W^u of layer and bulk points"),
     "barriers": ("manifolds", "barriers", "Fig. barriers: heteroclinic/homoclinic W^s branches"),
     "fibres": ("manifolds", "fibres", "non-symmetric: fibres of the hyperbolic curve, section trace"),
+    "homoclinic_critical": ("homoclinic", "homoclinic_critical",
+                            "critical rbar of the bulk homoclinic connection over (theta_z, theta_x)"),
 }
 
 __all__ = ["FIGURES", "FigureError", "figure", "main", "DPI", *FIGURES]

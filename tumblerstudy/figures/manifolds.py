@@ -7,7 +7,9 @@
 returned data).  Computed from the model (:func:`tumblerstudy.manifold`); an archive is not
 used.
 
-``barriers``: (a) ``theta_z = theta_x = pi``, (b) ``theta_x = 19 pi / 20``: on a few surfaces,
+``barriers``: (a) ``theta_z = theta_x = pi`` on 0.58-0.64, (b) ``theta_x = 19 pi / 20`` on 0.56
+(where the bulk homoclinic connection is intact) and 0.58, 0.60 (where it is broken), each
+surface labelled with its status from the ``connections`` output: on each surface,
 the branches of ``W^s`` of the bulk hyperbolic points, followed until they come within
 ``capture`` of a hyperbolic point (thick: a heteroclinic (a) or homoclinic (b) trajectory
 candidate; whether it is intact is the ``connections`` output's ``connection_status``), else
@@ -28,7 +30,10 @@ FIGSIZE = (10.0, 9.0)
 FIGSIZE_BARRIERS = (11.0, 5.5)
 MANIFOLDS_DEFAULT = dict(rbar=0.62, periods_layer=27, periods_bulk=40, arc_length=3.0,
                          alpha_layer=1e-6, alpha_bulk=1e-4)
-BARRIERS_DEFAULT = dict(rbars=(0.58, 0.6, 0.62, 0.64), arc_length=1.6, capture=0.02, alpha=1e-3)
+# (a): the heteroclinic barrier, intact on every surface; (b): the homoclinic connection,
+# intact on 0.56 and broken from 0.58 (connections output; homoclinic_critical: 0.565)
+BARRIERS_DEFAULT = dict(rbars=(0.58, 0.6, 0.62, 0.64), rbars_b=(0.56, 0.58, 0.6), arc_length=1.6,
+                        capture=0.02, alpha=1e-3)
 
 
 def _hyperbolic(theta_x, rbar):
@@ -95,6 +100,27 @@ def _truncate(P, targets, capture, exclude):
     return P[:i + 1], int(np.argmax(hit[i]))
 
 
+def connection_labels(theta_x, rbar, homoclinic):
+    """``(label, status)`` of the bulk connection of the surface from the ``connections``
+    output: heteroclinic (source != target) or homoclinic (source == target) pairs; status 1
+    where some pair is intact, 0 where resolved pairs are all broken, -1 none resolved."""
+    from ..scenes.base import get_output
+
+    conn = get_output("connections")
+    r = conn.run_point({"eps_z": EPS, "eps_x": EPS, "theta_z": PI, "theta_x": theta_x,
+                        "rbar": rbar}, conn.validate_knobs({}), {"kind": "exact"})
+    st, sp = r["connection_status"][0], r["connection_split_max"][0]
+    pairs = [(a, a) for a in (0, 1)] if homoclinic else [(0, 1), (1, 0)]
+    s = np.concatenate([st[a, b].ravel() for a, b in pairs])
+    m = np.concatenate([sp[a, b].ravel() for a, b in pairs])
+    kind = "homoclinic" if homoclinic else "heteroclinic"
+    if np.any(s == 1):
+        return f"{rbar:g}: {kind} intact (split {np.nanmin(m[s == 1]):.0e})", 1
+    if np.any(s == 0):
+        return f"{rbar:g}: {kind} broken (split {np.nanmax(m[s == 0]):.2g})", 0
+    return f"{rbar:g}: {kind} not resolved", -1
+
+
 def barriers(archive=None, **options):
     """Fig. barriers (see the module docstring).  Returns ``(figure, data)``."""
     from .. import Protocol, manifold
@@ -102,14 +128,18 @@ def barriers(archive=None, **options):
     o = dict(BARRIERS_DEFAULT, **options)
     fig = new_figure(FIGSIZE_BARRIERS)
     data = {}
-    for k, (tx, title) in enumerate([(PI, r"(a) $\theta_z = \theta_x = \pi$"),
-                                     (19 * PI / 20, r"(b) $\theta_z = \pi \neq \theta_x = 19\pi/20$")]):
+    panels = [(PI, r"(a) $\theta_z = \theta_x = \pi$", o["rbars"], False),
+              (19 * PI / 20, r"(b) $\theta_z = \pi \neq \theta_x = 19\pi/20$", o["rbars_b"], True)]
+    for k, (tx, title, rbars, homoclinic) in enumerate(panels):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
         setup_3d(ax, lim=0.7, elev=20, azim=-50)
-        ax.set_title(title, fontsize=10)
         prot = Protocol(EPS, EPS, PI, tx)
-        rows = []
-        for rbar in o["rbars"]:
+        rows, labels = [], []
+        colors = ("k", "tab:blue", "tab:purple", "tab:brown")
+        for i_r, rbar in enumerate(rbars):
+            label, status = connection_labels(tx, rbar, homoclinic)
+            labels.append(dict(rbar=rbar, status=status, label=label))
+            col = colors[i_r % len(colors)]
             pts = _hyperbolic(tx, rbar)
             bulk = [pts[(0, r)] for r in (0, 1) if (0, r) in pts]
             for ip, X in enumerate(bulk):
@@ -117,15 +147,20 @@ def barriers(archive=None, **options):
                               alpha=o["alpha"], max_evaluations=1_000_000)
                 for br in ("+", "-"):
                     P, hit = _truncate(_curve(ds, br), bulk, o["capture"], 0.05)
-                    plot3(ax, P, color="k", lw=1.4 if hit >= 0 else 0.4)
+                    plot3(ax, P, color=col, lw=1.4 if hit >= 0 else 0.4,
+                          label=label if (ip, br) == (0, "+") else None)
                     rows.append(dict(rbar=rbar, point=ip, branch=br, reaches=hit,
                                      length=float(np.linalg.norm(np.diff(P, axis=0),
                                                                  axis=1).sum())))
                 scatter3(ax, X[None], marker="x", color="tab:green", s=30)
+        ax.set_title(title, fontsize=10)
+        ax.legend(fontsize=6, loc="upper left", title=r"$\bar R$ (connections output)",
+                  title_fontsize=6)
         data["theta_x=%.6f" % tx] = rows
-    fig.suptitle(r"W^s of the bulk hyperbolic points on $\bar R$ = "
-                 + ", ".join(f"{r:g}" for r in o["rbars"])
-                 + rf" ($\epsilon$ = {EPS}); thick: reaches a hyperbolic point", fontsize=9)
+        data["labels theta_x=%.6f" % tx] = labels
+    fig.suptitle(r"W^s of the bulk hyperbolic points ($\epsilon$ = " + f"{EPS}" +
+                 "); thick: reaches a hyperbolic point; legend: the bulk connection's status",
+                 fontsize=9)
     return fig, data
 
 
