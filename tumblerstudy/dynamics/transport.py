@@ -1,0 +1,212 @@
+"""Transport between regions of an invariant surface, measured by tracers (symmetric case).
+
+Tracers sit at the cells of the grid of :mod:`.island_grid` on both sheets of the surface
+``rbar`` (bowl and cap); each carries its cell's area over ``|grad D|`` as weight: the measure
+that ``Phi`` preserves on the surface (the volume between neighbouring surfaces; the
+``mixing`` output's ``dz ds``), so areas and fluxes below are fractions of it.  Every period each tracer is labelled with its
+region of a **partition**:
+
+* ``"x=z"``, ``"x=-z"``, ``"x=0"``, ``"z=0"``: the two sides of the plane (region 0: ``x - z``,
+  ``x + z``, ``x``, ``z`` > 0; region 1 the rest).  ``x = z`` is the symmetry plane of the
+  hyperbolic points, and the bulk heteroclinic connection at ``theta_z = theta_x`` runs across the
+  bowl close to it: its two sides (paper §5.2, "hemispheres").  ``x = 0`` and ``z = 0`` are the
+  species splits of the ``mixing`` output.
+* ``"islands"``: 0 the sea, 1 the regular regions of the Lyapunov grid (:mod:`.island_grid`)
+  around the elliptic points, bulk and cap.
+
+With ``layer = True`` every tracer in the flowing layer (on the cap) is region 2 whatever its
+side, so that "switches side only through the layer" can be read off the exchange matrix: the
+direct bowl-to-bowl exchange ``0 <-> 1`` against ``0 -> 2 -> 1``.
+
+Per period the kernel adds each tracer's weight to ``T[from, to]`` (the exchange matrix: its
+off-diagonal over the total is the flux per period as a fraction of the surface), and when a
+tracer leaves a region it adds its weight to the residence-time histogram of that region at
+the length of the stay (``residence[region, min(n, bins - 1)]``; stays still running at the
+end: ``censored``).  The loop is one blocked lane loop on :func:`tumblerstudy.model.exact.
+_lanes` (the ``model`` branch's driver had not landed; the accumulator is ``init`` = zeroed
+arrays, ``update`` = the labelling below, ``finish`` = the division in :func:`transport`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..model.exact import BLOCK, _lanes
+from . import surface as sf
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+PLANES = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0), "z=0": (0.0, 1.0)}
+PARTITIONS = tuple(PLANES) + ("islands",)
+
+
+@numba.njit(**_JIT)
+def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
+    w = 1.0 - x * x - z * z
+    if w < 0.0:
+        w = 0.0
+    in_layer = y > -eps * math.sqrt(w)
+    if use_grid:
+        i = int(math.floor(x / h)) + m
+        j = int(math.floor(z / h)) + m
+        n = grid0.shape[0]
+        if i < 0 or j < 0 or i >= n or j >= n:
+            lab = 0
+        elif in_layer:
+            lab = 1 if grid1[i, j] > 0 else 0
+        else:
+            lab = 1 if grid0[i, j] > 0 else 0
+    else:
+        lab = 0 if a * x + b * z > 0.0 else 1
+    if layer and in_layer:
+        lab = 2
+    return lab
+
+
+@numba.njit(**_JIT)
+def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid, grid0, grid1,
+                     h, m, layer, T, residence, censored, first_exit, same):
+    """Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
+    exchange matrix ``T``, the residence histogram, the censored stays and the first exit
+    period of each tracer (-1: never left its start region); ``same[n]``: weight of the
+    tracers in their start region after ``n + 1`` periods."""
+    n = pts.shape[0]
+    nb = residence.shape[1]
+    bx = np.empty(BLOCK)
+    by = np.empty(BLOCK)
+    bz = np.empty(BLOCK)
+    lab = np.empty(BLOCK, np.int64)
+    run = np.empty(BLOCK, np.int64)
+    lab0 = np.empty(BLOCK, np.int64)
+    for start in range(0, n, BLOCK):
+        mm = min(BLOCK, n - start)
+        for j in range(mm):
+            bx[j] = pts[start + j, 0]
+            by[j] = pts[start + j, 1]
+            bz[j] = pts[start + j, 2]
+            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
+            lab0[j] = lab[j]
+            run[j] = 0
+            first_exit[start + j] = -1
+        for it in range(n_periods):
+            _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
+            for j in range(mm):
+                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
+                w = wts[start + j]
+                old = lab[j]
+                T[old, new] += w
+                if new == lab0[j]:
+                    same[it] += w
+                run[j] += 1
+                if new != old:
+                    residence[old, min(run[j], nb - 1)] += w
+                    run[j] = 0
+                    if first_exit[start + j] < 0:
+                        first_exit[start + j] = it + 1
+                    lab[j] = new
+        for j in range(mm):
+            censored[lab[j]] += wts[start + j]
+
+
+@dataclass
+class Transport:
+    """Result of :func:`transport`.  ``area[k]``: fraction of the surface in region ``k`` at the
+    start; ``exchange[i, j]``: probability per period that a tracer in ``i`` is in ``j`` one
+    period later (rows sum to 1); ``flux[i, j]``: surface fraction going ``i -> j`` per period;
+    ``residence[k, n]``: weight of the stays of length ``n`` in ``k`` (normalised per region);
+    ``mean_residence[k]``: mean stay (periods) of the completed stays; ``escaped[k]``: fraction
+    of ``k``'s tracers that ever left it; ``same[n]``: fraction of the tracers in their start
+    region after ``n + 1`` periods (a partition that mixes tends to ``sum_k area_k^2``);
+    ``names``: region names."""
+
+    partition: str
+    names: tuple
+    area: np.ndarray
+    exchange: np.ndarray
+    flux: np.ndarray
+    residence: np.ndarray
+    mean_residence: np.ndarray
+    escaped: np.ndarray
+    same: np.ndarray
+    periods: int
+    tracers: int
+
+
+def _names(partition, layer):
+    if partition == "islands":
+        base = ("sea", "islands")
+    else:
+        p = partition.split("=")
+        base = (f"{p[0]} > {p[1] or '0'}".replace("> -z", "> -z"), f"{p[0]} < {p[1] or '0'}")
+    return base + (("layer",) if layer else ())
+
+
+def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing=0.02,
+              layer=False, bins=64, grid=None, grid_periods=1000):
+    """Measure the transport between the regions of ``partition`` on the surface ``rbar``.
+
+    ``spacing``: the tracer grid (:func:`.island_grid.sheet_grid`, both sheets); ``bins``: the
+    residence histogram length (the last bin collects longer stays); ``grid``: for
+    ``"islands"``, a pair of :class:`.island_grid.SheetRegions` (bowl, cap) or None to compute
+    them (``grid_periods``).  Returns :class:`Transport`.
+    """
+    from .island_grid import sheet_grid, sheet_regions
+    from .surface_islands import cap_points, surface_area
+    from .islands import shell_points
+
+    if partition not in PARTITIONS:
+        raise ValueError(f"partition must be one of {PARTITIONS}, got {partition!r}")
+    if not (1e-3 <= spacing <= 0.1):
+        raise ValueError(f"spacing must lie in [0.001, 0.1], got {spacing!r}")
+    if int(periods) < 1 or int(bins) < 2:
+        raise ValueError(f"need periods >= 1 and bins >= 2, got {periods!r}, {bins!r}")
+    pts, wts = [], []
+    for sheet in (0, 1):
+        p, w, _ij, _shape = sheet_grid(rbar, eps, sheet, spacing)
+        pts.append(p)
+        wts.append(w)
+    pts = np.ascontiguousarray(np.concatenate(pts))
+    wts = np.concatenate(wts)
+    # the invariant measure of Phi on the surface is dA / |grad D| (volume between two
+    # neighbouring surfaces), not the area: weight each cell by it
+    g = np.array([math.sqrt(sum(c * c for c in sf._label_grad(p[0], p[1], p[2], eps)))
+                  for p in pts])
+    wts = wts / g
+    wts = wts / wts.sum()
+    nreg = 3 if layer else 2
+    a, b = PLANES.get(partition, (0.0, 0.0))
+    use_grid = partition == "islands"
+    g0 = g1 = np.zeros((1, 1), np.int64)
+    h, m = 1.0, 0
+    if use_grid:
+        if grid is None:
+            tot = surface_area(rbar, eps)[0]
+            eb, _ = shell_points(eps, theta_z, theta_x, rbar)
+            ec, _ = cap_points(eps, theta_z, theta_x, rbar)
+            grid = [sheet_regions(eps, theta_z, theta_x, rbar, s, E, spacing, grid_periods,
+                                  surface_total=tot) for s, E in ((0, eb), (1, ec))]
+        g0 = np.ascontiguousarray(grid[0].labels.astype(np.int64))
+        g1 = np.ascontiguousarray(grid[1].labels.astype(np.int64))
+        h, m = float(spacing), g0.shape[0] // 2
+    T = np.zeros((nreg, nreg))
+    res = np.zeros((nreg, int(bins)))
+    cen = np.zeros(nreg)
+    fe = np.empty(pts.shape[0], np.int64)
+    same = np.zeros(int(periods))
+    lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer)
+                     for p in pts])
+    transport_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods), a, b,
+                     use_grid, g0, g1, h, m, bool(layer), T, res, cen, fe, same)
+    area = np.array([wts[lab0 == k].sum() for k in range(nreg)])
+    rows = T.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ex = T / rows[:, None]
+        done = res.sum(axis=1)
+        mean_res = (res * np.arange(int(bins))[None, :]).sum(axis=1) / done
+        resn = res / done[:, None]
+        esc = np.array([wts[(lab0 == k) & (fe > 0)].sum() for k in range(nreg)]) / area
+    return Transport(partition, _names(partition, layer), area, ex, T / int(periods), resn,
+                     mean_res, esc, same, int(periods), int(pts.shape[0]))
