@@ -1,0 +1,46 @@
+"""CPU time of the transport kernel against ts.iterate per tracer-period (side by side).
+
+``python benchmarks/bench_transport.py [--periods 400] [--spacing 0.01]``: the same tracers
+(both sheets of rbar = 0.62, theta = pi, eps = 0.15), ``transport(..., "x=z", layer=True)``
+and ``ts.iterate(pts, P, periods)``, best of 3, CPU time (time.process_time), load average.
+"""
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+
+import tumblerstudy as ts
+from tumblerstudy.dynamics.island_grid import sheet_grid
+from tumblerstudy.dynamics.transport import transport
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--periods", type=int, default=400)
+    ap.add_argument("--spacing", type=float, default=0.01)
+    a = ap.parse_args(argv)
+    P = ts.Protocol(0.15, 0.15, math.pi, math.pi)
+    pts = np.concatenate([sheet_grid(0.62, 0.15, s, a.spacing)[0] for s in (0, 1)])
+    transport(0.15, math.pi, math.pi, 0.62, "x=z", periods=2, spacing=a.spacing, layer=True)
+    ts.iterate(pts[:10], P, 2)
+    best = {}
+    for _ in range(3):
+        for name, fn in (("transport", lambda: transport(0.15, math.pi, math.pi, 0.62, "x=z",
+                                                         periods=a.periods, spacing=a.spacing,
+                                                         layer=True)),
+                         ("iterate", lambda: ts.iterate(pts, P, a.periods))):
+            t = time.process_time()
+            fn()
+            best[name] = min(best.get(name, 1e9), time.process_time() - t)
+    n = pts.shape[0] * a.periods
+    for k, v in best.items():
+        print(f"{k:9s} {v:.3f} s CPU, {v / n * 1e9:.1f} ns per tracer-period")
+    print(f"ratio transport / iterate = {best['transport'] / best['iterate']:.2f} "
+          f"({pts.shape[0]} tracers x {a.periods} periods; load {os.getloadavg()[0]:.1f})")
+
+
+if __name__ == "__main__":
+    main()

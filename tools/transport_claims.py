@@ -1,0 +1,56 @@
+"""The paper's transport claims and the mixing puzzle, in numbers (docs/transport.md).
+
+``python tools/transport_claims.py [--periods 200] [--spacing 0.01]``: eps = 0.15,
+theta_z = pi; per (theta_x, rbar) the transport output's numbers for the x = z and x = -z
+hemispheres with the layer as a third region, islands against sea, and the species
+composition of the x = z hemispheres (mixing split x = 0).
+"""
+
+import argparse
+import math
+
+import numpy as np
+
+from tumblerstudy.dynamics.island_grid import sheet_grid
+from tumblerstudy.dynamics.transport import transport
+from tumblerstudy.scenes.transport import _lobes
+
+EPS = 0.15
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--periods", type=int, default=200)
+    ap.add_argument("--spacing", type=float, default=0.01)
+    a = ap.parse_args(argv)
+    n = a.periods
+    for tx, rbs in ((math.pi, (0.58, 0.62, 0.9)), (0.95 * math.pi, (0.56, 0.62))):
+        for rb in rbs:
+            lob = _lobes({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": tx,
+                          "rbar": rb}) if rb < 0.67 else np.full(2, np.nan)
+            print(f"theta_x = {tx / math.pi:.3g} pi, rbar = {rb:g}: lobe area bulk {lob[0]:.3g}, "
+                  f"layer {lob[1]:.3g}")
+            for part in ("x=z", "x=-z"):
+                r = transport(EPS, math.pi, tx, rb, part, n, a.spacing, layer=True)
+                f = r.flux
+                direct = f[0, 1] + f[1, 0]
+                via = f[0, 2] + f[1, 2]
+                r2 = transport(EPS, math.pi, tx, rb, part, n, a.spacing, layer=False)
+                print(f"  {part:5s} measure {r.area.round(3)}; per period: bowl->other bowl "
+                      f"{direct:.2e}, bowl->layer {via:.2e}; exchange across the plane (layer "
+                      f"not split off) {r2.exchange[0, 1]:.4f}; memory n=10, 100, {n}: "
+                      f"{r2.same[9]:.3f} {r2.same[min(99, n - 1)]:.3f} {r2.same[-1]:.3f}")
+            for sp in (0.02, a.spacing):
+                r = transport(EPS, math.pi, tx, rb, "islands", n, sp, layer=False)
+                print(f"  islands (grid {sp:g}): measure {r.area.round(4)}; flux per period "
+                      f"{r.flux[1, 0]:.2e}; islands' tracers that ever left: {r.escaped[1]:.3f}")
+    # species composition of the x = z hemispheres (mixing split x = 0): the plateau
+    pts = np.concatenate([sheet_grid(0.62, EPS, s, a.spacing)[0] for s in (0, 1)])
+    side = pts[:, 0] - pts[:, 2] > 0
+    c = np.mean(pts[side, 0] < 0)
+    print(f"species x < 0 in the hemisphere x > z: {c:.3f} (of tracers); a plateau of I with "
+          f"each hemisphere mixed and none exchanged: (0.5 - c)^2 / 0.25 = {(0.5 - c) ** 2 / 0.25:.3f}")
+
+
+if __name__ == "__main__":
+    main()
