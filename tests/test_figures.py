@@ -31,7 +31,8 @@ SIZES = {"radial_change": rc.FIGSIZE, "period_one_curves": p1.FIGSIZE,
          "kam_tubes": ch.FIGSIZE_KAM, "spexplain": ch.FIGSIZE_SP, "chaos_map": ch.FIGSIZE_MAP,
          "tau_bias": mxf.FIGSIZE_TAU_BIAS, "mixing_map": mxf.FIGSIZE_MAP,
          "mixing_curves": mxf.FIGSIZE_CURVES,
-         "manifolds": (10.0, 9.0), "barriers": (11.0, 5.5), "fibres": (11.0, 5.0)}
+         "manifolds": (10.0, 9.0), "barriers": (11.0, 5.5), "fibres": (11.0, 5.0),
+         "homoclinic_critical": (10.5, 4.6)}
 
 
 def _check_png(path, name):

@@ -17,6 +17,7 @@ import numpy as np
 from ._common import FigureError, load, need, new_figure
 
 PI = math.pi
+FIGSIZE = (10.5, 4.6)
 STUDY = """
 [study]
 name = "homoclinic_critical"
@@ -58,7 +59,7 @@ def homoclinic_critical(archive=None):
             if 0 <= l2 < u2:
                 win[i, j] = math.sqrt(l2), math.sqrt(u2)
     data = {"theta_z": tz, "theta_x": tx, "critical": crit, "low": lo, "high": hi, "window": win}
-    fig = new_figure((10.5, 4.6))
+    fig = new_figure(FIGSIZE)
     ax, bx = fig.subplots(1, 2)
     pm = ax.pcolormesh(tx / PI, tz / PI, crit, shading="nearest", cmap="viridis")
     fig.colorbar(pm, ax=ax, pad=0.02).set_label(r"critical $\bar R$ (homoclinic)", fontsize=8)
