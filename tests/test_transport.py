@@ -33,8 +33,8 @@ def _plain(theta_x, rbar, partition, periods, spacing, layer):
     def lab(X):
         s = np.where(a * X[:, 0] + b * X[:, 2] > 0, 0, 1)
         if layer:
-            s = np.where(X[:, 1] > -EPS * np.sqrt(np.clip(1 - X[:, 0] ** 2 - X[:, 2] ** 2, 0, None)),
-                         2, s)
+            delta = EPS * np.sqrt(np.clip(1 - X[:, 0] ** 2 - X[:, 2] ** 2, 0, None))
+            s = np.where(X[:, 1] > -delta, 2, s)
         return s
 
     k = 3 if layer else 2
@@ -52,7 +52,8 @@ def _plain(theta_x, rbar, partition, periods, spacing, layer):
     return T / periods, np.array(same)
 
 
-@pytest.mark.parametrize("partition,layer,theta_x", [("x=z", True, math.pi), ("x=0", False, math.pi),
+@pytest.mark.parametrize("partition,layer,theta_x", [("x=z", True, math.pi),
+                                                     ("x=0", False, math.pi),
                                                      ("x=-z", True, 0.95 * math.pi)])
 def test_against_a_plain_loop(partition, layer, theta_x):
     r = transport(EPS, math.pi, theta_x, 0.62, partition, periods=40, spacing=0.03, layer=layer)
@@ -85,3 +86,13 @@ def test_output_and_errors():
                        "rbar": 0.62}, knobs, {"kind": "exact"})
     with pytest.raises(ValueError, match="partition"):
         transport(EPS, math.pi, math.pi, 0.62, "y=0")
+
+
+def test_lobe_areas_from_connections():
+    """theta = pi, rbar = 0.62: the bulk heteroclinic connection is intact (no turnstile: lobe
+    area 0), the layer one is broken (a lobe of positive area)."""
+    from tumblerstudy.scenes.transport import _lobes
+
+    lob = _lobes({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": math.pi,
+                  "rbar": 0.62})
+    assert lob[0] == 0.0 and lob[1] > 0

@@ -45,11 +45,23 @@ def main(argv=None):
                 print(f"  islands (grid {sp:g}): measure {r.area.round(4)}; flux per period "
                       f"{r.flux[1, 0]:.2e}; islands' tracers that ever left: {r.escaped[1]:.3f}")
     # species composition of the x = z hemispheres (mixing split x = 0): the plateau
-    pts = np.concatenate([sheet_grid(0.62, EPS, s, a.spacing)[0] for s in (0, 1)])
+    for rb in (0.62, 0.9):
+        species(rb, a.spacing)
+
+
+def species(rb, spacing):
+    """Species x < 0 in the hemisphere x > z, weighted by the invariant measure."""
+    from tumblerstudy.dynamics import surface as sf
+
+    grids = [sheet_grid(rb, EPS, s, spacing) for s in (0, 1)]
+    pts = np.concatenate([g[0] for g in grids])
+    w = np.concatenate([g[1] for g in grids])
+    w = w / np.array([np.linalg.norm(sf._label_grad(p[0], p[1], p[2], EPS)) for p in pts])
     side = pts[:, 0] - pts[:, 2] > 0
-    c = np.mean(pts[side, 0] < 0)
-    print(f"species x < 0 in the hemisphere x > z: {c:.3f} (of tracers); a plateau of I with "
-          f"each hemisphere mixed and none exchanged: (0.5 - c)^2 / 0.25 = {(0.5 - c) ** 2 / 0.25:.3f}")
+    c = w[side & (pts[:, 0] < 0)].sum() / w[side].sum()
+    plateau = (0.5 - c) ** 2 / 0.25
+    print(f"rbar {rb:g}: species x < 0 in the hemisphere x > z: {c:.3f} (invariant measure); a plateau of I with "
+          f"each hemisphere mixed and none exchanged: (0.5 - c)^2 / 0.25 = {plateau:.3f}")
 
 
 if __name__ == "__main__":

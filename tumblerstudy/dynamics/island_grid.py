@@ -62,7 +62,8 @@ def sheet_grid(rbar, eps, sheet, spacing):
     xs, zs = np.ascontiguousarray(X.ravel()), np.ascontiguousarray(Z.ravel())
     y = np.empty_like(xs)
     w = np.empty_like(xs)
-    _weights_kernel(xs, zs, float(rbar), float(eps), int(sheet), float(sf.rim_radius2(rbar, eps)), y, w)
+    rho2m = float(sf.rim_radius2(rbar, eps))
+    _weights_kernel(xs, zs, float(rbar), float(eps), int(sheet), rho2m, y, w)
     keep = np.isfinite(y) & (w > 0)
     # a cell whose centre is inside the disk: its area element at the centre (integrable
     # singularity of the cap at the rim: the cells there are dropped with it)

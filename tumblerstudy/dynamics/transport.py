@@ -3,8 +3,8 @@
 Tracers sit at the cells of the grid of :mod:`.island_grid` on both sheets of the surface
 ``rbar`` (bowl and cap); each carries its cell's area over ``|grad D|`` as weight: the measure
 that ``Phi`` preserves on the surface (the volume between neighbouring surfaces; the
-``mixing`` output's ``dz ds``), so areas and fluxes below are fractions of it.  Every period each tracer is labelled with its
-region of a **partition**:
+``mixing`` output's ``dz ds``), so areas and fluxes below are fractions of it.  Every period
+each tracer is labelled with its region of a **partition**:
 
 * ``"x=z"``, ``"x=-z"``, ``"x=0"``, ``"z=0"``: the two sides of the plane (region 0: ``x - z``,
   ``x + z``, ``x``, ``z`` > 0; region 1 the rest).  ``x = z`` is the symmetry plane of the
@@ -140,7 +140,7 @@ def _names(partition, layer):
         base = ("sea", "islands")
     else:
         p = partition.split("=")
-        base = (f"{p[0]} > {p[1] or '0'}".replace("> -z", "> -z"), f"{p[0]} < {p[1] or '0'}")
+        base = (f"{p[0]} > {p[1]}", f"{p[0]} < {p[1]}")
     return base + (("layer",) if layer else ())
 
 

@@ -161,7 +161,8 @@ def _point(params, knobs, method):
     # version 3: intervals from the ray criteria and the Lyapunov grid
     gs = knobs["grid_spacing"]
     if 0.0 < gs < 1e-3:
-        raise ValueError(f"islands: grid_spacing must be 0 (off) or lie in [0.001, 0.1], got {gs!r}")
+        raise ValueError(f"islands: grid_spacing must be 0 (off) or lie in [0.001, 0.1], "
+                         f"got {gs!r}")
     if gs > 0:
         iv = intervals_of(r, gs, knobs["grid_periods"], knobs["grid_threshold"])
         inner = np.array([g.inner if g is not None else 0.0 for g in iv.grid])
