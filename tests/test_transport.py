@@ -96,3 +96,17 @@ def test_lobe_areas_from_connections():
     lob = _lobes({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": math.pi,
                   "rbar": 0.62})
     assert lob[0] == 0.0 and lob[1] > 0
+
+
+def test_the_heteroclinic_barrier_stops_direct_exchange():
+    """theta = pi, rbar = 0.62: the sides of the bulk heteroclinic curve exchange straight
+    across the bowl far less than the sides of the plane x = z, and far less than they send into
+    the layer (the paper: orbits change hemisphere only through the flowing layer)."""
+    kw = dict(periods=100, spacing=0.02, layer=True)
+    bar = transport(EPS, math.pi, math.pi, 0.62, "barrier", **kw).flux
+    pla = transport(EPS, math.pi, math.pi, 0.62, "x=z", **kw).flux
+    direct_bar, direct_pla = bar[0, 1] + bar[1, 0], pla[0, 1] + pla[1, 0]
+    assert direct_bar < 0.5 * direct_pla
+    assert direct_bar < 0.01 * (bar[0, 2] + bar[1, 2])
+    with pytest.raises(ValueError, match="barrier"):
+        transport(EPS, math.pi, 0.95 * math.pi, 0.62, "barrier", periods=2, spacing=0.05)

@@ -30,13 +30,14 @@ def main(argv=None):
                           "rbar": rb}) if rb < 0.67 else np.full(2, np.nan)
             print(f"theta_x = {tx / math.pi:.3g} pi, rbar = {rb:g}: lobe area bulk {lob[0]:.3g}, "
                   f"layer {lob[1]:.3g}")
-            for part in ("x=z", "x=-z"):
+            parts = ("x=z", "x=-z") + (("barrier",) if tx == math.pi and rb < 0.67 else ())
+            for part in parts:
                 r = transport(EPS, math.pi, tx, rb, part, n, a.spacing, layer=True)
                 f = r.flux
                 direct = f[0, 1] + f[1, 0]
                 via = f[0, 2] + f[1, 2]
                 r2 = transport(EPS, math.pi, tx, rb, part, n, a.spacing, layer=False)
-                print(f"  {part:5s} measure {r.area.round(3)}; per period: bowl->other bowl "
+                print(f"  {part:7s} measure {r.area.round(3)}; per period: bowl->other bowl "
                       f"{direct:.2e}, bowl->layer {via:.2e}; exchange across the plane (layer "
                       f"not split off) {r2.exchange[0, 1]:.4f}; memory n=10, 100, {n}: "
                       f"{r2.same[9]:.3f} {r2.same[min(99, n - 1)]:.3f} {r2.same[-1]:.3f}")

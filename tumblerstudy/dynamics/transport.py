@@ -40,16 +40,31 @@ from . import surface as sf
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PLANES = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0), "z=0": (0.0, 1.0)}
-PARTITIONS = tuple(PLANES) + ("islands",)
+PARTITIONS = tuple(PLANES) + ("islands", "barrier")
+SQ2 = math.sqrt(2.0)
 
 
 @numba.njit(**_JIT)
-def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
+def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb):
     w = 1.0 - x * x - z * z
     if w < 0.0:
         w = 0.0
     in_layer = y > -eps * math.sqrt(w)
-    if use_grid:
+    if ub.size > 1:
+        # the side of the barrier curve v = vb(u) (u = (x + z)/sqrt 2, v = (x - z)/sqrt 2)
+        # between the hyperbolic points, of the plane x = z beyond them
+        u = (x + z) / 1.4142135623730951
+        v = (x - z) / 1.4142135623730951
+        ref = 0.0
+        if ub[0] <= u <= ub[-1]:
+            k = np.searchsorted(ub, u)
+            if k == 0:
+                ref = vb[0]
+            else:
+                t = (u - ub[k - 1]) / (ub[k] - ub[k - 1])
+                ref = vb[k - 1] + t * (vb[k] - vb[k - 1])
+        lab = 0 if v > ref else 1
+    elif use_grid:
         i = int(math.floor(x / h)) + m
         j = int(math.floor(z / h)) + m
         n = grid0.shape[0]
@@ -68,7 +83,7 @@ def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
 
 @numba.njit(**_JIT)
 def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid, grid0, grid1,
-                     h, m, layer, T, residence, censored, first_exit, same):
+                     h, m, layer, ub, vb, T, residence, censored, first_exit, same):
     """Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
     exchange matrix ``T``, the residence histogram, the censored stays and the first exit
     period of each tracer (-1: never left its start region); ``same[n]``: weight of the
@@ -87,14 +102,14 @@ def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid,
             bx[j] = pts[start + j, 0]
             by[j] = pts[start + j, 1]
             bz[j] = pts[start + j, 2]
-            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
+            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb)
             lab0[j] = lab[j]
             run[j] = 0
             first_exit[start + j] = -1
         for it in range(n_periods):
             _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
             for j in range(mm):
-                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
+                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb)
                 w = wts[start + j]
                 old = lab[j]
                 T[old, new] += w
@@ -135,9 +150,58 @@ class Transport:
     tracers: int
 
 
+def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
+    """The bulk heteroclinic barrier as ``v = vb(u)`` (``u = (x + z)/sqrt 2``, ``v = (x - z)/
+    sqrt 2``, sorted by ``u``): the branch of ``W^s`` of a bulk hyperbolic point that reaches
+    the other one within ``capture`` (grown as in the ``barriers`` figure) and stays in the
+    bulk.  Raises ``ValueError`` where there is none (e.g. ``theta_z != theta_x``)."""
+    import warnings
+
+    from ..protocol import Protocol
+    from ..scenes.connections import hyperbolic_points
+    from .grow import GrowthStoppedWarning
+    from .manifolds import manifold
+
+    pts = hyperbolic_points(eps, theta_z, theta_x, rbar)
+    bulk = [pts[(0, r)] for r in (0, 1) if (0, r) in pts]
+    prot = Protocol(eps, eps, theta_z, theta_x)
+    best = None
+    for ip, X in enumerate(bulk):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GrowthStoppedWarning)
+            ds = manifold(X, prot, "stable", periods=400, arc_length=arc_length, alpha=1e-3,
+                          max_evaluations=1_000_000)
+        for br in ("+", "-"):
+            n = int(ds.n_vertices.sel(branch=br))
+            P = ds.sel(branch=br).position.values[:n]
+            far = np.linalg.norm(P - P[0], axis=1) > 0.05
+            for other in range(len(bulk)):
+                if other == ip:
+                    continue
+                hit = np.flatnonzero(far & (np.linalg.norm(P - bulk[other], axis=1) < capture))
+                if hit.size == 0:
+                    continue
+                piece = np.vstack([P[: hit[0] + 1], bulk[other][None]])
+                if np.any(sf.region(piece, eps) == sf.LAYER):
+                    continue
+                u = (piece[:, 0] + piece[:, 2]) / SQ2
+                v = (piece[:, 0] - piece[:, 2]) / SQ2
+                # the straightest of the candidates (the heteroclinic one hugs x = z)
+                score = float(np.abs(v).max())
+                if best is None or score < best[0]:
+                    o = np.argsort(u)
+                    best = (score, np.ascontiguousarray(u[o]), np.ascontiguousarray(v[o]))
+    if best is None:
+        raise ValueError(f"barrier: no bulk heteroclinic branch between the hyperbolic points of "
+                         f"rbar = {rbar:g} (theta_z = {theta_z:g}, theta_x = {theta_x:g})")
+    return best[1], best[2]
+
+
 def _names(partition, layer):
     if partition == "islands":
         base = ("sea", "islands")
+    elif partition == "barrier":
+        base = ("x > z side", "x < z side")
     else:
         p = partition.split("=")
         base = (f"{p[0]} > {p[1]}", f"{p[0]} < {p[1]}")
@@ -196,10 +260,13 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
     cen = np.zeros(nreg)
     fe = np.empty(pts.shape[0], np.int64)
     same = np.zeros(int(periods))
-    lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer)
+    ub = vb = np.zeros(1)
+    if partition == "barrier":
+        ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
+    lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer, ub, vb)
                      for p in pts])
     transport_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods), a, b,
-                     use_grid, g0, g1, h, m, bool(layer), T, res, cen, fe, same)
+                     use_grid, g0, g1, h, m, bool(layer), ub, vb, T, res, cen, fe, same)
     area = np.array([wts[lab0 == k].sum() for k in range(nreg)])
     rows = T.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):

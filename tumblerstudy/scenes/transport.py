@@ -22,7 +22,7 @@ import numpy as np
 
 from .base import Knob, Output, Variable, register_output
 
-PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands")
+PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands", "barrier")
 
 
 def _lobes(params):
