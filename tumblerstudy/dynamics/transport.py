@@ -42,29 +42,33 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 PLANES = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0), "z=0": (0.0, 1.0)}
 PARTITIONS = tuple(PLANES) + ("islands", "barrier")
 SQ2 = math.sqrt(2.0)
+RESAMPLE = 2048
 
 
 @numba.njit(**_JIT)
-def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb):
+def _barrier_side(x, z, ub, vb):
+    """0 / 1: the side of the barrier curve ``v = vb(u)`` (``u = (x + z)/sqrt 2``,
+    ``v = (x - z)/sqrt 2``) between the hyperbolic points, of the plane ``x = z`` beyond."""
+    u = (x + z) / 1.4142135623730951
+    v = (x - z) / 1.4142135623730951
+    ref = 0.0
+    n = ub.size
+    if ub[0] <= u <= ub[n - 1]:
+        # ub is uniform (barrier_curve resamples the polyline)
+        s = (u - ub[0]) / (ub[1] - ub[0])
+        k = min(int(s), n - 2)
+        t = s - k
+        ref = vb[k] + t * (vb[k + 1] - vb[k])
+    return 0 if v > ref else 1
+
+
+@numba.njit(**_JIT)
+def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
     w = 1.0 - x * x - z * z
     if w < 0.0:
         w = 0.0
     in_layer = y > -eps * math.sqrt(w)
-    if ub.size > 1:
-        # the side of the barrier curve v = vb(u) (u = (x + z)/sqrt 2, v = (x - z)/sqrt 2)
-        # between the hyperbolic points, of the plane x = z beyond them
-        u = (x + z) / 1.4142135623730951
-        v = (x - z) / 1.4142135623730951
-        ref = 0.0
-        if ub[0] <= u <= ub[-1]:
-            k = np.searchsorted(ub, u)
-            if k == 0:
-                ref = vb[0]
-            else:
-                t = (u - ub[k - 1]) / (ub[k] - ub[k - 1])
-                ref = vb[k - 1] + t * (vb[k] - vb[k - 1])
-        lab = 0 if v > ref else 1
-    elif use_grid:
+    if use_grid:
         i = int(math.floor(x / h)) + m
         j = int(math.floor(z / h)) + m
         n = grid0.shape[0]
@@ -83,7 +87,7 @@ def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb):
 
 @numba.njit(**_JIT)
 def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid, grid0, grid1,
-                     h, m, layer, ub, vb, T, residence, censored, first_exit, same):
+                     h, m, layer, T, residence, censored, first_exit, same):
     """Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
     exchange matrix ``T``, the residence histogram, the censored stays and the first exit
     period of each tracer (-1: never left its start region); ``same[n]``: weight of the
@@ -102,14 +106,71 @@ def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid,
             bx[j] = pts[start + j, 0]
             by[j] = pts[start + j, 1]
             bz[j] = pts[start + j, 2]
-            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb)
+            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
             lab0[j] = lab[j]
             run[j] = 0
             first_exit[start + j] = -1
         for it in range(n_periods):
             _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
             for j in range(mm):
-                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer, ub, vb)
+                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
+                w = wts[start + j]
+                old = lab[j]
+                T[old, new] += w
+                if new == lab0[j]:
+                    same[it] += w
+                run[j] += 1
+                if new != old:
+                    residence[old, min(run[j], nb - 1)] += w
+                    run[j] = 0
+                    if first_exit[start + j] < 0:
+                        first_exit[start + j] = it + 1
+                    lab[j] = new
+        for j in range(mm):
+            censored[lab[j]] += wts[start + j]
+
+
+@numba.njit(**_JIT)
+def _label_barrier(x, y, z, eps, layer, ub, vb):
+    w = 1.0 - x * x - z * z
+    if w < 0.0:
+        w = 0.0
+    if layer and y > -eps * math.sqrt(w):
+        return 2
+    return _barrier_side(x, z, ub, vb)
+
+
+@numba.njit(**_JIT)
+def barrier_kernel(pts, wts, eps, theta_z, theta_x, n_periods, layer, ub, vb, T, residence,
+                   censored, first_exit, same):
+    """As :func:`transport_kernel`, regions by the barrier curve (:func:`_barrier_side`).
+
+    Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
+    exchange matrix ``T``, the residence histogram, the censored stays and the first exit
+    period of each tracer (-1: never left its start region); ``same[n]``: weight of the
+    tracers in their start region after ``n + 1`` periods."""
+    n = pts.shape[0]
+    nb = residence.shape[1]
+    bx = np.empty(BLOCK)
+    by = np.empty(BLOCK)
+    bz = np.empty(BLOCK)
+    lab = np.empty(BLOCK, np.int64)
+    run = np.empty(BLOCK, np.int64)
+    lab0 = np.empty(BLOCK, np.int64)
+    for start in range(0, n, BLOCK):
+        mm = min(BLOCK, n - start)
+        for j in range(mm):
+            bx[j] = pts[start + j, 0]
+            by[j] = pts[start + j, 1]
+            bz[j] = pts[start + j, 2]
+            lab[j] = _label_barrier(bx[j], by[j], bz[j], eps, layer, ub, vb)
+            lab0[j] = lab[j]
+            run[j] = 0
+            first_exit[start + j] = -1
+        for it in range(n_periods):
+            _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
+            for j in range(mm):
+                new = _label_barrier(bx[j], by[j], bz[j], eps, layer, ub, vb)
                 w = wts[start + j]
                 old = lab[j]
                 T[old, new] += w
@@ -190,7 +251,9 @@ def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
                 score = float(np.abs(v).max())
                 if best is None or score < best[0]:
                     o = np.argsort(u)
-                    best = (score, np.ascontiguousarray(u[o]), np.ascontiguousarray(v[o]))
+                    # on a uniform grid in u (the kernel's lookup is arithmetic)
+                    uu = np.linspace(u[o][0], u[o][-1], RESAMPLE)
+                    best = (score, uu, np.interp(uu, u[o], v[o]))
     if best is None:
         raise ValueError(f"barrier: no bulk heteroclinic branch between the hyperbolic points of "
                          f"rbar = {rbar:g} (theta_z = {theta_z:g}, theta_x = {theta_x:g})")
@@ -263,10 +326,15 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
     ub = vb = np.zeros(1)
     if partition == "barrier":
         ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
-    lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer, ub, vb)
-                     for p in pts])
-    transport_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods), a, b,
-                     use_grid, g0, g1, h, m, bool(layer), ub, vb, T, res, cen, fe, same)
+    if partition == "barrier":
+        lab0 = np.array([_label_barrier(p[0], p[1], p[2], eps, layer, ub, vb) for p in pts])
+        barrier_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods),
+                       bool(layer), ub, vb, T, res, cen, fe, same)
+    else:
+        lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer)
+                         for p in pts])
+        transport_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods), a,
+                         b, use_grid, g0, g1, h, m, bool(layer), T, res, cen, fe, same)
     area = np.array([wts[lab0 == k].sum() for k in range(nreg)])
     rows = T.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
