@@ -358,3 +358,14 @@ def shell_period_one_points(rbar, eps, theta_z, theta_x, ys):
             if not in_layer(p, eps, ys, "z") and not in_layer(p, eps, ys, "x"):
                 pts.append(p)
     return pts
+
+
+def touches_layer(p, eps, ys, theta, axis="z"):
+    """Whether the rotation of angle ``theta >= 0`` about ``axis`` takes ``p`` through
+    the flowing layer (at its start, or by reaching the entry point, phase ``T``)."""
+    x, y, z = p
+    a, b = (x, z) if axis == "z" else (z, x)
+    A, D, L2, s, T, lay, st = streamline_state(a, y, b, eps, ys)
+    if st in (CORE, OUTSIDE):
+        return False
+    return lay or s + theta >= T
