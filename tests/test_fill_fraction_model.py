@@ -74,6 +74,8 @@ def test_half_full_dop853():
         q, _ = fc.period_map(p, 0.1, 0.15, math.pi, 2.5, 0.0)
         r = nf.period_map(p, 0.1, 0.15, math.pi, 2.5, 0.0)
         assert np.max(np.abs(np.array(q) - r)) < ODE_TOL
+        r = nf.period_map(p, 0.1, 0.15, math.pi, 2.5, 0.0, rtol=1e-12, atol=1e-12)
+        assert np.max(np.abs(np.array(q) - r)) < 1e-9
 
 
 # --------------------------------------------------------------------------- any f
@@ -414,3 +416,24 @@ def test_corner_set_of_less_than_half_full(eps):
     assert yw > ys - d  # the wall point is inside the lens: a layer point
     va, vy = (d + yw - ys) / eps ** 2, xw * (yw - ys) / d
     assert abs(xw * va + yw * vy) > 1e-3
+
+
+@pytest.mark.parametrize("f", (0.3, 0.7))
+def test_total_volume_is_conserved_but_not_pointwise(f):
+    """The map is a bijection of the filled domain (less the corner set at f < 1/2), so
+    the mean of det D Phi over uniform points is 1; pointwise it spreads far wider than
+    the 1 +- eps^2 of f = 1/2 (docs, section 1.4)."""
+    ys = fc.surface_height(f)
+    eps = 0.2
+    rng = np.random.default_rng(90)
+    dets = []
+    for p in nf.random_filled(rng, 4000, ys):
+        q, st = fc.rotate_point(p, eps, ys, 2.0, "z")
+        q2, st2 = fc.rotate_point(q, eps, ys, 2.5, "x")
+        if fc.CORNER in (st, st2):
+            continue
+        dets.append(fc.volume_factor_rotation(p, eps, ys, 2.0, "z")
+                    * fc.volume_factor_rotation(q, eps, ys, 2.5, "x"))
+    d = np.array(dets)
+    assert d.mean() == pytest.approx(1.0, abs=4 * d.std() / math.sqrt(len(d)))
+    assert d.min() < 0.6 and d.max() > 1.8  # f = 1/2: [1 - eps^2, 1/(1 - eps^2)] = [0.96, 1.04]
