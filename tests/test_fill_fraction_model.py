@@ -437,3 +437,32 @@ def test_total_volume_is_conserved_but_not_pointwise(f):
     d = np.array(dets)
     assert d.mean() == pytest.approx(1.0, abs=4 * d.std() / math.sqrt(len(d)))
     assert d.min() < 0.6 and d.max() > 1.8  # f = 1/2: [1 - eps^2, 1/(1 - eps^2)] = [0.96, 1.04]
+
+
+@pytest.mark.parametrize("tz,tx", ((math.pi, math.pi), (12 * math.pi / 11, math.pi), (2.5, 3.0)))
+def test_shell_bounds_half_full_are_the_papers(tz, tx):
+    """At f = 1/2 ``shell_bounds`` is Eq. case1_rb2_ineq / case2_inequality_final, with
+    the lower bound sqrt(max(c1, c3)) (slip S8)."""
+    eps = 0.15
+    c1, c3 = _paper_c(eps, tz), _paper_c(eps, tx)
+    num = (eps ** 2 - c1) * (1 - c3) + (eps ** 2 - 1) * (1 - c1) * c3
+    den = (eps ** 2 - c1) * (1 - c3) + (eps ** 2 - 1) * (1 - c1)
+    lo, hi = fc.shell_bounds(eps, tz, tx, 0.0)
+    assert lo == pytest.approx(math.sqrt(max(c1, c3)), abs=1e-13)
+    assert hi == pytest.approx(math.sqrt(num / den), abs=1e-12)
+
+
+@pytest.mark.parametrize("f,tz,tx", ((0.35, 2.5, 2.5), (0.65, 4.8, 4.6), (0.8, 5.5, 5.5)))
+def test_shell_bounds_any_fill(f, tz, tx):
+    """The lower bound is the deeper bowl bottom; just inside both bounds there are four
+    bulk period-one points (fixed by the map), just outside none."""
+    ys = fc.surface_height(f)
+    eps = 0.15
+    lo, hi = fc.shell_bounds(eps, tz, tx, ys)
+    assert lo < hi
+    for r, n in ((lo - 1e-6, 0), (lo + 1e-6, 4), (hi - 1e-9, 4), (hi + 1e-6, 0)):
+        pts = fc.shell_period_one_points(r, eps, tz, tx, ys)
+        assert len(pts) == n
+        for p in pts:
+            q, _ = fc.period_map(np.array(p), eps, eps, tz, tx, ys)
+            assert np.max(np.abs(np.array(q) - np.array(p))) < 1e-10

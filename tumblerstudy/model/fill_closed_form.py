@@ -369,3 +369,29 @@ def touches_layer(p, eps, ys, theta, axis="z"):
     if st in (CORE, OUTSIDE):
         return False
     return lay or s + theta >= T
+
+
+def shell_bounds(eps, theta_z, theta_x, ys):
+    """``(rbar_lo, rbar_hi)``: the shells carrying four bulk period-one points (symmetric
+    case).  The lower bound is the deeper of the two bowls' bottoms, ``max(rho_z(0),
+    rho_x(0))`` (at f = 1/2: ``sqrt(max(c1, c3))``, paper 4.2 and slip S8); the upper one,
+    where the points reach the lens, is the root of one scalar equation in ``w(rbar)``
+    (no closed form for ``ys != 0``), found here by bisection.  ``None`` if no shell."""
+    bz = bowl_radius(0.0, eps, theta_z, ys)
+    bx = bowl_radius(0.0, eps, theta_x, ys)
+    if not bz or not bx:
+        return None
+    lo = max(max(bz), max(bx))
+    probe = [lo + (1.0 - lo) * k / 400.0 for k in range(1, 400)]
+    inside = [r for r in probe if len(shell_period_one_points(r, eps, theta_z, theta_x, ys)) == 4]
+    if not inside:
+        return None
+    a = inside[-1]
+    b = min(1.0, a + (1.0 - lo) / 400.0)
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        if len(shell_period_one_points(m, eps, theta_z, theta_x, ys)) == 4:
+            a = m
+        else:
+            b = m
+    return lo, a
