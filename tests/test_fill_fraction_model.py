@@ -416,6 +416,14 @@ def test_corner_set_of_less_than_half_full(eps):
     assert yw > ys - d  # the wall point is inside the lens: a layer point
     va, vy = (d + yw - ys) / eps ** 2, xw * (yw - ys) / d
     assert abs(xw * va + yw * vy) > 1e-3
+    # the free surface is a corner streamline too (D = 0)
+    assert fc.streamline_state(0.1, ys, 0.0, eps, ys)[6] == fc.CORNER
+    # the "balanced lens" of option 2, delta = eps (eps ys + sqrt(eps^2 ys^2 + L^2 - x^2)),
+    # stays inside the ball (it touches the wall only at the chord's ends)
+    x = np.linspace(-L, L, 2001)[1:-1]
+    db = eps * (eps * ys + np.sqrt(eps ** 2 * ys ** 2 + L * L - x * x))
+    assert np.all(x * x + (ys - db) ** 2 < 1.0)
+    assert np.any(x * x + (ys - eps * np.sqrt(L * L - x * x)) ** 2 > 1.0)  # the lens does not
 
 
 @pytest.mark.parametrize("f", (0.3, 0.7))

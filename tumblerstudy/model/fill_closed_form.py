@@ -32,7 +32,7 @@ Points the model does not cover get a status instead of a silent answer:
 * :data:`CORNER` (``f < 1/2`` only): a layer streamline with ``D < w*^2``,
   ``w* = 2 eps |ys| / (1 - eps^2)``.  The lens pokes through the wall near the chord
   ends and these streamlines cross the wall: the stated field has no closed circuit
-  there.  The point is returned unchanged (NaN from :func:`advance_checked`).
+  there.  The point is returned unchanged, with this status.
 * :data:`OUTSIDE`: a section with no material (``f < 1/2``, ``b^2 > 1 - ys^2``).
 """
 
