@@ -474,3 +474,25 @@ def test_shell_bounds_any_fill(f, tz, tx):
         for p in pts:
             q, _ = fc.period_map(np.array(p), eps, eps, tz, tx, ys)
             assert np.max(np.abs(np.array(q) - np.array(p))) < 1e-10
+
+
+@pytest.mark.parametrize("f", (0.5, 0.65, 0.8))
+def test_boundary_is_invariant_at_or_above_half_full(f):
+    """For f >= 1/2 the wall and the free surface are one streamline (the wall circle
+    meets the lens only at the chord's ends, docs 1.3): points on them stay on them."""
+    ys = fc.surface_height(f)
+    rng = np.random.default_rng(95)
+    worst = 0.0
+    for _ in range(600):
+        v = rng.normal(size=3)
+        v /= np.linalg.norm(v)
+        x, z = rng.uniform(-1, 1, 2)
+        starts = [v] if v[1] < ys else []
+        if x * x + z * z + ys * ys < 1:
+            starts.append(np.array([x, ys, z]))
+        for p in starts:
+            for th in (0.7, 2.3, 5.1, -3.3):
+                for axis in ("z", "x"):
+                    q, _ = fc.rotate_point(p, 0.15, ys, th, axis)
+                    worst = max(worst, min(abs(np.linalg.norm(q) - 1), abs(q[1] - ys)))
+    assert worst < 1e-14
