@@ -70,6 +70,10 @@ PARAMETERS = {p.name: p for p in (
     Param("theta_x", "protocol", 0.0, THETA_MAX, False, False, {
         "long_name": "rotation angle about x per period", "units": "radian",
         "description": "theta_x: angle of the second rotation of the protocol"}),
+    Param("fill", "protocol", 0.0, 1.0, True, True, {
+        "long_name": "fill fraction of the tumbler", "units": "1",
+        "description": "f: volume share of the ball filled with granular material "
+                       "(1/2: half full, the paper's case; docs/fill_fraction.md)"}),
     Param("rbar", "shell", 0.0, 1.0, False, False, {
         "long_name": "radius of the bulk shell", "units": "1",
         "description": "R-bar: radius in the bulk of the shell the output is evaluated on"}),
@@ -113,42 +117,51 @@ def rbar_message(rbar, eps_z, eps_x, strict=False, what=""):
 #: Every model parameter, in the column order of the parameter record: the one form in which
 #: kernels take the model (:func:`param_record`).  A new model parameter is a new column here.
 MODEL_PARAMS = ("eps_z", "eps_x", "theta_z", "theta_x", "fill")
-#: Column of each model parameter in the record (kernels index ``R[row, EPS_Z]``, never by number).
-EPS_Z, EPS_X, THETA_Z, THETA_X, FILL = range(len(MODEL_PARAMS))
-NPARAM = len(MODEL_PARAMS)
-#: The fill fraction of the tumbler (volume share of the granular bed): half full, the paper's
-#: case and the only one the kernels implement so far (the column travels with the record).
+#: The record's columns: the model parameters, then ``ys``, the height of the free surface
+#: derived from ``fill`` where the record is built (so no kernel solves the volume cubic).
+RECORD_COLS = MODEL_PARAMS + ("ys",)
+#: Column of each record entry (kernels index ``R[row, EPS_Z]``, never by number).
+EPS_Z, EPS_X, THETA_Z, THETA_X, FILL, YS = range(len(RECORD_COLS))
+NPARAM = len(RECORD_COLS)
+#: The fill fraction of the tumbler (volume share of the granular bed): half full is the
+#: paper's case and the default (docs/fill_fraction.md: the model at any fill).
 FILL_HALF = 0.5
 
 
-def _check_fill(values) -> None:
+def surface_heights(fill):
+    """``ys`` of each fill fraction (:func:`tumblerstudy.model.geometry.surface_height`; exactly
+    ``0.0`` at ``fill = 1/2``), each distinct value computed once."""
+    import math
+
     import numpy as np
 
-    bad = np.flatnonzero(np.asarray(values, dtype=float) != FILL_HALF)
-    if bad.size:
-        raise ValueError(f"fill must be {FILL_HALF:g} (a half-full tumbler; other fill fractions "
-                         f"are not modelled yet), got {np.ravel(values)[bad[0]]!r}")
+    f = np.asarray(fill, dtype=float)
+    out = np.zeros(f.shape)
+    for v in np.unique(f):
+        out[f == v] = 2.0 * math.sin(math.asin(2.0 * float(v) - 1.0) / 3.0)
+    return out
 
 
 def param_record(eps_z, eps_x, theta_z, theta_x, fill=FILL_HALF):
     """The parameter record: a float64 C-contiguous array ``(n, NPARAM)``, one row per protocol,
-    columns :data:`MODEL_PARAMS` (read them with :data:`EPS_Z` ... :data:`FILL`).
+    columns :data:`RECORD_COLS` (read them with :data:`EPS_Z` ... :data:`YS`).
 
     Arguments are scalars or equal-length arrays (broadcast); every value is checked against
     :data:`PARAMETERS` once, here, with a one-line error naming the parameter and its range --
-    kernels taking a record trust it.
+    kernels taking a record trust it.  The last column, ``ys``, is derived from ``fill``.
     """
     import numpy as np
 
     cols = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float))
                                  for v in (eps_z, eps_x, theta_z, theta_x, fill)))
-    R = np.ascontiguousarray(np.stack(cols, axis=1), dtype=np.float64)
-    for k, name in enumerate(MODEL_PARAMS[:FILL]):
+    R = np.empty((cols[0].shape[0], NPARAM), dtype=np.float64)
+    R[:, :YS] = np.stack(cols, axis=1)
+    for k, name in enumerate(MODEL_PARAMS):
         par = PARAMETERS[name]
         v = par.bad(R[:, k])
         if v is not None:
             raise ValueError(f"{name} must be in {par.allowed()}, got {v!r}")
-    _check_fill(R[:, FILL])
+    R[:, YS] = surface_heights(R[:, FILL])
     return R
 
 
@@ -206,8 +219,7 @@ class Protocol:
         object.__setattr__(self, "eps_x", _check_eps("eps_x", self.eps_x))
         object.__setattr__(self, "theta_z", _check_theta("theta_z", self.theta_z))
         object.__setattr__(self, "theta_x", _check_theta("theta_x", self.theta_x))
-        _check_fill([self.fill])
-        object.__setattr__(self, "fill", float(self.fill))
+        object.__setattr__(self, "fill", _check("fill", self.fill, "fill"))
         for name in ("eps_z", "eps_x"):
             v = getattr(self, name)
             if v > PHYSICAL_EPS_LIMIT:

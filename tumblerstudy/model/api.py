@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..protocol import Protocol, _check_eps
+from ..protocol import FILL, FILL_HALF, YS, Protocol, _check_eps, surface_heights
 from . import exact, integrators
 
 #: Points may lie this far outside the half-ball (round-off of user input); they are
@@ -29,7 +29,7 @@ def _fmt_rows(idx, pts, limit=5):
     return shown + more
 
 
-def as_points(points, name="points"):
+def as_points(points, name="points", ys=0.0):
     """Validate ``points`` and return ``(array (n, 3) float64 C-contiguous, was_single)``.
 
     Raises :class:`DomainError` (a ``ValueError``) naming how many and which rows are
@@ -52,16 +52,27 @@ def as_points(points, name="points"):
         raise DomainError(
             f"{bad.size} of {arr.shape[0]} {name} are not finite (NaN or inf): {_fmt_rows(bad, arr)}")
     r2 = np.einsum("ij,ij->i", arr, arr)
-    out = np.flatnonzero((r2 > (1.0 + DOMAIN_TOL) ** 2) | (arr[:, 1] > DOMAIN_TOL))
+    out = np.flatnonzero((r2 > (1.0 + DOMAIN_TOL) ** 2) | (arr[:, 1] > ys + DOMAIN_TOL))
     if out.size:
+        what = "half-ball |X| <= 1, y <= 0" if ys == 0.0 else f"ball |X| <= 1, y <= {ys:.6g}"
         raise DomainError(
-            f"{out.size} of {arr.shape[0]} {name} lie outside the filled half-ball "
-            f"|X| <= 1, y <= 0 (tolerance {DOMAIN_TOL:g}): {_fmt_rows(out, arr)}")
-    np.minimum(arr[:, 1], 0.0, out=arr[:, 1])
+            f"{out.size} of {arr.shape[0]} {name} lie outside the filled {what} "
+            f"(tolerance {DOMAIN_TOL:g}): {_fmt_rows(out, arr)}")
+    np.minimum(arr[:, 1], ys, out=arr[:, 1])
     over = r2 > 1.0
     if over.any():
         arr[over] /= np.sqrt(r2[over])[:, None]
     return np.ascontiguousarray(arr), single
+
+
+def _surface_of(protocol):
+    """``ys`` of a protocol's fill (0.0 when half full or not yet a valid protocol)."""
+    f = protocol.get("fill") if isinstance(protocol, dict) else getattr(protocol, "fill", None)
+    try:
+        f = float(f)
+    except (TypeError, ValueError):
+        return 0.0
+    return float(surface_heights([f])[0]) if 0.0 < f < 1.0 and f != FILL_HALF else 0.0
 
 
 def _as_protocol(protocol):
@@ -87,6 +98,10 @@ def _on_device(device, name, m, pts, R, n):
 
     if check_device(device) == "cpu":
         return None
+    bad = np.flatnonzero(np.atleast_2d(R)[:, FILL] != FILL_HALF)
+    if bad.size:
+        raise ValueError(f"device='cuda': fill = {np.atleast_2d(R)[bad[0], FILL]:g} is not on the GPU "
+                         "yet (half full only, fill = 0.5); use device='cpu'")
     return getattr(cuda_backend(), name)(m, pts, R, n)
 
 
@@ -107,7 +122,7 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", de
     per point (:mod:`.backends.cuda`, ``docs/gpu.md``; ``parallel`` does not apply); without
     a GPU it raises :class:`~.backends.DeviceUnavailable` (a ``ValueError``).
     """
-    pts, single = as_points(points)
+    pts, single = as_points(points, ys=_surface_of(protocol))
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
     m = integrators.get_method(method, **settings)
@@ -123,7 +138,7 @@ def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settin
     Negative ``n_periods`` follows the inverse map.  ``method``, its settings and ``device``
     as in :func:`iterate`.
     """
-    pts, single = as_points(points)
+    pts, single = as_points(points, ys=_surface_of(protocol))
     p = _as_protocol(protocol)
     n = _n_periods(n_periods)
     m = integrators.get_method(method, **settings)

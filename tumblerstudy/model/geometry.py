@@ -74,3 +74,26 @@ def project(a, y, L2):
         a = a * f
         y = y * f
     return a, y
+
+
+# --------------------------------------------------------------------------- any fill level
+def surface_height(fill):
+    """``ys(f)``: the free surface ``y = ys`` below which the unit ball holds the volume share
+    ``f`` (root in [-1, 1] of ``ys^3 - 3 ys + 4 f - 2 = 0``, ``ys = 2 sin(asin(2f - 1)/3)``;
+    exactly ``0.0`` at ``f = 1/2``).  Python only: computed once per protocol where the
+    parameter record is built (``protocol.YS``), never in a kernel."""
+    import math
+
+    return 2.0 * math.sin(math.asin(2.0 * float(fill) - 1.0) / 3.0)
+
+
+@numba.njit(**_INLINE)
+def bulk_w(W, eps, ys):
+    """``w >= 0`` with ``(1 - eps^2) w^2 + 2 eps ys w = W`` (``W = 1 - |X|^2 >= 0``): where the
+    bulk circle of wall distance ``W`` meets the interface ``y = ys - eps w`` (written without
+    cancellation for either sign of ``ys``; docs/fill_fraction.md section 2.2)."""
+    zero = consts(W)[0]
+    one = consts(W)[1]
+    e2 = eps * eps
+    q = np.sqrt(e2 * ys * ys + (one - e2) * W)
+    return select(ys > zero, W / (eps * ys + q), (q - eps * ys) / (one - e2))

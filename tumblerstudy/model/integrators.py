@@ -83,7 +83,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from ..protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
+from ..protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, YS, param_record
 from . import driver, exact
 from .stepper import ClosedForm, ClosedForm32, RungeKutta, lane_dtype
 
@@ -319,6 +319,9 @@ class Method:
         """:meth:`check` for every row of the parameter record ``R``."""
         for row in np.atleast_2d(R):
             self.check(row[EPS_Z], row[EPS_X], row[THETA_Z], row[THETA_X])
+            if row[FILL] != FILL_HALF and not isinstance(self.kernel, (ClosedForm, ClosedForm32)):
+                raise ValueError(f"{self.name}: fill = {row[FILL]:g} is not modelled by its ODE field "
+                                 f"(half full only, fill = 0.5); use method 'exact' or 'exact32'")
 
     def _run(self, kern, pts, R, n, shape):
         self.check_record(R)
@@ -328,7 +331,7 @@ class Method:
         status = np.zeros(pts.shape[0], dtype=np.int8)
         kern(k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), out, status)
         if self.name == "exact32":
-            _into_domain32(out.reshape(-1, 3))
+            _into_domain32(out.reshape(-1, 3), np.float32(np.max(np.atleast_2d(R)[:, YS])))
         return out, status
 
     def iterate_record(self, pts, R, n, parallel=False):
@@ -365,7 +368,7 @@ class Method:
         return f"Method({self.name!r}{', ' if s else ''}{s})"
 
 
-def _into_domain32(out):
+def _into_domain32(out, ys=np.float32(0.0)):
     """Round float32 results into the closed half-ball, in place.
 
     Points on the wall come out of the float32 closed forms with ``|X|`` up to a few
@@ -375,7 +378,7 @@ def _into_domain32(out):
     one float32 ULP at a time until inside; this moves them by ~1e-7, the method's
     own precision.  The kernels themselves stay pure float32.
     """
-    np.minimum(out[:, 1], np.float32(0.0), out=out[:, 1])
+    np.minimum(out[:, 1], ys, out=out[:, 1])            # the free surface y = ys
     r2 = np.einsum("ij,ij->i", out.astype(np.float64), out.astype(np.float64))
     over = np.flatnonzero(r2 > 1.0)
     if over.size:
@@ -393,11 +396,18 @@ def _into_domain32(out):
 def _raise_failed(m, out, status):
     bad = np.flatnonzero(status)
     if bad.size:
-        kinds = ", ".join(f"{np.count_nonzero(status == c)} {STATUS_TEXT[c]}"
-                          for c in (MAX_STEPS, STEP_UNDERFLOW) if np.any(status == c))
+        from .closed_form_fill import CORNER, OUTSIDE
+        from .closed_form_fill import STATUS_TEXT as FILL_TEXT
+
+        text = {**STATUS_TEXT, **FILL_TEXT}
+        kinds = ", ".join(f"{np.count_nonzero(status == c)} {text[c]}"
+                          for c in (MAX_STEPS, STEP_UNDERFLOW, CORNER, OUTSIDE) if np.any(status == c))
         raise NonConvergenceError(
             f"{m!r} did not converge for {bad.size} of {status.size} points ({kinds}); "
-            f"first: #{bad[0]}. Raise max_steps or loosen rtol/atol, or use method='exact'. "
+            f"first: #{bad[0]}. " + ("Raise max_steps or loosen rtol/atol, or use method='exact'. "
+                                     if np.any((status > 0) & (status < CORNER)) else
+                                     "The model has no closed streamline there "
+                                     "(docs/fill_fraction.md, section 1.3). ") +
             "The partial result and per-point status are attached as .out/.status.",
             out=out, status=status)
 

@@ -36,8 +36,9 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z
+from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z, YS
 from .closed_form import advance_rb, bulk_radius_bf
+from .closed_form_fill import advance_fill, bulk_radius_fill
 from .fastmath import select
 from .ode import OK, ode_inverse_period_map, ode_period_map
 
@@ -109,6 +110,53 @@ def load(blk, seeds, rows, R, start):
         for k in range(NPARAM):
             blk.par[k, j] = R[r, k]
     return m
+
+
+@numba.njit(**_JIT)
+def _half_full(par, m):
+    """Whether every lane of the block is half full (``ys == 0``): the block then runs the
+    half-full closed form itself (:func:`.closed_form.advance_rb`, today's operations)."""
+    ys = par[YS]
+    n = 0
+    for j in range(m):
+        n += ys[j] != 0.0
+    return n == 0
+
+
+@numba.njit(**_JIT)
+def _fill_lanes(bx, by, bz, br, st, par, m, forward, radius):
+    """One period (or inverse period) at any fill (:func:`.closed_form_fill.advance_fill`):
+    branch-free over lanes; a lane whose rotation fails (CORNER, OUTSIDE) keeps its point
+    and its first failure code, and stops moving."""
+    ez = par[EPS_Z]
+    ex = par[EPS_X]
+    tz = par[THETA_Z]
+    tx = par[THETA_X]
+    ys = par[YS]
+    for j in range(m):
+        x0 = bx[j]
+        y0 = by[j]
+        z0 = bz[j]
+        e1 = select(forward, ez[j], ex[j])
+        e2 = select(forward, ex[j], ez[j])
+        t1 = select(forward, tz[j], -tx[j])
+        t2 = select(forward, tx[j], -tz[j])
+        a, y, r, s1 = advance_fill(select(forward, x0, z0), y0, select(forward, z0, x0), e1, t1,
+                                   ys[j])
+        x = select(forward, a, x0)
+        z = select(forward, z0, a)
+        a, y, r2, s2 = advance_fill(select(forward, z, x), y, select(forward, x, z), e2, t2,
+                                    ys[j])
+        z = select(forward, a, z)
+        x = select(forward, x, a)
+        s = select(st[j] != 0, st[j], select(s1 != 0, s1, s2))
+        bad = s != 0
+        bx[j] = select(bad, x0, x)
+        by[j] = select(bad, y0, y)
+        bz[j] = select(bad, z0, z)
+        st[j] = s
+        if radius:
+            br[j] = r
 
 
 @numba.njit(**_JIT)
@@ -185,7 +233,10 @@ def _rk_lanes(k, bx, by, bz, br, st, par, m, forward):
 def _ov_step(kernel, blk, m, forward, radius=True):
     if _is(kernel, ClosedForm) or _is(kernel, ClosedForm32):
         def closed(kernel, blk, m, forward, radius=True):
-            if forward and radius:
+            if not _half_full(blk.par, m):
+                _fill_lanes(blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward,
+                            forward and radius)
+            elif forward and radius:
                 _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
             else:
                 _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
@@ -201,8 +252,13 @@ def _ov_step(kernel, blk, m, forward, radius=True):
 def block_radius(blk, m):
     """``blk.br[j]``: the bulk radius (z rotation) of lane ``j``'s present state (no advance)."""
     ez = blk.par[EPS_Z]
-    for j in range(m):
-        blk.br[j] = bulk_radius_bf(blk.x[j], blk.y[j], blk.z[j], ez[j])
+    if _half_full(blk.par, m):
+        for j in range(m):
+            blk.br[j] = bulk_radius_bf(blk.x[j], blk.y[j], blk.z[j], ez[j])
+    else:
+        ys = blk.par[YS]
+        for j in range(m):
+            blk.br[j] = bulk_radius_fill(blk.x[j], blk.y[j], blk.z[j], ez[j], ys[j])
 
 
 @numba.njit(**_JIT)

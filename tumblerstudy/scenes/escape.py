@@ -72,7 +72,7 @@ from ..model.driver import accumulator, drive
 from ..model.fastmath import select
 from ..model.integrators import EXACT
 from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows
-from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, THETA_X, THETA_Z, param_record,
+from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, YS, THETA_X, THETA_Z, param_record,
                         rbar_message, rbar_violation)
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
@@ -302,6 +302,7 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
         for c in range(FILL):
             R[j, c] = P[j, c]       # P's first columns are the record's (_P_IS_RECORD)
         R[j, FILL] = FILL_HALF
+        R[j, YS] = 0.0
     escape_run(ClosedForm(EXACT), R, P, n_tracers, n_periods, mode, max(n_periods, 1), 1.0, s, e,
                d, fpt, hist, msd, np.zeros(m * n_tracers, dtype=np.int8))
     for j in range(m):
