@@ -33,7 +33,7 @@ def _spec(ex="0.165", rbar="0.9", outputs="escape_rate = {tracers = 2, periods =
 
 
 def test_registry_is_the_source_of_params_and_attrs():
-    assert PARAMS == tuple(PARAMETERS) == ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
+    assert PARAMS == tuple(PARAMETERS) == ("eps_z", "eps_x", "theta_z", "theta_x", "fill", "rbar")
     for name, par in PARAMETERS.items():
         assert PARAM_ATTRS[name] == par.attrs and {"long_name", "units"} <= set(par.attrs)
 
@@ -90,5 +90,5 @@ def test_protocol_record_is_the_kernel_argument():
     assert tuple(out[0]) == tuple(x) and not st.any()
     with pytest.raises(ValueError, match=r"^eps_z must be in \(0, 1\), got 1\.5$"):
         param_record([0.1, 1.5], 0.1, 1.0, 1.0)
-    with pytest.raises(ValueError, match=r"^fill must be 0\.5"):
-        Protocol(0.1, 0.1, 1.0, 1.0, fill=0.3)
+    with pytest.raises(ValueError, match=r"^fill must be in \(0, 1\), got 1\.0$"):
+        Protocol(0.1, 0.1, 1.0, 1.0, fill=1.0)

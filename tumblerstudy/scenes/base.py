@@ -307,6 +307,9 @@ class Output:
     needs_bulk_shell: Callable[[Mapping], bool] | None = None
     #: an extra dim along which a point may be computed in slices (see the module docstring)
     split_dim: str | None = None
+    #: the output is computed at any fill fraction (``grid.fill``); otherwise a study with a
+    #: fill other than 1/2 is refused in one line (docs/fill_fraction.md: what holds at 1/2 only)
+    any_fill: bool = False
 
     def __post_init__(self):
         if not self.name.isidentifier():

@@ -4,6 +4,9 @@ method and each other (one size per extra dimension of the archive)."""
 
 from __future__ import annotations
 
+import numpy as np
+
+from ...protocol import FILL_HALF
 from ...scenes.base import PARAMS, KnobError, Output, available_outputs, get_output
 from ..errors import StudyError, short
 from .grid import check_rbar
@@ -115,7 +118,23 @@ def parse_outputs(doc, label, grid, kind, method_sweeps):
         check_rbar(points, axes is not None or "rbar" in doc.get("grid", {}), label,
                    strict_for=shell)
     _check_extra_dims(outputs, label)
+    _check_fill(outputs, params, points, axes, label)
     return outputs, study_sweeps(knob_sweeps, method_sweeps, outputs, label)
+
+
+def _check_fill(outputs, params, points, axes, label) -> None:
+    """A fill other than 1/2 only for outputs computed at any fill (``Output.any_fill``)."""
+    if "fill" not in params:
+        return
+    vals = axes["fill"] if axes is not None and "fill" in axes else points["fill"]
+    other = [float(v) for v in np.ravel(vals) if float(v) != FILL_HALF]
+    if not other:
+        return
+    for o in outputs:
+        if not get_output(o).any_fill:
+            raise StudyError(label, "grid.fill" if axes is not None else "cases.fill",
+                             f"output {o} is computed for a half-full tumbler only (fill = 0.5), "
+                             f"got fill = {other[0]:g}")
 
 
 def study_sweeps(knob_sweeps: dict, method_sweeps: dict, outputs: dict, label) -> Sweeps:
