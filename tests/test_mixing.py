@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import tumblerstudy as ts
+from tumblerstudy.model.integrators import get_method
 from tumblerstudy.dynamics import mixing as mx
 
 PI = math.pi
@@ -206,14 +207,13 @@ def test_volume_variant_reduces_to_the_surface_in_the_symmetric_case():
     surf = mx.segregation_curve(eps, eps, 2.0, 2.5, 0.6, tracers=3000, bins=80, periods=40)
     seeds = mx.seed_surface(3000, 0.6, eps, np.random.default_rng(0))
     lay = surf["layout"]
-    X, Y, Z = (np.ascontiguousarray(seeds[:, i]) for i in range(3))
-    I = np.empty(41)
-    fl = np.empty(41)
-    cnt = np.empty(41, dtype=np.int64)
-    mx.segregation_kernel(X, Y, Z, (seeds[:, 0] < 0).astype(np.int64), eps, eps, 2.0, 2.5, 40,
-                          eps, lay.h_edges, lay.band_m, lay.band_off, lay.r3_edges, I, fl, cnt)
+    X = seeds.copy()
+    I, fl, cnt, status = mx.segregation_periods(
+        X, (seeds[:, 0] < 0).astype(np.int64), ts.Protocol(eps, eps, 2.0, 2.5).record,
+        get_method("exact").kernel, 40, mx.layout_tables(lay, eps), lay.n_cells)
     np.testing.assert_array_equal(I, surf["I"])
-    assert np.max(np.abs(ts.bulk_radius(np.column_stack([X, Y, Z]), eps) - 0.6)) < 1e-9
+    assert not status.any()
+    assert np.max(np.abs(ts.bulk_radius(X, eps) - 0.6)) < 1e-9
 
 
 def test_surface_seeds_lie_on_the_invariant_surface():

@@ -27,12 +27,19 @@ never get there (their ``D`` is conserved).
 
 Kernel
 ------
-The tracers run in blocks of :data:`tumblerstudy.model.exact.BLOCK` on the branch-free
-lane loop :func:`tumblerstudy.model.exact._lanes` (reference, plus and minus
-companions: three lane calls per period) and the tangent update
-(:func:`_tangent_update`) is the same numba loop for every map, so the linear-map
-check (:func:`linear_map_lyapunov`, a map with a known exponent) runs the very
-renormalisation code the tumbler uses.
+The tracers run on the driver of the kernel contract (:mod:`tumblerstudy.model.driver`)
+with the accumulator :class:`Tangent`: each tracer takes three lanes of a block (reference,
+plus and minus companions, :data:`TPB` tracers per block), so one step of the method's
+stepper advances all three, and after each period the accumulator takes the tangent and
+places the next companions.  The tangent update (:func:`_tangent_update`) is the same
+numba loop for every map, so the linear-map check (:func:`linear_map_lyapunov`, a map with
+a known exponent) runs the very renormalisation code the tumbler uses.
+
+Methods: every method the registry does not refuse (``MethodEntry.refuses``): the
+companion-trajectory estimate needs no tangent map of the method, only a period map smooth
+on the scale ``h`` -- the closed form and a fixed-step Runge--Kutta map are; float32 lanes
+(``exact32``: no resolution at ``h``) and adaptive step-size control (``dopri5``: a map rough
+at the scale of its tolerance) are refused.
 
 Convergence
 -----------
@@ -45,6 +52,7 @@ the chaotic sea ``lambda_n`` levels off at a positive value.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numba
@@ -52,9 +60,12 @@ import numpy as np
 
 from ..model.api import _as_protocol, as_points
 from ..model.detmath import log as dm_log
-from ..model.exact import BLOCK, _lanes
+from ..model.driver import accumulator, drive
+from ..model.integrators import Method, get_method
+from ..model.stepper import BLOCK
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+_INLINE = dict(_JIT, inline="always")
 
 #: Default stencil half-width of the central-difference tangent.
 H_DEFAULT = 1e-7
@@ -101,53 +112,109 @@ def _tangent_update(vx, vy, vz, px, py, pz, qx, qy, qz, m, h, logsum):
             vz[j] = 0.64
 
 
-@numba.njit(**_JIT)
-def lyapunov_kernel(pts, v0, eps_z, eps_x, theta_z, theta_x, checkpoints, h, out, final):
-    """``out[i, k] = lambda_{checkpoints[k]}`` of tracer ``i``; ``final[i]`` its end point.
+#: Tracers per block of the driver: each tracer takes three lanes of a block, its reference
+#: ``j`` and the companions ``TPB + j`` (``X + h v``) and ``2 TPB + j`` (``X - h v``).
+TPB = BLOCK // 3
 
-    ``checkpoints`` is an increasing int64 array of period counts (the last one is the
-    number of periods run); ``v0`` the ``(n, 3)`` unit start tangents.
-    """
+#: The accumulator of the driver: ``v`` the ``(n, 3)`` unit start tangents, ``ck`` the
+#: checkpoints, ``out[t, k]`` / ``final[t]`` the results, ``status[t]`` the worst lane status of
+#: tracer ``t``, ``h`` the stencil, ``n`` the number of tracers; ``vx, vy, vz, ls`` a block's
+#: tangents and log sums and ``kk[0]`` its next checkpoint (work).
+Tangent = namedtuple("Tangent", ("v", "ck", "out", "final", "status", "h", "n",
+                                 "vx", "vy", "vz", "ls", "kk"))
+
+
+@numba.njit(**_INLINE)
+def _tracers_of(a, start):
+    """First tracer and number of tracers of the block that starts at lane ``start``."""
+    t0 = (start // BLOCK) * TPB
+    return t0, min(TPB, a.n - t0)
+
+
+@numba.njit(**_INLINE)
+def _place(a, blk, c):
+    """The companions ``X +- h v`` of the block's ``c`` references (lanes of the block)."""
+    T2 = 2 * TPB
+    _companions(blk.x, blk.y, blk.z, a.vx, a.vy, a.vz, blk.x[TPB:T2], blk.y[TPB:T2],
+                blk.z[TPB:T2], blk.x[T2:], blk.y[T2:], blk.z[T2:], c, a.h)
+
+
+@numba.njit(**_JIT)
+def _tan_init(a, blk, start, m):
+    t0, c = _tracers_of(a, start)
+    for j in range(c):
+        a.vx[j] = a.v[t0 + j, 0]
+        a.vy[j] = a.v[t0 + j, 1]
+        a.vz[j] = a.v[t0 + j, 2]
+        a.ls[j] = 0.0
+    a.kk[0] = 0
+    _place(a, blk, c)
+
+
+@numba.njit(**_INLINE)
+def _tan_update(a, blk, start, m, n):
+    t0, c = _tracers_of(a, start)
+    T2 = 2 * TPB
+    _tangent_update(a.vx, a.vy, a.vz, blk.x[TPB:T2], blk.y[TPB:T2], blk.z[TPB:T2],
+                    blk.x[T2:], blk.y[T2:], blk.z[T2:], c, a.h, a.ls)
+    ck = a.ck
+    k = a.kk[0]
+    while k < ck.shape[0] and ck[k] == n:
+        for j in range(c):
+            a.out[t0 + j, k] = a.ls[j] / n
+        k += 1
+    a.kk[0] = k
+    _place(a, blk, c)
+
+
+@numba.njit(**_JIT)
+def _tan_finish(a, blk, start, m, n):
+    t0, c = _tracers_of(a, start)
+    for j in range(c):
+        s = max(blk.status[j], blk.status[TPB + j], blk.status[2 * TPB + j])
+        a.status[t0 + j] = s
+        if s != 0:                      # an ODE method's failed lane: no exponent
+            for k in range(a.ck.shape[0]):
+                a.out[t0 + j, k] = np.nan
+        a.final[t0 + j, 0] = blk.x[j]
+        a.final[t0 + j, 1] = blk.y[j]
+        a.final[t0 + j, 2] = blk.z[j]
+
+
+accumulator(Tangent, _tan_init, _tan_update, _tan_finish, radius=False)
+
+
+@numba.njit(**_JIT)
+def lane_layout(pts, rows):
+    """Seeds and record rows of the driver's lanes: ``TPB`` tracers per block, each in three
+    lanes (reference and two companions, the companions placed by the accumulator); the
+    block's spare lanes repeat its first tracer."""
     n = pts.shape[0]
-    nper = checkpoints[checkpoints.shape[0] - 1]
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    vx = np.empty(BLOCK)
-    vy = np.empty(BLOCK)
-    vz = np.empty(BLOCK)
-    px = np.empty(BLOCK)
-    py = np.empty(BLOCK)
-    pz = np.empty(BLOCK)
-    qx = np.empty(BLOCK)
-    qy = np.empty(BLOCK)
-    qz = np.empty(BLOCK)
-    ls = np.empty(BLOCK)
-    for start in range(0, n, BLOCK):
-        m = min(BLOCK, n - start)
-        for j in range(m):
-            bx[j] = pts[start + j, 0]
-            by[j] = pts[start + j, 1]
-            bz[j] = pts[start + j, 2]
-            vx[j] = v0[start + j, 0]
-            vy[j] = v0[start + j, 1]
-            vz[j] = v0[start + j, 2]
-            ls[j] = 0.0
-        k = 0
-        for it in range(1, nper + 1):
-            _companions(bx, by, bz, vx, vy, vz, px, py, pz, qx, qy, qz, m, h)
-            _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, True)
-            _lanes(px, py, pz, m, eps_z, eps_x, theta_z, theta_x, True)
-            _lanes(qx, qy, qz, m, eps_z, eps_x, theta_z, theta_x, True)
-            _tangent_update(vx, vy, vz, px, py, pz, qx, qy, qz, m, h, ls)
-            while k < checkpoints.shape[0] and checkpoints[k] == it:
-                for j in range(m):
-                    out[start + j, k] = ls[j] / it
-                k += 1
-        for j in range(m):
-            final[start + j, 0] = bx[j]
-            final[start + j, 1] = by[j]
-            final[start + j, 2] = bz[j]
+    nb = (n + TPB - 1) // TPB
+    seeds = np.empty((nb * BLOCK, 3))
+    lrows = np.empty(nb * BLOCK, dtype=np.int64)
+    for b in range(nb):
+        t0 = b * TPB
+        c = min(TPB, n - t0)
+        for lane in range(BLOCK):
+            j = lane % TPB if lane < 3 * TPB else 0
+            t = t0 + (j if j < c else 0)
+            seeds[b * BLOCK + lane, 0] = pts[t, 0]
+            seeds[b * BLOCK + lane, 1] = pts[t, 1]
+            seeds[b * BLOCK + lane, 2] = pts[t, 2]
+            lrows[b * BLOCK + lane] = rows[t]
+    return seeds, lrows
+
+
+@numba.njit(**_JIT)
+def tangent_run(kernel, R, rows, pts, v0, checkpoints, h, out, final, status):
+    """``out[t, k] = lambda_{checkpoints[k]}`` of tracer ``t`` (seed ``pts[t]``, protocol
+    ``R[rows[t]]``, start tangent ``v0[t]``) under ``kernel`` on the driver; ``final[t]`` its
+    end point, ``status[t]`` its failure code (0 ok; else ``out[t]`` is NaN)."""
+    seeds, lrows = lane_layout(pts, rows)
+    a = Tangent(v0, checkpoints, out, final, status, h, pts.shape[0], np.empty(TPB),
+                np.empty(TPB), np.empty(TPB), np.empty(TPB), np.zeros(1, np.int64))
+    drive(kernel, R, lrows, seeds, checkpoints[checkpoints.shape[0] - 1], a)
 
 
 @numba.njit(**_JIT)
@@ -171,7 +238,7 @@ def _linear_lanes(bx, by, bz, m, M, torus):
 
 @numba.njit(**_JIT)
 def linear_map_kernel(pts, v0, M, checkpoints, h, out):
-    """:func:`lyapunov_kernel` for ``X -> M X mod 1`` (same companions, same tangent update).
+    """:func:`tangent_run` for ``X -> M X mod 1`` (same companions, same tangent update).
 
     The companions are mapped without the mod (``M (X +- h v)`` is the reference's image
     plus ``+- h M v``; the integer shift of the reference is applied to all three), so
@@ -293,14 +360,17 @@ def _check_h(h):
     return h
 
 
-def lyapunov(points, protocol, periods=1000, checkpoints=None, h=H_DEFAULT, vector=None):
+def lyapunov(points, protocol, periods=1000, checkpoints=None, h=H_DEFAULT, vector=None,
+             method="exact"):
     """Finite-time largest Lyapunov exponent of ``Phi`` for each tracer.
 
     ``points``: ``(n, 3)`` (or ``(3,)``) in the filled half-ball; ``protocol``: a
     :class:`tumblerstudy.Protocol` (or dict / 4-tuple).  ``periods``: how many periods;
     ``checkpoints``: period counts at which the running exponent is also recorded
     (default ``periods/8, /4, /2, periods``); ``h``: stencil half-width of the
-    central-difference tangent (see the module docstring); ``vector``: start tangent(s).
+    central-difference tangent (see the module docstring); ``vector``: start tangent(s);
+    ``method``: a name or :class:`~tumblerstudy.model.integrators.Method` (the driver runs
+    its stepper; the registry's ``refuses`` says which methods the stencil cannot serve).
 
     Returns a :class:`LyapunovResult`.  A tracer in the chaotic sea has an exponent
     that levels off at a positive value; one on an invariant circle (an island, or a
@@ -311,9 +381,16 @@ def lyapunov(points, protocol, periods=1000, checkpoints=None, h=H_DEFAULT, vect
     ck = _checkpoints(periods, checkpoints)
     h = _check_h(h)
     v0 = _start_vectors(pts.shape[0], vector)
+    meth = get_method(method) if isinstance(method, (str, Method)) else method
+    if meth.refusal("lyapunov"):
+        raise ValueError(meth.refusal("lyapunov"))
+    R = p.record
+    meth.check_record(R)
     out = np.empty((pts.shape[0], ck.size))
     final = np.empty_like(pts)
-    lyapunov_kernel(pts, v0, p.eps_z, p.eps_x, p.theta_z, p.theta_x, ck, h, out, final)
+    status = np.zeros(pts.shape[0], dtype=np.int8)
+    tangent_run(meth.kernel, R, np.zeros(pts.shape[0], np.int64), pts, v0, ck, h, out, final,
+                status)
     res = LyapunovResult(out[:, -1].copy(), out, ck, final, h)
     if single:
         res = LyapunovResult(res.exponent[0], out[0], ck, final[0], h)

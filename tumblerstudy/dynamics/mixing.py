@@ -89,16 +89,18 @@ residuals, which a chaotic curve only roughly has: read them as a lower bound).
 
 Performance
 -----------
-:func:`segregation_kernel` keeps the tracers in three arrays, and for every period
-loads blocks of :data:`~tumblerstudy.model.exact.BLOCK` tracers, advances them with
-:func:`~tumblerstudy.model.exact._lanes` (the vectorised loop of ``ts.iterate``) and
-bins them while they are in L1.  Memory: ``O(tracers + bins + periods)`` per grid
-point.
+:func:`segregation_periods` runs the tracers on the driver of the kernel contract
+(:mod:`tumblerstudy.model.driver`, any method's stepper) with the accumulator :class:`Mix`:
+a block of :data:`~tumblerstudy.model.stepper.BLOCK` tracers stays in L1 while the periods
+run over it and is binned after each period into that period's row of counts.  The periods
+run in windows (:data:`WINDOW_CELLS` counts), so memory is ``O(tracers + bins + window)``
+per grid point.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numba
@@ -106,7 +108,11 @@ import numpy as np
 
 from ..model.detmath import atan2_xpos_array, cbrt_array, sincos_turn_array
 from ..model.detmath import exp as dm_exp, log as dm_log  # the fit: the same on every CPU
-from ..model.exact import BLOCK, _lanes, position
+from ..model.driver import accumulator, drive
+from ..model.exact import position
+from ..model.integrators import Method, get_method
+from ..model.stepper import BLOCK
+from ..protocol import param_record
 from ..model.fastmath import atan2_xpos, select
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -302,65 +308,121 @@ def _cell_bf(x, y, z, h0, K, ma, mb, total, J, nang, bowl_eps):
     return select(skip, -1.0, c)
 
 
-@numba.njit(**_JIT)
-def segregation_kernel(X, Y, Z, S, eps_z, eps_x, theta_z, theta_x, n_periods, bowl_eps,
-                       h_edges, band_m, band_off, r3_edges, out_I, out_floor, out_count):
-    """Advance the tracers ``(X, Y, Z)`` (species ``S`` in {0, 1}) ``n_periods`` periods.
+#: The mixing accumulator of the driver: ``S`` species per tracer, ``tab`` the layout's
+#: arithmetic tables (``h0, K, ma, mb, total, J, nang, bowl_eps``: :func:`_cell_bf`),
+#: ``cnt[n, c]`` / ``cnt1[n, c]`` tracers / species-1 tracers in cell ``c`` after period ``n`` of
+#: the window, ``pos`` and ``status`` the tracers' positions and failure codes (carried from
+#: window to window), ``bc`` a block's cells (work).
+Mix = namedtuple("Mix", ("S", "tab", "cnt", "cnt1", "pos", "status", "bc"))
 
-    After each period ``n = 0..n_periods`` the tracers are binned and ``out_I[n]``,
-    ``out_floor[n]``, ``out_count[n]`` (tracers counted) written.  ``bowl_eps > 0``
-    skips tracers in the flowing layer ``y > -bowl_eps sqrt(1 - x^2 - z^2)`` (surface
-    variant).  The arrays ``X, Y, Z`` hold the final positions on return.  The radial
-    edges must be equal in ``r^3`` (as :func:`make_layout` makes them).
-    """
-    N = X.shape[0]
-    nband = band_m.shape[0]
-    nang = band_off[nband]
-    J = r3_edges.shape[0] - 1
-    ncell = nang * J
-    h0 = h_edges[0]
-    # the band tables must be arithmetic (rings: constant M; balanced: M_k = 4 (K - k))
-    ma = float(band_m[0])
-    mb = float(band_m[0] - band_m[1]) if nband > 1 else 0.0
-    for k in range(nband):
-        if band_m[k] != band_m[0] - (band_m[0] - band_m[1 if nband > 1 else 0]) * k:
-            raise ValueError("band tables must be arithmetic (the rings or balanced layout)")
-    total = float(nang)
-    Kf = float(nband)
-    Jf = float(J)
-    nangf = float(nang)
-    cnt = np.zeros(ncell, dtype=np.int64)
-    cnt1 = np.zeros(ncell, dtype=np.int64)
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    bc = np.empty(BLOCK)
-    for n in range(n_periods + 1):
-        cnt[:] = 0
-        cnt1[:] = 0
-        for start in range(0, N, BLOCK):
-            m = min(BLOCK, N - start)
-            for j in range(m):
-                bx[j] = X[start + j]
-                by[j] = Y[start + j]
-                bz[j] = Z[start + j]
-            if n > 0:
-                _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, True)
-                for j in range(m):
-                    X[start + j] = bx[j]
-                    Y[start + j] = by[j]
-                    Z[start + j] = bz[j]
-            for j in range(m):
-                bc[j] = _cell_bf(bx[j], by[j], bz[j], h0, Kf, ma, mb, total, Jf, nangf, bowl_eps)
-            for j in range(m):
-                c = int(bc[j])
-                if c >= 0:
-                    cnt[c] += 1
-                    cnt1[c] += S[start + j]
-        I, fl, B, Nc = intensity(cnt, cnt1)
-        out_I[n] = I
-        out_floor[n] = fl
-        out_count[n] = Nc
+
+@numba.njit(**_INLINE)
+def _bin_block(a, blk, start, m, n):
+    """Bin the block's lanes into row ``n`` of the counts (the loop of cells vectorises)."""
+    t = a.tab
+    h0, Kf, ma, mb, total, Jf, nangf, bowl = t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7]
+    bc = a.bc
+    for j in range(m):
+        bc[j] = _cell_bf(np.float64(blk.x[j]), np.float64(blk.y[j]), np.float64(blk.z[j]),
+                         h0, Kf, ma, mb, total, Jf, nangf, bowl)
+    cnt = a.cnt
+    cnt1 = a.cnt1
+    S = a.S
+    for j in range(m):
+        c = int(bc[j])
+        if c >= 0:
+            cnt[n, c] += 1
+            cnt1[n, c] += S[start + j]
+
+
+@numba.njit(**_JIT)
+def _mix_init(a, blk, start, m):
+    for j in range(m):
+        blk.status[j] = a.status[start + j]          # a lane failed in an earlier window stays put
+    _bin_block(a, blk, start, m, 0)
+
+
+@numba.njit(**_INLINE)
+def _mix_update(a, blk, start, m, n):
+    _bin_block(a, blk, start, m, n)
+
+
+@numba.njit(**_JIT)
+def _mix_finish(a, blk, start, m, n):
+    for j in range(m):
+        a.pos[start + j, 0] = blk.x[j]
+        a.pos[start + j, 1] = blk.y[j]
+        a.pos[start + j, 2] = blk.z[j]
+        a.status[start + j] = blk.status[j]
+
+
+accumulator(Mix, _mix_init, _mix_update, _mix_finish, radius=False)
+
+
+@numba.njit(**_JIT)
+def mixing_run(kernel, R, rows, n_periods, a):
+    """``n_periods`` periods of every tracer of ``a.pos`` under ``kernel`` (the driver), binned
+    after each into ``a.cnt[n], a.cnt1[n]`` (``n = 0``: the start); ``a.pos`` holds the end
+    positions on return (seeds and results share it: a block reads its seeds before it writes)."""
+    drive(kernel, R, rows, a.pos, n_periods, a)
+
+
+@numba.njit(**_JIT)
+def _intensities(cnt, cnt1, lo, hi, off, out_I, out_floor, out_count):
+    for n in range(lo, hi + 1):
+        I, fl, B, Nc = intensity(cnt[n], cnt1[n])
+        out_I[off + n] = I
+        out_floor[off + n] = fl
+        out_count[off + n] = Nc
+
+
+def layout_tables(lay: BinLayout, bowl_eps: float) -> np.ndarray:
+    """The arithmetic tables :func:`_cell_bf` reads (``Mix.tab``); the band tables must be
+    arithmetic (rings: constant ``M``; balanced: ``M_k = 4 (K - k)``)."""
+    bm = lay.band_m
+    K = bm.shape[0]
+    mb = int(bm[0] - bm[1]) if K > 1 else 0
+    if np.any(bm != bm[0] - mb * np.arange(K)):
+        raise ValueError("band tables must be arithmetic (the rings or balanced layout)")
+    if lay.radial > 1 and not np.allclose(np.diff(lay.r3_edges[:-1]), 1.0 / lay.radial):
+        raise ValueError("radial edges must be equal in r^3 (as make_layout makes them)")
+    return np.array([lay.h_edges[0], float(K), float(bm[0]), float(mb), float(lay.angular),
+                     float(lay.radial), float(lay.angular), float(bowl_eps)])
+
+
+#: cells x periods of one window of counts (two int64 arrays of this size: 32 MB)
+WINDOW_CELLS = 2 ** 21
+
+
+def segregation_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WINDOW_CELLS):
+    """Advance ``pts`` (``(n, 3)``, updated in place) ``n_periods`` periods of ``kernel`` under
+    the parameter record row ``record`` and bin them after every period: ``(I, floor, count,
+    status)``, the first three of ``n_periods + 1``.  The driver runs the periods in windows
+    of about ``window_cells / n_cells`` periods, so the counts need ``O(window_cells)``
+    memory whatever ``n_periods`` is."""
+    N = pts.shape[0]
+    rows = np.zeros(N, dtype=np.int64)
+    W = max(1, min(int(n_periods), window_cells // max(1, n_cells)))
+    cnt = np.zeros((W + 1, n_cells), dtype=np.int64)
+    cnt1 = np.zeros_like(cnt)
+    status = np.zeros(N, dtype=np.int8)
+    a = Mix(np.ascontiguousarray(S, dtype=np.int64), tab, cnt, cnt1, pts, status,
+            np.empty(BLOCK))
+    I = np.empty(n_periods + 1)
+    fl = np.empty(n_periods + 1)
+    count = np.empty(n_periods + 1, dtype=np.int64)
+    done = 0
+    first = True
+    while first or done < n_periods:
+        w = min(W, n_periods - done)
+        cnt[:w + 1] = 0
+        cnt1[:w + 1] = 0
+        mixing_run(kernel, record, rows, w, a)
+        # row 0 of a later window is the last row of the one before (the same state)
+        _intensities(cnt, cnt1, 0 if first else 1, w, done, I, fl, count)
+        done += w
+        first = False
+    return I, fl, count, status
 
 
 # ----------------------------------------------------------------------------- seeding
@@ -438,14 +500,17 @@ def species_of(pts, split):
 
 def segregation_curve(eps_z, eps_x, theta_z, theta_x, rbar=None, *, tracers=20000, bins=200,
                       periods=100, layout="rings", split="x", domain="surface", radial=5,
-                      seed=0, points=None, return_points=False):
+                      seed=0, points=None, return_points=False, method="exact"):
     """``I(n)``, its sampling floor and the tracers counted, for ``n = 0..periods``.
 
     ``domain = "surface"``: the invariant surface ``rbar`` (needs ``eps_z == eps_x``),
     bowl bins; ``"volume"``: the whole half-ball, ``radial`` equal-volume shells.
     ``points`` (``(n, 3)``) replaces the seeding (the layout is unchanged).
-    Returns a dict with ``I``, ``floor``, ``count`` (arrays of ``periods + 1``) and
-    ``layout`` (and ``points``, the final positions, if ``return_points``).
+    ``method``: a method name or :class:`~tumblerstudy.model.integrators.Method` (any
+    registered method: the driver runs its stepper).
+    Returns a dict with ``I``, ``floor``, ``count`` (arrays of ``periods + 1``), ``layout``
+    and ``status`` (per tracer, 0 ok; an ODE method's failed tracer stops where it failed),
+    and ``points``, the final positions, if ``return_points``.
     """
     if domain not in DOMAINS:
         raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
@@ -467,18 +532,17 @@ def segregation_curve(eps_z, eps_x, theta_z, theta_x, rbar=None, *, tracers=2000
         bowl = 0.0
     pts = np.asarray(pts, dtype=np.float64)
     S = species_of(pts, split)
-    X = np.ascontiguousarray(pts[:, 0])
-    Y = np.ascontiguousarray(pts[:, 1])
-    Z = np.ascontiguousarray(pts[:, 2])
-    I = np.empty(periods + 1)
-    fl = np.empty(periods + 1)
-    cnt = np.empty(periods + 1, dtype=np.int64)
-    segregation_kernel(X, Y, Z, S, float(eps_z), float(eps_x), float(theta_z), float(theta_x),
-                       int(periods), bowl, lay.h_edges, lay.band_m, lay.band_off, lay.r3_edges,
-                       I, fl, cnt)
-    res = {"I": I, "floor": fl, "count": cnt, "layout": lay}
+    X = np.array(pts, dtype=np.float64, order="C")      # advanced in place by the driver
+    meth = get_method(method) if isinstance(method, (str, Method)) else method
+    if meth.refusal("mixing"):
+        raise ValueError(meth.refusal("mixing"))
+    R = param_record(float(eps_z), float(eps_x), float(theta_z), float(theta_x))
+    meth.check_record(R)                                  # e.g. rk4's dt against eps
+    I, fl, cnt, status = segregation_periods(X, S, R, meth.kernel, int(periods),
+                                             layout_tables(lay, bowl), lay.n_cells)
+    res = {"I": I, "floor": fl, "count": cnt, "layout": lay, "status": status}
     if return_points:
-        res["points"] = np.column_stack([X, Y, Z])
+        res["points"] = X.copy()
     return res
 
 

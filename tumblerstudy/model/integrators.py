@@ -169,7 +169,9 @@ class MethodEntry:
     ``tumblerstudy plan``; measured at eps = 0.15, theta = pi, ``benchmarks/TRADEOFF.md``);
     ``round_positions``: applied to stored positions (``exact32``: into the half-ball);
     ``kernel(method)``: the method as the stepper's record (:mod:`.stepper`), whose type
-    selects the stepper (default: :class:`~.stepper.RungeKutta` with the method's settings).
+    selects the stepper (default: :class:`~.stepper.RungeKutta` with the method's settings);
+    ``refuses``: ``{output name: one-line reason}`` -- the outputs that cannot run this method,
+    and why (:meth:`Method.refusal`; every other output runs it on the driver).
     """
 
     name: str
@@ -180,6 +182,7 @@ class MethodEntry:
     cost_factor: object = None
     round_positions: object = None
     kernel: object = None
+    refuses: dict = field(default_factory=dict)
 
 
 def _cost_one(settings):
@@ -198,7 +201,9 @@ METHODS = {e.name: e for e in (
                 lane_dtype=np.float64, cost_factor=_cost_one, kernel=lambda m: ClosedForm(EXACT)),
     MethodEntry("exact32", "piecewise-analytic map, float32 state and arithmetic", {}, EXACT32,
                 lane_dtype=np.float32, cost_factor=lambda s: 0.4,
-                round_positions=_round32_positions, kernel=lambda m: ClosedForm32(EXACT32)),
+                round_positions=_round32_positions, kernel=lambda m: ClosedForm32(EXACT32),
+                refuses={"lyapunov": "exact32: lyapunov's tangent stencil h >= 1e-12 is below "
+                                     "float32 resolution (ulp 6e-8 at |X| ~ 0.5); use exact or rk4"}),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
@@ -213,7 +218,10 @@ METHODS = {e.name: e for e in (
                                lambda v: int(_num("dopri5", "max_steps", v, 1, 1e12,
                                                   lo_open=False, integer=True))),
                  "interface": ("locate", lambda v: _interface("dopri5", v))}, DOPRI5,
-                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel),
+                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel,
+                refuses={"lyapunov": "dopri5: its step-size control makes the period map rough "
+                                     "at the scale of rtol, which lyapunov's stencil h reads as "
+                                     "stretching; use exact or rk4 (fixed step)"}),
 )}
 #: name -> (description, {setting: (default, validator)}) (derived from :data:`METHODS`)
 _SETTINGS = {k: (e.description, e.settings) for k, e in METHODS.items()}
@@ -314,6 +322,11 @@ class Method:
         """The method as the stepper's record (:mod:`.stepper`): its *type* selects the
         stepper at compile time, its fields are the settings (a numba kernel argument)."""
         return self.entry.kernel(self)
+
+    def refusal(self, output):
+        """The registry's one-line reason why ``output`` (a name) cannot run this method, or
+        ``None`` (it runs)."""
+        return self.entry.refuses.get(output)
 
     def check_record(self, R):
         """:meth:`check` for every row of the parameter record ``R``."""

@@ -147,15 +147,24 @@ def comparisons() -> list[Comparison]:
     return sorted(_COMPARISONS.values(), key=lambda c: (c.order, c.name))
 
 
-def resolve_method(method):
+def resolve_method(method, output=None):
     """The :class:`~tumblerstudy.model.integrators.Method` of a ``[method]`` dict (``None``:
     exact).  Outputs read what they need from it (``lane_dtype``, ``params``,
-    ``cost_factor``, ``check``, ``round_positions``) instead of testing its name."""
+    ``cost_factor``, ``check``, ``round_positions``) instead of testing its name.
+    ``output`` (a name): a method the registry says that output cannot run is a one-line
+    ``ValueError`` with the registry's reason (``MethodEntry.refuses``)."""
     from ..model.integrators import get_method
 
-    method = dict(method or {})
-    kind = method.pop("kind", "exact")
-    return get_method(kind, **method)
+    if hasattr(method, "entry"):             # already a Method
+        m = method
+    else:
+        method = dict(method or {})
+        kind = method.pop("kind", "exact")
+        m = get_method(kind, **method)
+    reason = m.refusal(output) if output is not None else None
+    if reason:
+        raise ValueError(reason)
+    return m
 
 
 def method_cost_factor(method) -> float:
@@ -406,13 +415,24 @@ class Output:
 _REGISTRY: dict[str, Output] = {}
 
 
-def all_methods() -> tuple[str, ...]:
-    """Every ``[method] kind`` there is: ``exact`` and the integrator registry's methods."""
+def all_methods(output=None) -> tuple[str, ...]:
+    """Every ``[method] kind`` there is: ``exact`` and the integrator registry's methods
+    (``output``: those the registry does not say that output refuses, ``refusal``)."""
     try:
-        from ..model.integrators import available_methods
+        from ..model.integrators import METHODS, available_methods
     except ImportError:  # pragma: no cover
         return ("exact",)
-    return tuple(available_methods())
+    return tuple(k for k in available_methods()
+                 if output is None or output not in METHODS[k].refuses)
+
+
+def refusal(output, kind):
+    """The method registry's one-line reason why ``output`` cannot run method ``kind``, or
+    ``None`` (the study file's check reads it to say why)."""
+    from ..model.integrators import METHODS
+
+    e = METHODS.get(kind)
+    return None if e is None else e.refuses.get(output)
 
 
 def register_output(output: Output, *, replace: bool = False) -> Output:

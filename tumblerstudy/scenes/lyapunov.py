@@ -37,17 +37,21 @@ Variables
     when the knob ``store_tracers = true`` (otherwise the dimension has size 1 and holds
     NaN).
 
-Methods: the exact map only (the tangent needs the map to be smooth between stencil
-points to ~1e-9; an ODE method's step-size control is not).
+Methods: every method the registry does not refuse for ``lyapunov`` (the tangent needs the
+map to be smooth between stencil points to ~1e-9: the exact map and fixed-step rk4 are;
+``exact32`` and ``dopri5`` are refused with the registry's one-line reason).  The tracers of
+all rows of a chunk run in one driver call.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.lyapunov import H_DEFAULT, _checkpoints, _start_vectors, lyapunov_kernel
+from ..dynamics.lyapunov import H_DEFAULT, _checkpoints, _start_vectors, tangent_run
 from ..dynamics.seeds import SEEDINGS, seed_points
-from .base import Knob, Output, Variable, register_output
+from ..protocol import param_record
+from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
+                   resolve_method)
 
 KERNEL_CALLS = 0
 
@@ -61,31 +65,43 @@ def _check(P):
                          f"otherwise); got rbar={P[j, 4]:g} with eps_z={P[j, 0]:g}, eps_x={P[j, 1]:g}")
 
 
-def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT):
-    """Exponents at the checkpoints for the seeds of each row of ``P`` (``(m, 5)``).
+def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT, method=None):
+    """Exponents at the checkpoints for the seeds of each row of ``P`` (``(m, 5)``) under
+    ``method`` (the ``[method]`` dict or a Method; ``None``: exact).
 
     Returns ``(history (m, tracers, k), checkpoints (k,))``.
     """
     global KERNEL_CALLS
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     _check(P)
+    meth = resolve_method(method, "lyapunov")
+    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    meth.check_record(R)
     ck = _checkpoints(periods, None)
     mode = SEEDINGS.index(seeding)
-    seeds = np.empty((tracers, 3))
-    v0 = _start_vectors(tracers, None)
-    hist = np.empty((P.shape[0], tracers, ck.size))
-    final = np.empty((tracers, 3))
-    KERNEL_CALLS += 1
+    m = P.shape[0]
+    seeds = np.empty((m * tracers, 3))
     for j, (ez, ex, tz, tx, rb) in enumerate(P):
-        seed_points(rb, max(ez, ex), tracers, mode, seeds)
-        lyapunov_kernel(seeds, v0, ez, ex, tz, tx, ck, float(h), hist[j], final)
-    return hist, ck
+        seed_points(rb, max(ez, ex), tracers, mode, seeds[j * tracers:(j + 1) * tracers])
+    v0 = np.tile(_start_vectors(tracers, None), (m, 1))
+    hist = np.empty((m * tracers, ck.size))
+    final = np.empty((m * tracers, 3))
+    status = np.zeros(m * tracers, dtype=np.int8)
+    KERNEL_CALLS += 1
+    tangent_run(meth.kernel, R, np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, v0, ck,
+                float(h), hist, final, status)
+    if status.any():
+        raise RuntimeError(f"lyapunov: {meth.name}: the integration failed for "
+                           f"{np.count_nonzero(status)} tracer(s) (step limit or step-size "
+                           f"underflow)")
+    return hist.reshape(m, tracers, ck.size), ck
 
 
 def _compute_chunk(params, knobs, method):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    hist, ck = shell_exponents(P, knobs["tracers"], knobs["periods"], knobs["seeding"], knobs["h"])
+    hist, ck = shell_exponents(P, knobs["tracers"], knobs["periods"], knobs["seeding"], knobs["h"],
+                               method)
     lam = hist[:, :, -1]
     chaotic = lam > knobs["threshold"]
     m = P.shape[0]
@@ -128,7 +144,8 @@ LYAPUNOV = register_output(Output(
         Knob("store_tracers", False, bool, doc="store every tracer's exponent (tracer dimension)"),
     ),
     kernel="exact_map_tangent",
-    methods=("exact",),
+    methods=all_methods("lyapunov"),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("chaotic_fraction", "fraction of seeds with a positive finite-time exponent", "1",
                  "share of the seeds on the bulk shell whose largest finite-time Lyapunov exponent "
@@ -150,7 +167,8 @@ LYAPUNOV = register_output(Output(
     extra_dims=lambda knobs: {"lyapunov_tracer": knobs["tracers"] if knobs["store_tracers"] else 1,
                               "lyapunov_checkpoint": len(_checkpoints(knobs["periods"], None))},
     extra_coords=_checkpoint_coord,
-    cost=lambda knobs, method: float(knobs["tracers"] * knobs["periods"]),
+    cost=lambda knobs, method: float(knobs["tracers"] * knobs["periods"])
+    * method_cost_factor(method),
     cost_unit="tracer-periods",
     seconds_per_unit=2.5e-7,
     compute_chunk=_compute_chunk,

@@ -27,7 +27,9 @@ Variables
     ``mixing_counted`` (tracers binned at the last period), ``mixing_bins`` (cells).
 
 A point that cannot be computed (surface domain with ``eps_z != eps_x``, or
-``rbar <= eps``) is stored as failed with a one-line reason.  Exact map only.
+``rbar <= eps``) is stored as failed with a one-line reason.  Every method: the tracers
+run on the driver of the kernel contract with the method's stepper (an ODE method's point
+whose integration fails for a tracer is stored as failed).
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import mixing as mx
-from .base import Knob, Output, Variable, register_output
+from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
+                   resolve_method)
 
 PARAM_ORDER = ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
 
@@ -46,8 +49,9 @@ def stored_periods(knobs) -> np.ndarray:
     return np.array([knobs["periods"]], dtype=np.int64)
 
 
-def point(params: dict, knobs: dict) -> dict:
-    """All variables of one grid point (``params``: name -> float)."""
+def point(params: dict, knobs: dict, method=None) -> dict:
+    """All variables of one grid point (``params``: name -> float; ``method``: the
+    ``[method]`` dict, ``None``: exact)."""
     domain = knobs["domain"]
     if domain == "surface" and params["eps_z"] != params["eps_x"]:
         raise ValueError(f"mixing domain='surface' needs eps_z == eps_x (invariant surfaces exist "
@@ -57,7 +61,12 @@ def point(params: dict, knobs: dict) -> dict:
                                params["theta_x"], params["rbar"], tracers=knobs["tracers"],
                                bins=knobs["bins"], periods=knobs["periods"],
                                layout=knobs["layout"], split=knobs["split"], domain=domain,
-                               radial=knobs["radial"], seed=knobs["seed"])
+                               radial=knobs["radial"], seed=knobs["seed"],
+                               method=resolve_method(method, "mixing"))
+    bad = np.count_nonzero(res["status"])
+    if bad:
+        raise RuntimeError(f"mixing: the integration failed for {bad} tracer(s) (step limit or "
+                           f"step-size underflow)")
     I = res["I"]
     fit = mx.fit_curve(I, knobs["fit_start"], knobs["fit_end"])
     return {
@@ -76,7 +85,7 @@ def point(params: dict, knobs: dict) -> dict:
 
 
 def _compute(params, knobs, method):
-    return point(params, knobs)
+    return point(params, knobs, method)
 
 
 _STATUS_DOC = ", ".join(f"{k} {v}" for k, v in mx.STATUS.items())
@@ -101,7 +110,8 @@ MIXING = register_output(Output(
         Knob("seed", 0, int, min=0, max=2**32 - 1, doc="seed of the random seeding"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=all_methods("mixing"),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("segregation", "intensity of segregation", "1",
                  "I(n) = var over bins of the species-1 concentration / (m (1 - m)), m its "
@@ -138,7 +148,8 @@ MIXING = register_output(Output(
     extra_dims=lambda knobs: {"period": len(stored_periods(knobs))},
     extra_coords=lambda knobs: {"period": (stored_periods(knobs),
                                            {"long_name": "flow periods applied", "units": "1"})},
-    cost=lambda knobs, method: float(knobs["tracers"] * (knobs["periods"] + 1)),
+    cost=lambda knobs, method: float(knobs["tracers"] * (knobs["periods"] + 1))
+    * method_cost_factor(method),
     cost_unit="tracer-periods",
     seconds_per_unit=8e-8,
     compute=_compute,
