@@ -51,15 +51,20 @@ interface are :mod:`tumblerstudy.dynamics.surface_islands` (used by the ``island
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 
 from .. import analytic
-from ..model.exact import BLOCK, _lanes
+from ..model.driver import accumulator, drive
+from ..model.integrators import EXACT
+from ..model.stepper import BLOCK, ClosedForm
+from ..protocol import param_record
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+_INLINE = dict(_JIT, inline="always")
 CRITERIA = ("divergence", "birkhoff")
 #: The Birkhoff averages run at least this many turns of the linearised rotation about
 #: the elliptic point (``birkhoff_periods`` is the minimum), at most BIRKHOFF_MAX periods.
@@ -83,49 +88,85 @@ def _f(x, y, z):
     return x + 1.4142135623730951 * z + y / 3.0
 
 
+#: The criteria accumulator of the driver: ``e`` the elliptic point, ``n_dist`` and
+#: ``weights`` the windows, ``mdist, wb1, wb2`` per seed; ``sd, s1, s2`` a block's sums (work).
+Criteria = namedtuple("Criteria", ("e", "n_dist", "weights", "mdist", "wb1", "wb2",
+                                   "sd", "s1", "s2"))
+
+
+@numba.njit(**_INLINE)
+def _crit_add(a, blk, m, it):
+    """The sums of period ``it`` on the block's state ``X_it``."""
+    P = a.weights.shape[0]
+    sd = a.sd
+    if it < a.n_dist:
+        ex, ey, ez = a.e[0], a.e[1], a.e[2]
+        for j in range(m):
+            dx = blk.x[j] - ex
+            dy = blk.y[j] - ey
+            dz = blk.z[j] - ez
+            sd[j] += math.sqrt(dx * dx + dy * dy + dz * dz)
+    if it < P:
+        w = a.weights[it]
+        s1 = a.s1
+        for j in range(m):
+            s1[j] += w * _f(blk.x[j], blk.y[j], blk.z[j])
+    elif it < 2 * P:
+        w = a.weights[it - P]
+        s2 = a.s2
+        for j in range(m):
+            s2[j] += w * _f(blk.x[j], blk.y[j], blk.z[j])
+
+
 @numba.njit(**_JIT)
-def island_kernel(pts, ex, ey, ez, eps_z, eps_x, theta_z, theta_x, n_dist, weights, mdist, wb1, wb2):
-    """Per seed: mean chord distance from ``E`` over the first ``n_dist`` periods, and the
-    weighted Birkhoff averages of :func:`_f` over ``[0, P)`` and ``[P, 2P)``,
-    ``P = len(weights)`` (one orbit of ``max(n_dist, 2P)`` periods on the lanes)."""
-    n = pts.shape[0]
+def _crit_init(a, blk, start, m):
+    for j in range(m):
+        a.sd[j] = 0.0
+        a.s1[j] = 0.0
+        a.s2[j] = 0.0
+    _crit_add(a, blk, m, 0)
+
+
+@numba.njit(**_INLINE)
+def _crit_update(a, blk, start, m, n):
+    _crit_add(a, blk, m, n)
+
+
+@numba.njit(**_JIT)
+def _crit_finish(a, blk, start, m, n):
+    for j in range(m):
+        a.mdist[start + j] = a.sd[j] / a.n_dist
+        a.wb1[start + j] = a.s1[j]
+        a.wb2[start + j] = a.s2[j]
+
+
+accumulator(Criteria, _crit_init, _crit_update, _crit_finish, radius=False)
+
+
+@numba.njit(**_JIT)
+def criteria_run(kernel, R, pts, e, n_dist, weights, mdist, wb1, wb2):
+    """:func:`island_kernel` under any method's stepper (``kernel``, protocol row ``R[0]``)."""
     P = weights.shape[0]
     total = max(n_dist, 2 * P)
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    sd = np.empty(BLOCK)
-    s1 = np.empty(BLOCK)
-    s2 = np.empty(BLOCK)
-    for start in range(0, n, BLOCK):
-        m = min(BLOCK, n - start)
-        for j in range(m):
-            bx[j] = pts[start + j, 0]
-            by[j] = pts[start + j, 1]
-            bz[j] = pts[start + j, 2]
-            sd[j] = 0.0
-            s1[j] = 0.0
-            s2[j] = 0.0
-        for it in range(total):
-            if it < n_dist:
-                for j in range(m):
-                    dx = bx[j] - ex
-                    dy = by[j] - ey
-                    dz = bz[j] - ez
-                    sd[j] += math.sqrt(dx * dx + dy * dy + dz * dz)
-            if it < P:
-                w = weights[it]
-                for j in range(m):
-                    s1[j] += w * _f(bx[j], by[j], bz[j])
-            elif it < 2 * P:
-                w = weights[it - P]
-                for j in range(m):
-                    s2[j] += w * _f(bx[j], by[j], bz[j])
-            _lanes(bx, by, bz, m, eps_z, eps_x, theta_z, theta_x, True)
-        for j in range(m):
-            mdist[start + j] = sd[j] / n_dist
-            wb1[start + j] = s1[j]
-            wb2[start + j] = s2[j]
+    rows = np.zeros(pts.shape[0], dtype=np.int64)
+    a = Criteria(e, n_dist, weights, mdist, wb1, wb2, np.empty(BLOCK), np.empty(BLOCK),
+                 np.empty(BLOCK))
+    # the sums use X_0 .. X_{total-1}: total - 1 periods
+    drive(kernel, R, rows, pts, total - 1, a)
+
+
+def island_kernel(pts, ex, ey, ez, eps_z, eps_x, theta_z, theta_x, n_dist, weights, mdist, wb1,
+                  wb2, kernel=None):
+    """Per seed: mean chord distance from ``E`` over the first ``n_dist`` periods, and the
+    weighted Birkhoff averages of :func:`_f` over ``[0, P)`` and ``[P, 2P)``,
+    ``P = len(weights)`` (one orbit of ``max(n_dist, 2P)`` periods on the driver; ``kernel``:
+    the method's stepper record, default exact)."""
+    if max(n_dist, 2 * weights.shape[0]) < 1:
+        raise ValueError("island_kernel: n_dist or weights must be non-empty")
+    R = param_record(eps_z, eps_x, theta_z, theta_x)
+    criteria_run(ClosedForm(EXACT) if kernel is None else kernel, R,
+                 np.ascontiguousarray(pts, dtype=np.float64), np.array([ex, ey, ez], float),
+                 int(n_dist), np.ascontiguousarray(weights, dtype=np.float64), mdist, wb1, wb2)
 
 
 def birkhoff_weights(P):

@@ -196,20 +196,32 @@ def _rk_kernel(m):
                       int(s.get("max_steps", 0)))
 
 
+def _exact_only(name, **more):
+    """``refuses`` of a method other than ``exact``: the outputs whose search runs on the
+    closed form's fixed points only (their criteria loops are on the driver, their point
+    searches are not), plus ``more``."""
+    return {"islands": f"{name}: islands finds elliptic points and island edges on the exact "
+                       f"map only; use method exact",
+            "connections": f"{name}: connections grows manifolds of the exact map's hyperbolic "
+                           f"points only; use method exact", **more}
+
+
 METHODS = {e.name: e for e in (
     MethodEntry("exact", "piecewise-analytic map, float64 (reference)", {}, EXACT,
                 lane_dtype=np.float64, cost_factor=_cost_one, kernel=lambda m: ClosedForm(EXACT)),
     MethodEntry("exact32", "piecewise-analytic map, float32 state and arithmetic", {}, EXACT32,
                 lane_dtype=np.float32, cost_factor=lambda s: 0.4,
                 round_positions=_round32_positions, kernel=lambda m: ClosedForm32(EXACT32),
-                refuses={"lyapunov": "exact32: lyapunov's tangent stencil h >= 1e-12 is below "
-                                     "float32 resolution (ulp 6e-8 at |X| ~ 0.5); use exact or rk4"}),
+                refuses=_exact_only("exact32", lyapunov="exact32: lyapunov's tangent stencil "
+                                    "h <= 1e-3 is not resolved by float32 lanes (ulp 6e-8 at "
+                                    "|X| ~ 0.5); use exact or rk4")),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
                 {"dt": (1e-3, lambda v: _num("rk4", "dt", v, 0.0, 1.0)),
                  "interface": ("locate", lambda v: _interface("rk4", v))}, RK4,
-                cost_factor=lambda s: 3.6 / s["dt"], kernel=_rk_kernel),
+                cost_factor=lambda s: 3.6 / s["dt"], kernel=_rk_kernel,
+                refuses=_exact_only("rk4")),
     # rtol = 1e-4, 1e-6, 1e-8, 1e-10 -> 6.9, 10.1, 19.1, 41 us: ~140 (1e-4/rtol)^0.13
     MethodEntry("dopri5", "adaptive Dormand-Prince 5(4) of Eq. vel_z",
                 {"rtol": (1e-8, lambda v: _num("dopri5", "rtol", v, 1e-14, 0.1, lo_open=False)),
@@ -219,9 +231,9 @@ METHODS = {e.name: e for e in (
                                                   lo_open=False, integer=True))),
                  "interface": ("locate", lambda v: _interface("dopri5", v))}, DOPRI5,
                 cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel,
-                refuses={"lyapunov": "dopri5: its step-size control makes the period map rough "
-                                     "at the scale of rtol, which lyapunov's stencil h reads as "
-                                     "stretching; use exact or rk4 (fixed step)"}),
+                refuses=_exact_only("dopri5", lyapunov="dopri5: its step-size control makes the "
+                                    "period map rough at the scale of rtol, which lyapunov's "
+                                    "stencil h reads as stretching; use exact or rk4")),
 )}
 #: name -> (description, {setting: (default, validator)}) (derived from :data:`METHODS`)
 _SETTINGS = {k: (e.description, e.settings) for k, e in METHODS.items()}

@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from .base import Knob, Output, Variable, register_output
+from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
 
 REGIONS = ("bulk", "layer")
 ROLES = ("forward", "rear")
@@ -73,6 +73,7 @@ def _branch(ds, br):
 
 
 def _compute(params, knobs, method):
+    resolve_method(method, "connections")          # the registry's refusal, if any
     from ..dynamics import surface as S
     from ..dynamics.connections import ABSENT, splitting
     from ..dynamics.grow import GrowthStoppedWarning
@@ -238,7 +239,7 @@ CONNECTIONS = register_output(Output(
              doc="intact if split_max <= this * the local accuracy of the manifolds"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=all_methods("connections"),
     variables=_variables(),
     extra_dims=lambda knobs: {"region": 2, "source": 2, "target": 2, "branch_u": 2,
                               "branch_s": 2, "role": 2, "coord": 3},

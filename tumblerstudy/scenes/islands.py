@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.surface_islands import surface_islands
-from .base import Knob, Output, Variable, register_output
+from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
 
 KNOBS = (
     Knob("rays", 32, int, min=3, max=1024, doc="rays from each elliptic point"),
@@ -65,6 +65,7 @@ KNOBS = (
 
 
 def _point(params, knobs, method):
+    resolve_method(method, "islands")          # the registry's refusal, if any
     ez, ex = params["eps_z"], params["eps_x"]
     if ez != ex:
         raise ValueError(f"islands: symmetric case only (eps_z == eps_x), got eps_z={ez:g}, "
@@ -166,7 +167,7 @@ ISLANDS = register_output(Output(
     depends_on=("eps_z", "eps_x", "theta_z", "theta_x", "rbar"),
     knobs=KNOBS,
     kernel="exact_map",
-    methods=("exact",),
+    methods=all_methods("islands"),
     variables=(
         Variable("island_count", "number of KAM islands (divergence criterion)", "1",
                  "bulk elliptic period-one points of the shell with an island of positive area "
