@@ -30,8 +30,11 @@ import json, math, os, sys, time
 import numpy as np
 import tumblerstudy as ts
 from tumblerstudy.scenes import escape, poincare
+from tumblerstudy.scenes import lyapunov as lyap
+from tumblerstudy.dynamics import mixing as mx
 
 scale = float(sys.argv[1])
+only = sys.argv[2].split(",") if len(sys.argv) > 2 and sys.argv[2] else None
 rng = np.random.default_rng(1)
 n = int(20000 * scale)
 v = rng.normal(size=(n, 3)); v /= np.linalg.norm(v, axis=1)[:, None]
@@ -57,13 +60,22 @@ cases = {
     "escape_rate rk4": (lambda: escape.chunk_statistics(P[:2], 10, 10, "transect", 2, 0.01, 5,
                                                         1e-6, {"kind": "rk4", "dt": 0.01}),
                         2 * 10 * 10),
+    # shared entry points of both trees: segregation_curve, shell_exponents (exact)
+    "mixing exact": (lambda: mx.segregation_curve(0.15, 0.15, math.pi, 0.7 * math.pi, 0.8,
+                                                  tracers=n, bins=200, periods=50),
+                     n * 51),
+    "lyapunov exact": (lambda: lyap.shell_exponents(P, nt, 400), rows * nt * 400),
 }
+if only:
+    cases = {k: v for k, v in cases.items() if k == "iterate exact" or any(o in k for o in only)}
 # compile (or load) everything first: the timings are of the warm kernels
 ts.iterate(pts[:3], prot, 2); ts.iterate(pts[:3], prot, 2, method="exact32")
 escape.chunk_statistics(P[:1], 2, 3, "transect", 2, 0.01, 2, 1e-6, None)
 escape.chunk_statistics(P[:1], 2, 3, "transect", 2, 0.01, 2, 1e-6, {"kind": "exact32"})
 escape.chunk_statistics(P[:1], 2, 3, "transect", 2, 0.01, 2, 1e-6, {"kind": "rk4", "dt": 0.01})
 poincare.poincare_points(P[:1], dict(knobs(3, 1), tracers=2))
+mx.segregation_curve(0.15, 0.15, math.pi, 0.7 * math.pi, 0.8, tracers=64, bins=16, periods=5)
+lyap.shell_exponents(P[:1], 2, 8)
 out = {}
 for name, (f, tp) in cases.items():
     best = math.inf
@@ -77,9 +89,9 @@ print(json.dumps(out))
 """
 
 
-def _run(tree: Path, scale: float) -> dict:
+def _run(tree: Path, scale: float, only: str = "") -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
-    p = subprocess.run([sys.executable, "-c", CHILD, str(scale)], cwd=tree, env=env,
+    p = subprocess.run([sys.executable, "-c", CHILD, str(scale), only], cwd=tree, env=env,
                        capture_output=True, text=True)
     if p.returncode:
         raise SystemExit(f"measurement failed in {tree}:\n{p.stderr[-3000:]}")
@@ -92,6 +104,8 @@ def main():
                                                   "of HEAD and main)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--scale", type=float, default=1.0, help="problem size factor")
+    ap.add_argument("--only", default="", help="comma-separated substrings of the cases to run "
+                                               "(iterate exact always runs), e.g. mixing,lyapunov")
     a = ap.parse_args()
     git = ["git", "-C", str(HERE)]
     base = a.base or subprocess.run(git + ["merge-base", "HEAD", "main"], capture_output=True,
@@ -103,7 +117,7 @@ def main():
             best = {"base": {}, "this": {}}
             for r in range(a.rounds):
                 for key, tree in (("base", wt), ("this", HERE)):
-                    res = _run(tree, a.scale)
+                    res = _run(tree, a.scale, a.only)
                     print(f"round {r + 1} {key:4s}: load {res.pop('_load'):.2f}", flush=True)
                     for k, v in res.items():
                         best[key][k] = min(v, best[key].get(k, float("inf")))
@@ -114,12 +128,10 @@ def main():
     print(f"{'case':22s} {'base':>9s} {'this':>9s} {'this/base':>10s}")
     for k in b:
         print(f"{k:22s} {b[k]:9.1f} {t[k]:9.1f} {t[k] / b[k]:10.3f}")
-    print("\nrelative to the tree's own iterate exact (escape, poincare) / exact32 over exact:")
+    print("\nrelative to the tree's own iterate exact:")
     for key, d in (("base", b), ("this", t)):
         it = d["iterate exact"]
-        print(f"  {key}: escape_rate {d['escape_rate exact'] / it:.2f}x, poincare every 10 "
-              f"{d['poincare every 10'] / it:.2f}x, every 1 {d['poincare every 1'] / it:.2f}x, "
-              f"exact32/exact {d['iterate exact32'] / it:.2f}x")
+        print(f"  {key}: " + ", ".join(f"{k} {d[k] / it:.2f}x" for k in d if k != "iterate exact"))
     print(f"load average now: {os.getloadavg()[0]:.2f} (1 min)")
 
 

@@ -29,7 +29,7 @@ Kernel
 ------
 The tracers run on the driver of the kernel contract (:mod:`tumblerstudy.model.driver`)
 with the accumulator :class:`Tangent`: each tracer takes three lanes of a block (reference,
-plus and minus companions, :data:`TPB` tracers per block), so one step of the method's
+plus and minus companions, up to :data:`TPB` tracers per block), so one step of the method's
 stepper advances all three, and after each period the accumulator takes the tangent and
 places the next companions.  The tangent update (:func:`_tangent_update`) is the same
 numba loop for every map, so the linear-map check (:func:`linear_map_lyapunov`, a map with
@@ -112,8 +112,8 @@ def _tangent_update(vx, vy, vz, px, py, pz, qx, qy, qz, m, h, logsum):
             vz[j] = 0.64
 
 
-#: Tracers per block of the driver: each tracer takes three lanes of a block, its reference
-#: ``j`` and the companions ``TPB + j`` (``X + h v``) and ``2 TPB + j`` (``X - h v``).
+#: Tracers per block of the driver: the ``c <= TPB`` tracers of a block take three lanes each,
+#: the reference ``j`` and the companions ``c + j`` (``X + h v``) and ``2 c + j`` (``X - h v``).
 TPB = BLOCK // 3
 
 #: The accumulator of the driver: ``v`` the ``(n, 3)`` unit start tangents, ``ck`` the
@@ -134,9 +134,9 @@ def _tracers_of(a, start):
 @numba.njit(**_INLINE)
 def _place(a, blk, c):
     """The companions ``X +- h v`` of the block's ``c`` references (lanes of the block)."""
-    T2 = 2 * TPB
-    _companions(blk.x, blk.y, blk.z, a.vx, a.vy, a.vz, blk.x[TPB:T2], blk.y[TPB:T2],
-                blk.z[TPB:T2], blk.x[T2:], blk.y[T2:], blk.z[T2:], c, a.h)
+    T2 = 2 * c
+    _companions(blk.x, blk.y, blk.z, a.vx, a.vy, a.vz, blk.x[c:T2], blk.y[c:T2],
+                blk.z[c:T2], blk.x[T2:], blk.y[T2:], blk.z[T2:], c, a.h)
 
 
 @numba.njit(**_JIT)
@@ -154,8 +154,8 @@ def _tan_init(a, blk, start, m):
 @numba.njit(**_INLINE)
 def _tan_update(a, blk, start, m, n):
     t0, c = _tracers_of(a, start)
-    T2 = 2 * TPB
-    _tangent_update(a.vx, a.vy, a.vz, blk.x[TPB:T2], blk.y[TPB:T2], blk.z[TPB:T2],
+    T2 = 2 * c
+    _tangent_update(a.vx, a.vy, a.vz, blk.x[c:T2], blk.y[c:T2], blk.z[c:T2],
                     blk.x[T2:], blk.y[T2:], blk.z[T2:], c, a.h, a.ls)
     ck = a.ck
     k = a.kk[0]
@@ -171,7 +171,7 @@ def _tan_update(a, blk, start, m, n):
 def _tan_finish(a, blk, start, m, n):
     t0, c = _tracers_of(a, start)
     for j in range(c):
-        s = max(blk.status[j], blk.status[TPB + j], blk.status[2 * TPB + j])
+        s = max(blk.status[j], blk.status[c + j], blk.status[2 * c + j])
         a.status[t0 + j] = s
         if s != 0:                      # an ODE method's failed lane: no exponent
             for k in range(a.ck.shape[0]):
@@ -181,24 +181,24 @@ def _tan_finish(a, blk, start, m, n):
         a.final[t0 + j, 2] = blk.z[j]
 
 
-accumulator(Tangent, _tan_init, _tan_update, _tan_finish, radius=False)
+accumulator(Tangent, _tan_init, _tan_update, _tan_finish)   # radius: the plain forward loop (measured faster)
 
 
 @numba.njit(**_JIT)
 def lane_layout(pts, rows):
-    """Seeds and record rows of the driver's lanes: ``TPB`` tracers per block, each in three
-    lanes (reference and two companions, the companions placed by the accumulator); the
-    block's spare lanes repeat its first tracer."""
+    """Seeds and record rows of the driver's lanes: ``c <= TPB`` tracers per block, each in
+    three lanes (reference and two companions, the companions placed by the accumulator); a
+    full block's spare lane repeats its first tracer, the last block has ``3 c`` lanes."""
     n = pts.shape[0]
     nb = (n + TPB - 1) // TPB
-    seeds = np.empty((nb * BLOCK, 3))
-    lrows = np.empty(nb * BLOCK, dtype=np.int64)
+    c_last = n - (nb - 1) * TPB
+    seeds = np.empty(((nb - 1) * BLOCK + 3 * c_last, 3))
+    lrows = np.empty(seeds.shape[0], dtype=np.int64)
     for b in range(nb):
         t0 = b * TPB
         c = min(TPB, n - t0)
-        for lane in range(BLOCK):
-            j = lane % TPB if lane < 3 * TPB else 0
-            t = t0 + (j if j < c else 0)
+        for lane in range(min(BLOCK, seeds.shape[0] - b * BLOCK)):
+            t = t0 + (lane % c if lane < 3 * c else 0)
             seeds[b * BLOCK + lane, 0] = pts[t, 0]
             seeds[b * BLOCK + lane, 1] = pts[t, 1]
             seeds[b * BLOCK + lane, 2] = pts[t, 2]

@@ -79,13 +79,19 @@ def _protocol(protocol):
 
 
 def _maps(p):
-    from ..model import exact
+    """``Phi^n`` and ``Phi^{-n}`` of the exact map on the driver (``ts.iterate``'s kernel)."""
+    from ..model.driver import iterate_records
+    from ..model.integrators import get_method
+
+    k = get_method("exact").kernel
+    R = p.record
 
     def make(sign):
         def g(points, n):
             pts = np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3))
             out = np.empty_like(pts)
-            exact.iterate_kernel(pts, p.eps_z, p.eps_x, p.theta_z, p.theta_x, sign * int(n), out)
+            iterate_records(k, R, np.zeros(pts.shape[0], np.int64), pts, sign * int(n), out,
+                            np.zeros(pts.shape[0], np.int8))
             return out
         return g
     return make(1), make(-1)
