@@ -169,9 +169,11 @@ class MethodEntry:
     ``tumblerstudy plan``; measured at eps = 0.15, theta = pi, ``benchmarks/TRADEOFF.md``);
     ``round_positions``: applied to stored positions (``exact32``: into the half-ball);
     ``kernel(method)``: the method as the stepper's record (:mod:`.stepper`), whose type
-    selects the stepper (default: :class:`~.stepper.RungeKutta` with the method's settings).
+    selects the stepper (default: :class:`~.stepper.RungeKutta` with the method's settings);
     ``accurate``: ``{parameter: (lo, hi)}``, the range where the method is accurate (a
     study outside it is refused); ``accuracy``: the measurement behind it, for the message.
+    ``refuses``: ``{output name: one-line reason}`` -- the outputs that cannot run this method,
+    and why (:meth:`Method.refusal`; every other output runs it on the driver).
     """
 
     name: str
@@ -184,6 +186,7 @@ class MethodEntry:
     kernel: object = None
     accurate: dict = field(default_factory=dict)
     accuracy: str = ""
+    refuses: dict = field(default_factory=dict)
 
 
 def _cost_one(settings):
@@ -197,6 +200,16 @@ def _rk_kernel(m):
                       int(s.get("max_steps", 0)))
 
 
+def _exact_only(name, **more):
+    """``refuses`` of a method other than ``exact``: the outputs whose search runs on the
+    closed form's fixed points only (their criteria loops are on the driver, their point
+    searches are not), plus ``more``."""
+    return {"islands": f"{name}: islands finds elliptic points and island edges on the exact "
+                       f"map only; use method exact",
+            "connections": f"{name}: connections grows manifolds of the exact map's hyperbolic "
+                           f"points only; use method exact", **more}
+
+
 METHODS = {e.name: e for e in (
     MethodEntry("exact", "piecewise-analytic map, float64 (reference)", {}, EXACT,
                 lane_dtype=np.float64, cost_factor=_cost_one, kernel=lambda m: ClosedForm(EXACT)),
@@ -208,13 +221,17 @@ METHODS = {e.name: e for e in (
                 # 4.7e-5 at 30, 8.4e-4 at 100, 9.5e-2 at 1e3, 1.1 at 1e4, 1.7 at 1e6
                 accurate={"theta_z": (-30.0, 30.0), "theta_x": (-30.0, 30.0)},
                 accuracy="its float32 phase gives |exact32 - exact| after one period of 4.7e-5 "
-                         "at |theta| = 30, 8.4e-4 at 100, 9.5e-2 at 1e3"),
+                         "at |theta| = 30, 8.4e-4 at 100, 9.5e-2 at 1e3",
+                refuses=_exact_only("exact32", lyapunov="exact32: lyapunov's tangent stencil "
+                                    "h <= 1e-3 is not resolved by float32 lanes (ulp 6e-8 at "
+                                    "|X| ~ 0.5); use exact or rk4")),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
                 {"dt": (1e-3, lambda v: _num("rk4", "dt", v, 0.0, 1.0)),
                  "interface": ("locate", lambda v: _interface("rk4", v))}, RK4,
-                cost_factor=lambda s: 3.6 / s["dt"], kernel=_rk_kernel),
+                cost_factor=lambda s: 3.6 / s["dt"], kernel=_rk_kernel,
+                refuses=_exact_only("rk4")),
     # rtol = 1e-4, 1e-6, 1e-8, 1e-10 -> 6.9, 10.1, 19.1, 41 us: ~140 (1e-4/rtol)^0.13
     MethodEntry("dopri5", "adaptive Dormand-Prince 5(4) of Eq. vel_z",
                 {"rtol": (1e-8, lambda v: _num("dopri5", "rtol", v, 1e-14, 0.1, lo_open=False)),
@@ -223,7 +240,10 @@ METHODS = {e.name: e for e in (
                                lambda v: int(_num("dopri5", "max_steps", v, 1, 1e12,
                                                   lo_open=False, integer=True))),
                  "interface": ("locate", lambda v: _interface("dopri5", v))}, DOPRI5,
-                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel),
+                cost_factor=lambda s: 140.0 * (1e-4 / s["rtol"]) ** 0.13, kernel=_rk_kernel,
+                refuses=_exact_only("dopri5", lyapunov="dopri5: its step-size control makes the "
+                                    "period map rough at the scale of rtol, which lyapunov's "
+                                    "stencil h reads as stretching; use exact or rk4")),
 )}
 #: name -> (description, {setting: (default, validator)}) (derived from :data:`METHODS`)
 _SETTINGS = {k: (e.description, e.settings) for k, e in METHODS.items()}
@@ -324,6 +344,11 @@ class Method:
         """The method as the stepper's record (:mod:`.stepper`): its *type* selects the
         stepper at compile time, its fields are the settings (a numba kernel argument)."""
         return self.entry.kernel(self)
+
+    def refusal(self, output):
+        """The registry's one-line reason why ``output`` (a name) cannot run this method, or
+        ``None`` (it runs)."""
+        return self.entry.refuses.get(output)
 
     def check_record(self, R):
         """:meth:`check` for every row of the parameter record ``R``."""
