@@ -61,12 +61,13 @@ PROTOCOLS = {"symmetric": (0.15, 0.15, PI, PI), "nonsymmetric": (0.15, 0.165, PI
 ESCAPE_CASES = [(0.15, 0.15, PI, PI, 0.7), (0.15, 0.1515, PI, PI, 0.9), (0.15, 0.165, PI, PI, 0.9)]
 FP_CASES = [(0.15, 0.15, PI, PI, 0.6), (0.15, 0.15, PI, PI, 0.65)]
 
-METHODS = ("exact", "exact32", "rk4", "rk4-step", "dopri5")
+METHODS = ("exact", "exact_fast", "exact32", "exact32_fast", "rk4", "rk4-step", "dopri5")
 
 
 def ladder(quick):
     """``[(method label, registry name, setting label, settings)]``."""
-    rows = [("exact", "exact", "float64", {}), ("exact32", "exact32", "float32", {})]
+    rows = [("exact", "exact", "float64", {}), ("exact_fast", "exact_fast", "float64 FMA", {}),
+            ("exact32", "exact32", "float32", {}), ("exact32_fast", "exact32_fast", "float32 FMA", {})]
     dts = [1e-2, 3e-3, 1e-3]  # dt = 1e-3 already reaches ~1e-11 at ~0.2 ms per tracer-period
     rows += [("rk4", "rk4", f"dt={dt:g}", {"dt": dt, "interface": "locate"}) for dt in dts]
     dts = [1e-2, 1e-3]

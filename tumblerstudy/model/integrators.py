@@ -85,7 +85,7 @@ import numpy as np
 
 from ..protocol import EPS_X, EPS_Z, THETA_X, THETA_Z, param_record
 from . import driver, exact
-from .stepper import ClosedForm, ClosedForm32, RungeKutta, lane_dtype
+from .stepper import ClosedForm, ClosedForm32, ClosedFormFast, ClosedFormFast32, RungeKutta, lane_dtype
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -199,6 +199,18 @@ METHODS = {e.name: e for e in (
     MethodEntry("exact32", "piecewise-analytic map, float32 state and arithmetic", {}, EXACT32,
                 lane_dtype=np.float32, cost_factor=lambda s: 0.4,
                 round_positions=_round32_positions, kernel=lambda m: ClosedForm32(EXACT32)),
+    # exact_fast / exact32_fast: the same closed form with FMA contraction and reciprocals
+    # (stepper._FAST); the lanes' last bits depend on the CPU (FMA or not): never in a gallery
+    # or findings check (docs/reproducibility.md).  The scalar period_map / generic_period_map
+    # (code EXACT, EXACT32) are exact's; only the lanes (driver, outputs) are fast.
+    MethodEntry("exact_fast", "piecewise-analytic map, float64, FMA + reciprocals "
+                "(CPU-dependent last bits)", {}, EXACT,
+                lane_dtype=np.float64, cost_factor=lambda s: 0.7,
+                kernel=lambda m: ClosedFormFast(EXACT)),
+    MethodEntry("exact32_fast", "piecewise-analytic map, float32, FMA + reciprocals "
+                "(CPU-dependent last bits)", {}, EXACT32,
+                lane_dtype=np.float32, cost_factor=lambda s: 0.3,
+                round_positions=_round32_positions, kernel=lambda m: ClosedFormFast32(EXACT32)),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
@@ -327,7 +339,7 @@ class Method:
         out = np.empty(shape, dtype=lane_dtype(k))
         status = np.zeros(pts.shape[0], dtype=np.int8)
         kern(k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), out, status)
-        if self.name == "exact32":
+        if lane_dtype(k) == np.float32:                   # exact32, exact32_fast
             _into_domain32(out.reshape(-1, 3))
         return out, status
 

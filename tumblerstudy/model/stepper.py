@@ -14,6 +14,11 @@ The method is the *type* of ``kernel``, a small record built by
 
 * :class:`ClosedForm` -- the closed form of Appendix A on float64 lanes (``exact``);
 * :class:`ClosedForm32` -- the same source on float32 lanes (``exact32``);
+* :class:`ClosedFormFast` / :class:`ClosedFormFast32` -- the same closed form compiled with
+  LLVM's ``contract`` (FMA) and ``arcp`` (a division may become a multiplication by a
+  reciprocal, computed once and shared) flags (``exact_fast``, ``exact32_fast``): no flag that
+  assumes finite inputs, so NaN/inf propagate as in ``exact``; the last bits depend on the
+  CPU (FMA or not), see ``docs/reproducibility.md``;
 * :class:`RungeKutta` -- the explicit Runge--Kutta integrators of :mod:`.ode`, any tableau of
   :mod:`.tableaus` (``code``), fixed-step or adaptive, with their settings; one lane at a
   time (an adaptive step does not vectorise), with a status per lane.
@@ -37,11 +42,17 @@ from numba import types
 from numba.extending import overload
 
 from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z
+from .closed_fast import advance_rb_fast
 from .closed_form import advance_rb, bulk_radius_bf
 from .fastmath import select
 from .ode import OK, ode_inverse_period_map, ode_period_map
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: The fast closed forms: FMA contraction and reciprocal division only (LLVM ``contract``,
+#: ``arcp``); not ``nnan``/``ninf`` (the status contract needs NaN/inf to propagate) nor
+#: ``reassoc`` (it would undo the compensated sums of the ``sincos``/``atan2`` polynomials).
+#: The inlined closed form (``inline="always"``) is lowered with the caller's flags.
+_FAST = dict(_JIT, fastmath={"contract", "arcp"})
 
 #: Lanes per block: the block's coordinates stay in L1 while the period loop runs over it.
 BLOCK = 256
@@ -50,6 +61,10 @@ BLOCK = 256
 ClosedForm = namedtuple("ClosedForm", ("code",))
 #: ``exact32``: the closed form on float32 lanes.
 ClosedForm32 = namedtuple("ClosedForm32", ("code",))
+#: ``exact_fast``: the closed form on float64 lanes, compiled with FMA contraction and reciprocals.
+ClosedFormFast = namedtuple("ClosedFormFast", ("code",))
+#: ``exact32_fast``: the same on float32 lanes.
+ClosedFormFast32 = namedtuple("ClosedFormFast32", ("code",))
 #: ``rk4``, ``dopri5`` and any tableau of :mod:`.tableaus`: ``code`` selects the tableau.
 RungeKutta = namedtuple("RungeKutta", ("code", "dt", "rtol", "atol", "locate", "max_steps"))
 #: A block of lanes (:func:`new_block`).
@@ -62,7 +77,7 @@ def _is(kernel, cls):
 
 def lane_dtype(kernel):
     """The numpy dtype of the lanes of ``kernel`` (Python and njit)."""
-    return np.float32 if isinstance(kernel, ClosedForm32) else np.float64
+    return np.float32 if isinstance(kernel, (ClosedForm32, ClosedFormFast32)) else np.float64
 
 
 def new_block(kernel):
@@ -86,9 +101,9 @@ def _block(dt):
 
 @overload(new_block, jit_options=_JIT)
 def _ov_new_block(kernel):
-    if _is(kernel, ClosedForm32):
+    if _is(kernel, ClosedForm32) or _is(kernel, ClosedFormFast32):
         return lambda kernel: _block(np.float32)
-    if _is(kernel, ClosedForm) or _is(kernel, RungeKutta):
+    if _is(kernel, ClosedForm) or _is(kernel, RungeKutta) or _is(kernel, ClosedFormFast):
         return lambda kernel: _block(np.float64)
     return None
 
@@ -159,6 +174,53 @@ def _closed_plain(bx, by, bz, par, m, forward):
         bz[j] = z
 
 
+@numba.njit(**_FAST)
+def _fast_forward(bx, by, bz, br, par, m):
+    """:func:`_closed_forward` compiled with :data:`_FAST` (the same source, other flags)."""
+    ez = par[EPS_Z]
+    ex = par[EPS_X]
+    tz = par[THETA_Z]
+    tx = par[THETA_X]
+    for j in range(m):
+        x = bx[j]
+        y = by[j]
+        z = bz[j]
+        x, y, r = advance_rb_fast(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
+        z, y, r2 = advance_rb_fast(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
+        bx[j] = x
+        by[j] = y
+        bz[j] = z
+        br[j] = r
+
+
+@numba.njit(**_FAST)
+def _fast_plain(bx, by, bz, par, m, forward):
+    """:func:`_closed_plain` compiled with :data:`_FAST` (``exact_fast``, ``exact32_fast``)."""
+    ez = par[EPS_Z]
+    ex = par[EPS_X]
+    tz = par[THETA_Z]
+    tx = par[THETA_X]
+    for j in range(m):
+        x = bx[j]
+        y = by[j]
+        z = bz[j]
+        e1 = select(forward, ez[j], ex[j])
+        e2 = select(forward, ex[j], ez[j])
+        t1 = select(forward, tz[j], -tx[j])
+        t2 = select(forward, tx[j], -tz[j])
+        # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
+        a, y, r = advance_rb_fast(select(forward, x, z), y, select(forward, z, x), e1, t1)
+        x = select(forward, a, x)
+        z = select(forward, z, a)
+        # second rotation: the other axis
+        a, y, r = advance_rb_fast(select(forward, z, x), y, select(forward, x, z), e2, t2)
+        z = select(forward, a, z)
+        x = select(forward, x, a)
+        bx[j] = x
+        by[j] = y
+        bz[j] = z
+
+
 @numba.njit(**_JIT)
 def _rk_lanes(k, bx, by, bz, br, st, par, m, forward):
     for j in range(m):
@@ -190,6 +252,13 @@ def _ov_step(kernel, blk, m, forward, radius=True):
             else:
                 _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return closed
+    if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
+        def fast(kernel, blk, m, forward, radius=True):
+            if forward and radius:
+                _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            else:
+                _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+        return fast
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m, forward, radius=True):
             _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward)
