@@ -371,7 +371,7 @@ def pareto_plot(ds, path):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    marks = dict(zip(ds.method.values, "o*s^D"))
+    marks = dict(zip(ds.method.values, "ovs^D*x"))
     panels = [("err1_median", "nonsymmetric", "median position error after 1 period"),
               ("drift_median", None, "median bulk-radius drift per period (symmetric)")]
     # thread CPU time: the wall time of a shared machine varies with the other load
