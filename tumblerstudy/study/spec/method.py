@@ -3,13 +3,14 @@
 
 from __future__ import annotations
 
-from ...model import integrators
 from ..errors import StudyError, short
 from .values import sweep_values
 
 
 def method_kinds() -> list:
     """``[method] kind`` values: the method registry's (:data:`~tumblerstudy.model.integrators.METHODS`)."""
+    from ...model import integrators     # on use: reading a study file loads no kernels
+
     return list(integrators.available_methods())
 
 
@@ -19,6 +20,8 @@ def _method(method, label):
     if not isinstance(kind, str) or kind not in kinds:
         raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(kinds)})")
     out = {"kind": kind}
+    from ...model import integrators
+
     defaults = integrators.method_settings(kind)
 
     def check(k, v):
