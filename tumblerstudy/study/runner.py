@@ -17,6 +17,7 @@ from __future__ import annotations
 import datetime as _dt
 import logging
 import os
+import sys
 import re
 import shutil
 import time
@@ -115,6 +116,11 @@ def run_study(study, output=None, client=None, *, scheduler=None, workers=None, 
         ctx = RunContext(plan, n_workers, compute_task, label=spec.label, client=client,
                          scheduler=scheduler, connect_timeout=connect_timeout, quiet=quiet,
                          task_bytes=memory_report_task(plan))
+        if not quiet and run.total > run.finished:
+            from .compile_notice import notice      # one line, once, if a kernel is cold
+            line = notice(plan)
+            if line:
+                print(line, file=sys.stderr, flush=True)
         _stream(run, writer, plan, wd, ctx, output)
         _finish(run, writer, spec, wd, start, study_fp, output)
         writer = None
