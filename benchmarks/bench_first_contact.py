@@ -1,0 +1,79 @@
+"""First contact (issue 22): the CPU time of the first commands a new user types, side by side.
+
+    python benchmarks/bench_first_contact.py [--repeat 3]
+
+Each command runs in a fresh process (warm caches: one untimed run first); its CPU time is
+``RUSAGE_CHILDREN`` (the process and its reaped children), the least of ``--repeat``.  Printed
+beside the targets of issue 22, with the load average: ``python -c "import tumblerstudy"``,
+``tumblerstudy --help`` (<= 0.2 s), ``plan``, ``info`` on the quickstart archive (<= 0.4 s),
+``compare``, the warm quickstart ``tumblerstudy run`` (<= 0.7 s and no more than the plain
+numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _clock import load  # noqa: E402
+
+ROOT = HERE.parent
+STUDY = str(ROOT / "studies" / "quickstart.toml")
+
+
+def child_cpu(args, before=None):
+    a = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if before:
+        before()
+    subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)   # compare may exit 1-2
+    b = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (b.ru_utime - a.ru_utime) + (b.ru_stime - a.ru_stime)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args(argv)
+    py = sys.executable
+    ts = [py, "-m", "tumblerstudy"]
+    with tempfile.TemporaryDirectory() as d:
+        arc = os.path.join(d, "quickstart.nc")
+        out = os.path.join(d, "q2.nc")
+        subprocess.run(ts + ["run", STUDY, "-o", arc, "--quiet"], check=True)
+
+        def rm():
+            if os.path.exists(out):
+                os.remove(out)
+        cases = [("python -c 'import tumblerstudy'", [py, "-c", "import tumblerstudy"], None, None),
+                 ("tumblerstudy --help", ts + ["--help"], None, 0.2),
+                 ("tumblerstudy plan quickstart.toml", ts + ["plan", STUDY], None, None),
+                 ("tumblerstudy info quickstart.nc", ts + ["info", arc], None, 0.4),
+                 ("tumblerstudy compare a.nc a.nc", ts + ["compare", arc, arc], None, None),
+                 ("tumblerstudy run quickstart.toml (warm)", ts + ["run", STUDY, "-o", out, "--quiet"],
+                  rm, 0.7),
+                 ("numpy script of the same study", [py, str(HERE / "numpy_quickstart.py")], None,
+                  None)]
+        for _, args, pre, _ in cases:                       # warm everything once
+            if pre:
+                pre()
+            subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(load())
+        res = {}
+        for name, args, pre, target in cases:
+            t = min(child_cpu(args, pre) for _ in range(a.repeat))
+            res[name] = t
+            tg = "" if target is None else f"  target <= {target} s [{'met' if t <= target else 'NOT met'}]"
+            print(f"{name:42s} {t:6.3f} s CPU{tg}")
+        q, n = res["tumblerstudy run quickstart.toml (warm)"], res["numpy script of the same study"]
+        print(f"quickstart / numpy script: {q / n:.2f} [{'met' if q <= n else 'NOT met'}]; {load()}")
+
+
+if __name__ == "__main__":
+    main()
