@@ -63,3 +63,25 @@ def test_guard_covers_numba_cache_dir(tmp_path, monkeypatch):
     monkeypatch.delenv("TUMBLERSTUDY_CACHE_GUARD", raising=False)
     assert cache_guard.guard(root)
     assert not f.exists()
+
+
+def test_guard_drops_flat_numba_cache_dir_folders(tmp_path, monkeypatch):
+    """Under NUMBA_CACHE_DIR numba keeps one flat folder per source folder,
+    ``<name>_<sha1 of its absolute path>``: the guard drops those files too."""
+    import hashlib
+    import os
+
+    from tumblerstudy.model.cache_guard import guard
+
+    root = tmp_path / "pkg"
+    (root / "sub").mkdir(parents=True)
+    (root / "sub" / "k.py").write_text("import numba\n")
+    cache = tmp_path / "cache"
+    d = os.path.abspath(root / "sub")
+    flat = cache / f"sub_{hashlib.sha1(d.encode()).hexdigest()}"
+    flat.mkdir(parents=True)
+    (flat / "k.f-1.py311.nbi").write_bytes(b"")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    monkeypatch.setenv("TUMBLERSTUDY_CACHE_GUARD", "1")
+    assert guard(root) is True
+    assert not list(flat.glob("*.nbi"))

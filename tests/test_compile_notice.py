@@ -21,7 +21,9 @@ def test_cold_cache_dir_gives_one_line(tmp_path, monkeypatch):
 def test_warm_cache_dir_is_silent(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     src = cn._module_file(get_output("escape_rate"))
-    d = tmp_path / f"{src.parent.name}_0123abcd"
+    import hashlib, os
+    p = os.path.dirname(os.path.abspath(src))
+    d = tmp_path / f"{os.path.basename(p)}_{hashlib.sha1(p.encode()).hexdigest()}"
     d.mkdir()
     (d / f"{src.stem}.escape_run-1.py311.nbi").write_bytes(b"")
     assert cn.notice(_plan()) is None

@@ -54,6 +54,12 @@ def _cache_dirs(root: Path) -> list[Path]:
         mirror = Path(user) / Path(*root.resolve().parts[1:])
         if mirror.is_dir():
             dirs += [d for d in mirror.rglob("*") if d.is_dir()] + [mirror]
+        # numba >= 0.5x: one flat folder per source folder, "<name>_<sha1 of its absolute path>"
+        for src in {p.parent for p in kernel_sources(root)}:
+            d = os.path.abspath(src)
+            flat = Path(user) / f"{os.path.basename(d)}_{hashlib.sha1(d.encode()).hexdigest()}"
+            if flat.is_dir():
+                dirs.append(flat)
     return dirs
 
 
