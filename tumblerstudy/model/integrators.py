@@ -85,7 +85,7 @@ import numpy as np
 
 from ..protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, YS, param_record
 from . import driver, exact
-from .stepper import ClosedForm, ClosedForm32, RungeKutta, lane_dtype
+from .stepper import ClosedForm, ClosedForm32, ClosedFormFast, ClosedFormFast32, RungeKutta, lane_dtype
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -225,6 +225,23 @@ METHODS = {e.name: e for e in (
                 refuses=_exact_only("exact32", lyapunov="exact32: lyapunov's tangent stencil "
                                     "h <= 1e-3 is not resolved by float32 lanes (ulp 6e-8 at "
                                     "|X| ~ 0.5); use exact or rk4")),
+    # exact_fast / exact32_fast: the same closed form with FMA contraction and reciprocals
+    # (stepper._FAST); the lanes' last bits depend on the CPU (FMA or not): never in a gallery
+    # or findings check (docs/reproducibility.md).  The scalar period_map / generic_period_map
+    # (code EXACT, EXACT32) are exact's; only the lanes (driver, outputs) are fast.
+    MethodEntry("exact_fast", "piecewise-analytic map, float64, FMA + reciprocals "
+                "(CPU-dependent last bits)", {}, EXACT,
+                lane_dtype=np.float64, cost_factor=lambda s: 0.7,
+                kernel=lambda m: ClosedFormFast(EXACT),
+                refuses=_exact_only("exact_fast")),
+    MethodEntry("exact32_fast", "piecewise-analytic map, float32, FMA + reciprocals "
+                "(CPU-dependent last bits)", {}, EXACT32,
+                lane_dtype=np.float32, cost_factor=lambda s: 0.3,
+                round_positions=_round32_positions, kernel=lambda m: ClosedFormFast32(EXACT32),
+                accurate={"theta_z": (-30.0, 30.0), "theta_x": (-30.0, 30.0)},
+                accuracy="its float32 phase, as exact32's",
+                refuses=_exact_only("exact32_fast", lyapunov="exact32_fast: lyapunov's tangent "
+                                    "stencil is not resolved by float32 lanes; use exact or rk4")),
     # TRADEOFF.md (CPU per tracer-period over exact's 0.05 us): dt = 1e-2, 3e-3, 1e-3 ->
     # 18, 55, 159 us, i.e. ~3.6/dt; interface = "step" costs the same to within 20 %
     MethodEntry("rk4", "classical RK4 of Eq. vel_z, fixed step dt",
@@ -365,7 +382,7 @@ class Method:
         out = np.empty(shape, dtype=lane_dtype(k))
         status = np.zeros(pts.shape[0], dtype=np.int8)
         kern(k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), out, status)
-        if self.name == "exact32":
+        if lane_dtype(k) == np.float32:                   # exact32, exact32_fast
             _into_domain32(out.reshape(-1, 3), np.float32(np.max(np.atleast_2d(R)[:, YS])))
         return out, status
 

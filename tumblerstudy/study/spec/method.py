@@ -10,16 +10,14 @@ and whether each output has a GPU path, is checked when the study is planned."""
 
 from __future__ import annotations
 
-from ...model import integrators
-from ...model.backends import DEVICES
 from ..errors import StudyError, short
 from .values import sweep_values
 
-
 def method_kinds() -> list:
     """``[method] kind`` values: the method registry's (:data:`~tumblerstudy.model.integrators.METHODS`)."""
-    return list(integrators.available_methods())
+    from ...model import integrators     # on use: reading a study file loads no kernels
 
+    return list(integrators.available_methods())
 
 def _method(method, label):
     kind = method.pop("kind", "exact")
@@ -27,6 +25,8 @@ def _method(method, label):
     if not isinstance(kind, str) or kind not in kinds:
         raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(kinds)})")
     out = {"kind": kind}
+    from ...model import integrators
+
     defaults = integrators.method_settings(kind)
 
     def check(k, v):
@@ -50,13 +50,13 @@ def _method(method, label):
         out.setdefault(k, d)
     return out
 
-
 def method_device(value, label, key="method.device") -> str:
     """A ``device`` value validated (``key`` names it in the one-line error)."""
+    from ...model.backends.device import DEVICES     # on use: reading a study loads no kernels
+
     if not isinstance(value, str) or value not in DEVICES:
         raise StudyError(label, key, f"got {short(value)}; allowed: {', '.join(DEVICES)}")
     return value
-
 
 def with_device(settings: dict, device: str) -> dict:
     """``settings`` (validated ``[method]``) with ``device`` set (absent when ``"cpu"``)."""
@@ -64,7 +64,6 @@ def with_device(settings: dict, device: str) -> dict:
     if device != "cpu":
         out["device"] = device
     return out
-
 
 def method_with_sweeps(method: dict, label):
     """``_method`` with list-valued settings as sweeps: ``(settings, {setting: values})``;
@@ -82,14 +81,13 @@ def method_with_sweeps(method: dict, label):
         settings[k] = out[k][0]
     return with_device(settings, device), out
 
-
-
-
 def check_method_range(settings: dict, points, axes, label):
     """Refuse (one line naming the key and the allowed range) a grid outside the range
     where the method is accurate (the registry's ``accurate``; e.g. ``exact32``'s float32
     phase limits |theta|): it would be silently wrong there."""
     import numpy as np
+
+    from ...model import integrators
 
     entry = integrators.METHODS.get(settings.get("kind", "exact"))
     if entry is None or not entry.accurate:
@@ -103,7 +101,6 @@ def check_method_range(settings: dict, points, axes, label):
             bad = v.max() if v.max() > hi else v.min()
             raise StudyError(label, f"grid.{p}", f"{bad:g} is outside [{lo:g}, {hi:g}], where method "
                              f"{entry.name!r} is accurate ({entry.accuracy}); use kind = \"exact\"")
-
 
 def spec_with_device(spec, device, key="--device"):
     """``spec`` (a :class:`~.records.StudySpec`) with its method's ``device`` replaced
