@@ -405,6 +405,29 @@ def test_api_validation_helpers_give_one_sentence():
     assert period_count("n", np.int64(3)) == 3 and real_number("t", np.float32(1.5)) == 1.5
 
 
+@pytest.mark.parametrize("call", ["lyapunov(periods=2**63)", "lyapunov(periods='a')",
+                                  "lyapunov(periods=0)", "kam_tube(Protocol)",
+                                  "kam_tube(rbar=1.5)", "kam_tube(periods=-3)"])
+def test_lyapunov_and_kam_tube_arguments_give_one_sentence(call):
+    """Issue 24 item 10: refused before any kernel runs (kam_tube would otherwise start a
+    search of minutes on a wrong argument)."""
+    import math
+
+    import tumblerstudy as ts
+
+    p = ts.Protocol(0.15, 0.15, math.pi, math.pi)
+    calls = {"lyapunov(periods=2**63)": lambda: ts.lyapunov([[-0.25, -0.5, -0.1]], p, periods=2**63),
+             "lyapunov(periods='a')": lambda: ts.lyapunov([[-0.25, -0.5, -0.1]], p, periods="a"),
+             "lyapunov(periods=0)": lambda: ts.lyapunov([[-0.25, -0.5, -0.1]], p, periods=0),
+             "kam_tube(Protocol)": lambda: ts.kam_tube(ts.Protocol),
+             "kam_tube(rbar=1.5)": lambda: ts.kam_tube(0.15, rbar=[1.5]),
+             "kam_tube(periods=-3)": lambda: ts.kam_tube(0.15, periods=-3)}
+    with pytest.raises((TypeError, ValueError)) as e:
+        calls[call]()
+    msg = str(e.value)
+    assert "\n" not in msg and any(k in msg for k in ("periods", "eps", "rbar"))
+
+
 @pytest.mark.parametrize("args", [("a", 1.0), (-0.1, 1.0), (0.0, 1.0), (1.0, 1.0), (0.15, -1.0),
                                   (0.15, float("nan"))])
 def test_bowl_depth_refuses_bad_arguments(args):

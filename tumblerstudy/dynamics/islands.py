@@ -463,6 +463,19 @@ def kam_tube(eps=0.15, theta_z=math.pi, theta_x=math.pi, rbar=None, criterion="d
     1 for ``x < 0``; other arguments as in :func:`shell_islands`.  Surfaces without an
     elliptic point give a degenerate ring (area 0) at NaN.
     """
+    from ..validate import period_count, real_number, real_values
+
+    eps = real_number("eps", eps)                  # e.g. kam_tube(Protocol) by mistake
+    theta_z = real_number("theta_z", theta_z)
+    theta_x = real_number("theta_x", theta_x)
+    if not 0.0 < eps < 1.0:
+        raise ValueError(f"eps must be in (0, 1), got {eps!r}")
+    for name, v in (("rays", rays), ("seeds", seeds), ("periods", periods),
+                    ("birkhoff_periods", birkhoff_periods)):
+        if period_count(name, v) < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if rbar is not None:
+        real_values("rbar", rbar, 0.0, 1.0, lo_open=True)
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
     if rbar is None:

@@ -329,9 +329,13 @@ class LyapunovResult:
 
 
 def _checkpoints(periods, checkpoints):
-    if isinstance(periods, (bool, np.bool_)) or int(periods) != periods or int(periods) < 1:
+    from ..validate import period_count
+
+    if isinstance(periods, np.bool_):
+        periods = bool(periods)
+    periods = period_count("periods", periods)       # one sentence for 2**63, 'a', None, inf
+    if periods < 1:
         raise ValueError(f"periods must be a positive integer, got {periods!r}")
-    periods = int(periods)
     if checkpoints is None:
         ck = sorted({max(1, periods // 8), max(1, periods // 4), max(1, periods // 2), periods})
     else:
