@@ -307,11 +307,8 @@ def _ov_step(kernel, blk, m, forward):
                 _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return closed
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
-        def fast(kernel, blk, m, forward, radius=True):
-            if forward and radius:
-                _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
-            else:
-                _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+        def fast(kernel, blk, m, forward):
+            _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return fast
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m, forward):
@@ -329,6 +326,10 @@ def _ov_step_rb(kernel, blk, m):
             else:
                 _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
         return closed
+    if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
+        def fast(kernel, blk, m):
+            _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+        return fast
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m):
             _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, True)
