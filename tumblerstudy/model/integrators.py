@@ -207,7 +207,11 @@ def _exact_only(name, **more):
     return {"islands": f"{name}: islands finds elliptic points and island edges on the exact "
                        f"map only; use method exact",
             "connections": f"{name}: connections grows manifolds of the exact map's hyperbolic "
-                           f"points only; use method exact", **more}
+                           f"points only; use method exact",
+            "homoclinic_critical": f"{name}: homoclinic_critical bisects on the connections "
+                                   f"output, which runs the exact map only; use method exact",
+            "transport": f"{name}: transport's lane loop and barrier run the exact map only "
+                         f"(not yet on the driver); use method exact", **more}
 
 
 METHODS = {e.name: e for e in (

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .base import Knob, Output, Variable, register_output
+from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
 
 PASS = ("arc_length", "periods", "capture", "intact_factor")
 
@@ -96,6 +96,7 @@ def critical_point(eps, theta_z, theta_x, tol=2e-3, scan=8, conn_knobs=None):
 
 
 def _compute(params, knobs, method):
+    resolve_method(method, "homoclinic_critical")          # the registry's refusal, if any
     ez, ex = float(params["eps_z"]), float(params["eps_x"])
     if ez != ex:
         raise ValueError(f"homoclinic_critical: symmetric case only (eps_z == eps_x), got "
@@ -120,7 +121,7 @@ HOMOCLINIC = register_output(Output(
              doc="connections: intact if split_max <= this * accuracy"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=all_methods("homoclinic_critical"),
     variables=(
         V("homoclinic_critical_rbar", "critical rbar of the bulk homoclinic connection", "1",
           "middle of [homoclinic_critical_low, homoclinic_critical_high]; NaN where no scanned "

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Knob, Output, Variable, register_output
+from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
 
 PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands", "barrier")
 
@@ -43,6 +43,7 @@ def _lobes(params):
 
 
 def _compute(params, knobs, method):
+    resolve_method(method, "transport")          # the registry's refusal, if any
     from ..dynamics.transport import transport
 
     ez, ex = float(params["eps_z"]), float(params["eps_x"])
@@ -88,7 +89,7 @@ TRANSPORT = register_output(Output(
         Knob("lobes", True, bool, doc="lobe areas from the connections output"),
     ),
     kernel="exact_map",
-    methods=("exact",),
+    methods=all_methods("transport"),
     variables=(
         V("transport_exchange", "exchange probability per period", "1",
           "fraction of the tracers (invariant measure) of region from that are in region to one "
