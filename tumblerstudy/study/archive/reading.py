@@ -10,6 +10,7 @@ import os
 import numpy as np
 
 from ...scenes.base import PARAMS
+from .info import RANGE_ELEMENTS, error_text, outputs_of, plain_view, summary  # noqa: F401
 
 def open_archive(path):
     """Open a study archive lazily (values are read from disk on first use).
@@ -26,21 +27,6 @@ def open_archive(path):
     if os.path.isdir(p):
         raise IsADirectoryError(21, f"open_archive: {p} is a directory, not an archive", p)
     return xr.open_dataset(p, engine="netcdf4")
-
-
-def outputs_of(ds) -> list:
-    return [k[:-len("_status")] for k in ds.data_vars if k.endswith("_status")
-            and f"{k[:-len('_status')]}_error" in ds.data_vars]
-
-
-def error_text(ds, output) -> np.ndarray:
-    """Error text of each point of ``output`` (``""`` where it is done), shaped like its status."""
-    var = ds[f"{output}_error"]
-    code = np.asarray(var.values).astype(np.int64)
-    table = {int(k): v for k, v in json.loads(var.attrs.get("error_table", "{}")).items()}
-    table[0] = ""
-    flat = [table.get(int(c), f"{output}: error code {int(c)} (text not stored)") for c in code.ravel()]
-    return np.array(flat, dtype=object).reshape(code.shape)
 
 
 def combined_status(ds):
@@ -116,7 +102,7 @@ def open_family(paths, **kw):
 #: Most bytes ``tumblerstudy info`` reads (coordinates, status and error tables, ranges
 #: of float variables of at most :data:`INFO_RANGE_ELEMENTS` values).
 INFO_READ_BYTES = 1 << 30
-INFO_RANGE_ELEMENTS = 10_000_000
+INFO_RANGE_ELEMENTS = RANGE_ELEMENTS
 
 
 def info_read_bytes(path) -> int:
@@ -140,57 +126,13 @@ def info_read_bytes(path) -> int:
 
 
 def describe_archive(path) -> str:
-    """Human summary printed by ``tumblerstudy info``."""
+    """Human summary printed by ``tumblerstudy info``: read with netCDF4 alone
+    (:mod:`.info`), through xarray only for an archive whose CF encoding xarray would decode."""
+    import netCDF4
+
+    with netCDF4.Dataset(os.fspath(path), "r") as nc:
+        view = plain_view(nc)
+        if view is not None:
+            return summary(view, path, PARAMS)
     with open_archive(path) as ds:
-        a = ds.attrs
-        lines = [f"{os.path.basename(os.fspath(path))}: study {a.get('title', '?')!r}"]
-        if a.get("description"):
-            lines.append(f"  {a['description']}")
-        order = {p: i for i, p in enumerate(("case",) + PARAMS)}
-        dims = ", ".join(f"{d}={ds.sizes[d]}" for d in sorted(ds.sizes, key=lambda d: order.get(d, 99))
-                         )
-        lines.append(f"dims: {dims}")
-        lines.append("coordinates:")
-        for c in ds.coords:
-            v = ds[c].values
-            if v.dtype.kind not in "iuf":
-                rng = f"{v.size} values"
-            elif v.size > 1:
-                rng = f"{v.min():.6g} .. {v.max():.6g}"
-            else:
-                rng = f"{v.ravel()[0]:.6g}"
-            lines.append(f"  {c:<10} [{ds[c].attrs.get('units', '')}] {rng}")
-        outs = outputs_of(ds)
-        book = {f"{o}{s}" for o in outs for s in ("_status", "_error")}
-        lines.append("variables:")
-        for name, v in ds.data_vars.items():
-            if name in book:
-                continue
-            rng = ""
-            if v.dtype.kind == "f" and v.size <= 10_000_000:
-                vals = v.values
-                fin = vals[np.isfinite(vals)]
-                rng = f"  {fin.min():.4g} .. {fin.max():.4g}" if fin.size else "  all NaN"
-            lines.append(f"  {name} ({', '.join(v.dims)}) [{v.attrs.get('units', '')}] "
-                         f"{v.attrs.get('long_name', '')}{rng}")
-        for o in outs:
-            st = np.asarray(ds[f"{o}_status"].values)
-            nfail = int((st == 1).sum())
-            nnot = int((st == -1).sum())
-            lines.append(f"status {o}: {int((st == 0).sum())} done, {nfail} failed"
-                         + (f", {nnot} not computed" if nnot else ""))
-            if nfail:
-                errs = error_text(ds, o).ravel()[st.ravel() == 1]
-                for e in list(dict.fromkeys(errs))[:5]:
-                    lines.append(f"  failed: {e}")
-        lines.append(f"method: {a.get('method', '')}")
-        lines.append(f"outputs: {a.get('outputs', '')}")
-        lines.append(f"run: {a.get('start_time', '?')} .. {a.get('end_time', '?')} on {a.get('host', '?')} "
-                     f"via {a.get('scheduler', '?')}; computed {a.get('points_computed', '?')}, "
-                     f"reused {a.get('points_reused', '?')} points")
-        lines.append(f"study sha256: {a.get('study_sha256', '')}")
-        lines.append(f"tumblerstudy {a.get('tumblerstudy_version', '?')} "
-                     f"{str(a.get('tumblerstudy_commit', ''))[:12]}; numpy {a.get('numpy_version', '?')}, "
-                     f"numba {a.get('numba_version', '?')}, xarray {a.get('xarray_version', '?')}, "
-                     f"dask {a.get('dask_version', '?')}")
-    return "\n".join(lines)
+        return summary(ds, path, PARAMS)
