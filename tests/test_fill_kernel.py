@@ -152,3 +152,20 @@ def test_ode_methods_refuse_fill():
     with pytest.raises(ValueError, match="fill = 0.4"):
         get_method("rk4", dt=1e-3).iterate_record(np.zeros((1, 3)) - [0, 0.5, 0],
                                                   param_record(0.1, 0.1, 2.0, 2.0, 0.4), 1)
+
+
+def test_for_record_picks_the_half_full_type_only_for_all_half_full_records():
+    """``for_record``: the half-full kernel type (no fill lanes compiled) exactly when every
+    row has ``ys == 0``; any fill row, or another method, keeps the kernel as given."""
+    from tumblerstudy.model import stepper as st
+    from tumblerstudy.protocol import param_record
+
+    half = param_record([0.15, 0.15], [0.15, 0.165], [np.pi] * 2, [np.pi] * 2)
+    mixed = param_record([0.15, 0.15], [0.15, 0.165], [np.pi] * 2, [np.pi] * 2, fill=[0.5, 0.4])
+    assert type(st.for_record(st.ClosedForm(0), half)) is st.ClosedFormHalf
+    assert type(st.for_record(st.ClosedForm32(0), half)) is st.ClosedFormHalf32
+    assert st.lane_dtype(st.for_record(st.ClosedForm32(0), half)) == np.float32
+    for k in (st.ClosedForm(0), st.ClosedForm32(0)):
+        assert st.for_record(k, mixed) is k
+    fast = st.ClosedFormFast(0)
+    assert st.for_record(fast, half) is fast

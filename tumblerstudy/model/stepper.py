@@ -66,6 +66,11 @@ ClosedForm32 = namedtuple("ClosedForm32", ("code",))
 ClosedFormFast = namedtuple("ClosedFormFast", ("code",))
 #: ``exact32_fast``: the same on float32 lanes.
 ClosedFormFast32 = namedtuple("ClosedFormFast32", ("code",))
+#: ``exact`` on a record whose rows are all half full (``ys == 0``): the same half-full loops
+#: without the fill lanes, so a kernel compiles only what it can run (:func:`for_record`).
+ClosedFormHalf = namedtuple("ClosedFormHalf", ("code",))
+#: ``exact32`` on an all-half-full record.
+ClosedFormHalf32 = namedtuple("ClosedFormHalf32", ("code",))
 #: ``rk4``, ``dopri5`` and any tableau of :mod:`.tableaus`: ``code`` selects the tableau.
 RungeKutta = namedtuple("RungeKutta", ("code", "dt", "rtol", "atol", "locate", "max_steps"))
 #: A block of lanes (:func:`new_block`).
@@ -78,7 +83,21 @@ def _is(kernel, cls):
 
 def lane_dtype(kernel):
     """The numpy dtype of the lanes of ``kernel`` (Python and njit)."""
-    return np.float32 if isinstance(kernel, (ClosedForm32, ClosedFormFast32)) else np.float64
+    return (np.float32 if isinstance(kernel, (ClosedForm32, ClosedFormFast32, ClosedFormHalf32))
+            else np.float64)
+
+
+def for_record(kernel, R):
+    """``kernel`` for the parameter record ``R``: the half-full type of ``exact``/``exact32``
+    (:class:`ClosedFormHalf`, :class:`ClosedFormHalf32`; no fill lanes compiled, ~4 s less
+    cold compile per kernel) where every row has ``ys == 0``, else ``kernel`` itself.  The
+    results are the same: the closed-form types run exactly these loops on half-full blocks."""
+    half = R.shape[0] > 0 and not np.any(np.asarray(R)[:, YS] != 0.0)
+    if half and type(kernel) is ClosedForm:
+        return ClosedFormHalf(kernel.code)
+    if half and type(kernel) is ClosedForm32:
+        return ClosedFormHalf32(kernel.code)
+    return kernel
 
 
 def new_block(kernel):
@@ -106,9 +125,10 @@ def _block(dt):
 
 @overload(new_block, jit_options=_JIT)
 def _ov_new_block(kernel):
-    if _is(kernel, ClosedForm32) or _is(kernel, ClosedFormFast32):
+    if _is(kernel, ClosedForm32) or _is(kernel, ClosedFormFast32) or _is(kernel, ClosedFormHalf32):
         return lambda kernel: _block(np.float32)
-    if _is(kernel, ClosedForm) or _is(kernel, RungeKutta) or _is(kernel, ClosedFormFast):
+    if (_is(kernel, ClosedForm) or _is(kernel, RungeKutta) or _is(kernel, ClosedFormFast)
+            or _is(kernel, ClosedFormHalf)):
         return lambda kernel: _block(np.float64)
     return None
 
@@ -306,6 +326,12 @@ def _ov_step(kernel, blk, m, forward):
             else:
                 _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
         return closed
+    if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
+        def half(kernel, blk, m, forward):
+            if not _half_full(blk.par, m):
+                raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
+            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+        return half
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
         def fast(kernel, blk, m, forward, radius=True):
             if forward and radius:
@@ -329,6 +355,12 @@ def _ov_step_rb(kernel, blk, m):
             else:
                 _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
         return closed
+    if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
+        def half(kernel, blk, m):
+            if not _half_full(blk.par, m):
+                raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
+            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+        return half
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m):
             _rk_lanes(kernel, blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, True)

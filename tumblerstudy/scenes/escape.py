@@ -71,7 +71,7 @@ from ..dynamics.seeds import SEEDINGS, seed_points
 from ..model.driver import accumulator, drive
 from ..model.fastmath import select
 from ..model.integrators import EXACT
-from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows
+from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows, for_record
 from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, YS, THETA_X, THETA_Z, param_record,
                         rbar_message, rbar_violation)
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
@@ -335,8 +335,9 @@ def _prepare(P, tracers, method):
 
 def _run(P, R, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
     """One driver call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
-    escape_run(meth.kernel, R, P, nt, int(periods), mode, int(window), float(delta), *flat, hist,
-               msd, status)
+    # escape_rate runs half full only (it refuses fill != 1/2): no fill lanes compiled
+    escape_run(for_record(meth.kernel, R), R, P, nt, int(periods), mode, int(window),
+               float(delta), *flat, hist, msd, status)
 
 
 def _raise_failed(meth, status, m, nt):
