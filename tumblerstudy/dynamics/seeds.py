@@ -2,7 +2,9 @@
 
 A seed is strictly in the bulk of *both* rotations: ``y < -max(eps_z, eps_x) sqrt(1 - x^2 -
 z^2)``.  On the shell that is ``q = x^2 + z^2 < q_max = (rbar^2 - e^2) / (1 - e^2)`` with
-``e = max(eps_z, eps_x)``, so ``rbar > e`` is required.
+``e = max(eps_z, eps_x)``, so ``rbar > e`` is required.  At a fill other than 1/2
+(:func:`seed_points_fill`) the cap ends where the shell meets the interface below ``y = ys``
+(:func:`q_max_fill`), and ``rbar > e sqrt(1 - ys^2) - ys`` is required (:func:`rbar_min_fill`).
 
 * ``"transect"`` (mode 0, as in the paper): uniformly along the transect ``z = -x``, at the
   midpoints of ``n`` equal intervals of ``x in [-x_lim, x_lim]``, ``x_lim = sqrt(q_max
@@ -33,9 +35,40 @@ def q_max(rbar, emax):
 
 
 @numba.njit(**_JIT)
+def q_max_fill(rbar, emax, ys):
+    """:func:`q_max` at a free surface ``y = ys`` (any fill; docs/fill_fraction.md section 4.2):
+    on the shell every interface point has the same ``w`` with ``(1 - e^2) w^2 + 2 e ys w =
+    1 - rbar^2`` (both rotations' interfaces are ``y = ys - e sqrt(1 - ys^2 - x^2 - z^2)``), so
+    ``q_max = 1 - ys^2 - w^2``, capped at ``rbar^2`` (the seeds stay on the lower half)."""
+    e2 = emax * emax
+    W = (1.0 - rbar) * (1.0 + rbar)
+    q = math.sqrt(e2 * ys * ys + (1.0 - e2) * W)
+    w = W / (emax * ys + q) if ys > 0.0 else (q - emax * ys) / (1.0 - e2)
+    return min(1.0 - ys * ys - w * w, rbar * rbar)
+
+
+def rbar_min_fill(emax, ys):
+    """The fill-aware strict R-bar bound: the shell's lowest point ``(0, -rbar, 0)`` lies below
+    the lens bottom ``ys - e sqrt(1 - ys^2)`` iff ``rbar > e sqrt(1 - ys^2) - ys`` (``= e`` at
+    ``ys = 0``)."""
+    return emax * math.sqrt(1.0 - ys * ys) - ys
+
+
+@numba.njit(**_JIT)
 def seed_points(rbar, emax, n, mode, out):
     """Fill ``out[:n]`` with seeds (``mode`` 0: transect z = -x, 1: uniform on the cap)."""
-    qlim = q_max(rbar, emax) * (1.0 - 1e-6)
+    _seed_cap(rbar, q_max(rbar, emax) * (1.0 - 1e-6), n, mode, out)
+
+
+@numba.njit(**_JIT)
+def seed_points_fill(rbar, emax, ys, n, mode, out):
+    """:func:`seed_points` on the bulk cap of a tumbler with free surface ``y = ys``."""
+    _seed_cap(rbar, q_max_fill(rbar, emax, ys) * (1.0 - 1e-6), n, mode, out)
+
+
+@numba.njit(**_JIT)
+def _seed_cap(rbar, qlim, n, mode, out):
+    """The seeds of :func:`seed_points` on the cap ``x^2 + z^2 < qlim`` of the lower shell."""
     for k in range(n):
         t = (k + 0.5) / n
         if mode == 0:

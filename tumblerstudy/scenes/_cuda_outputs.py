@@ -265,7 +265,7 @@ def escape_compute_chunk(params, knobs, method=None):
     """``escape_rate``'s ``compute_chunk`` on the GPU (the engine's hook)."""
     from . import escape as es
 
-    knobs, P, w = es._chunk_inputs(params, knobs)
+    knobs, P, w, _fill = es._chunk_inputs(params, knobs)
     r = escape_chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
                                 knobs["band"], knobs["dispersion_periods"], knobs["tolerance"],
                                 method)

@@ -67,13 +67,14 @@ import numpy as np
 
 from collections import namedtuple
 
-from ..dynamics.seeds import SEEDINGS, seed_points
+from ..dynamics.seeds import SEEDINGS, rbar_min_fill, seed_points, seed_points_fill
 from ..model.driver import accumulator, drive
 from ..model.fastmath import select
 from ..model.integrators import EXACT
 from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows
+from ..model.closed_form_fill import CORNER, OUTSIDE
 from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, YS, THETA_X, THETA_Z, param_record,
-                        rbar_message, rbar_violation)
+                        rbar_message, rbar_violation, surface_heights)
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
@@ -203,6 +204,20 @@ def _seed_all(P, n_tracers, mode):
     return seeds
 
 
+@numba.njit(**_JIT)
+def _seed_all_fill(P, R, n_tracers, mode):
+    """:func:`_seed_all` at each row's fill (record ``R``): half-full rows take the very same
+    :func:`seed_points` call, others :func:`seed_points_fill` below ``y = R[j, YS]``."""
+    seeds = np.empty((P.shape[0] * n_tracers, 3))
+    for j in range(P.shape[0]):
+        out = seeds[j * n_tracers:(j + 1) * n_tracers]
+        if R[j, FILL] != FILL_HALF:
+            seed_points_fill(P[j, 4], max(P[j, 0], P[j, 1]), R[j, YS], n_tracers, mode, out)
+        else:
+            seed_points(P[j, 4], max(P[j, 0], P[j, 1]), n_tracers, mode, out)
+    return seeds
+
+
 #: The escape accumulator on the driver (:mod:`tumblerstudy.model.driver`): the per-tracer
 #: results, the per-row sums, and the work arrays of one block (``acc`` rows :data:`R0` ..,
 #: the lanes' rows and rbar, and ``cnt`` = the period counter's Welford sums ``k, mn, m2n``).
@@ -268,7 +283,14 @@ def escape_run(kernel, R, P, n_tracers, n_periods, mode, window, delta, slope, s
     periods, ``msd[row, n-1]`` sums ``(r_n - r_0)^2`` over tracers for ``n = 1..msd.shape[1]``.
     The statistics are accumulated in float64 whatever the lanes' dtype.
     """
-    seeds = _seed_all(P, n_tracers, mode)
+    escape_run_seeded(kernel, R, P, _seed_all_fill(P, R, n_tracers, mode), n_tracers,
+                      n_periods, window, delta, slope, stderr, maxdev, fpt, hist, msd, status)
+
+
+@numba.njit(**_JIT)
+def escape_run_seeded(kernel, R, P, seeds, n_tracers, n_periods, window, delta, slope, stderr,
+                      maxdev, fpt, hist, msd, status):
+    """:func:`escape_run` from given ``seeds`` (``(m * n_tracers, 3)``)."""
     rows = flat_rows(P.shape[0], n_tracers)
     e = Escape(rows, P[:, 4].copy(), window, delta, slope, stderr, maxdev, fpt, hist, msd, status,
                np.empty((NACC, BLOCK)), np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK),
@@ -312,21 +334,38 @@ def escape_kernel(P, n_tracers, n_periods, mode, slope, stderr, maxdev):
             maxdev[j, i] = d[j * n_tracers + i]
 
 
-def _check_points(P):
+def _check_points(P, fill=None):
     if not np.isfinite(P).all():
         raise ValueError("escape_rate: parameters must be finite")
-    j = rbar_violation(P[:, 4], P[:, 0], P[:, 1], strict=True)
+    half = np.ones(P.shape[0], dtype=bool) if fill is None else (fill == FILL_HALF)
+    j = rbar_violation(P[half, 4], P[half, 0], P[half, 1], strict=True)
     if j is not None:
+        j = np.flatnonzero(half)[j]
         raise ValueError("escape_rate: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
                                                          "escape_rate"))
+    if fill is None or half.all():
+        return
+    ys = surface_heights(fill)
+    for j in np.flatnonzero(~half):
+        lo = rbar_min_fill(max(P[j, 0], P[j, 1]), ys[j])
+        if not lo < P[j, 4] <= 1.0:
+            raise ValueError(f"escape_rate: rbar = {P[j, 4]:g} at eps_z = {P[j, 0]:g}, eps_x = "
+                             f"{P[j, 1]:g}, fill = {fill[j]:g} is outside the allowed range "
+                             f"({lo:.6g}, 1] (rbar > max(eps_z, eps_x) sqrt(1 - ys^2) - ys: the "
+                             f"shell must reach below the free surface and outside the layer)")
 
 
-def _prepare(P, tracers, method):
-    """Checked float64 rows of ``P``, their parameter record, ``m``, ``tracers``, the method and
-    a zeroed status array (one int8 per tracer)."""
+def _prepare(P, tracers, method, fill=None):
+    """Checked float64 rows of ``P``, their parameter record (at ``fill``, one per row; ``None``:
+    half full), ``m``, ``tracers``, the method and a zeroed status array (one int8 per tracer)."""
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
-    _check_points(P)
-    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    if fill is not None:
+        fill = np.broadcast_to(np.asarray(fill, dtype=np.float64), P.shape[:1]).copy()
+    _check_points(P, fill)
+    if fill is None:
+        R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    else:
+        R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3], fill)
     m, nt = P.shape[0], int(tracers)
     meth = resolve_method(method)
     meth.check_record(R)                                      # e.g. rk4 dt too large for eps
@@ -339,22 +378,41 @@ def _run(P, R, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
                msd, status)
 
 
-def _raise_failed(meth, status, m, nt):
-    bad = np.flatnonzero(status.reshape(m, nt).any(axis=1))
+#: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3: its layer
+#: streamline crosses the wall): excluded from the statistics, counted per point.
+LOST = (CORNER, OUTSIDE)
+
+
+def _lost(status, m, nt):
+    return np.isin(status.reshape(m, nt), LOST)
+
+
+def _raise_failed(meth, status, m, nt, R=None):
+    st = status.reshape(m, nt)
+    lost = _lost(status, m, nt)
+    bad = np.flatnonzero((st != 0).any(axis=1) & ~(lost | (st == 0)).all(axis=1))
     if bad.size:
         raise RuntimeError(f"{meth.name}: integration failed for "
-                           f"{np.count_nonzero(status.reshape(m, nt)[bad[0]])} "
+                           f"{np.count_nonzero((st[bad[0]] != 0) & ~lost[bad[0]])} "
                            f"tracer(s) (step limit or step-size underflow)")
+    gone = np.flatnonzero(lost.all(axis=1))
+    if gone.size:
+        f = "" if R is None else f" at fill = {R[gone[0], FILL]:g}"
+        raise RuntimeError(f"escape_rate: all {nt} tracers of a point{f} were lost to the corner "
+                           f"set (their layer streamline crosses the wall, fill < 1/2)")
 
 
-def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method):
+def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method, fill=None):
     """Run the lane kernel on rows of ``P`` (``(m, 5)``); per-tracer arrays are ``(m, tracers)``."""
-    P, R, m, nt, meth, status = _prepare(P, tracers, method)
+    P, R, m, nt, meth, status = _prepare(P, tracers, method, fill)
     flat = [np.empty(m * nt) for _ in range(4)]
     hist = np.zeros((m, NBINS), dtype=np.int64)
     msd = np.zeros((m, int(min(lags, periods))))
     _run(P, R, nt, periods, SEEDINGS.index(seeding), window, delta, meth, flat, hist, msd, status)
-    _raise_failed(meth, status, m, nt)
+    _raise_failed(meth, status, m, nt, R)
+    if _lost(status, m, nt).any():
+        raise RuntimeError("escape_rate: tracers lost to the corner set (fill < 1/2); use "
+                           "chunk_statistics, which excludes them")
     slope, se, dev, fpt = (a.reshape(m, nt) for a in flat)
     return {"slope": slope, "stderr": se, "maxdev": dev, "fpt": fpt, "hist": hist,
             "msd": msd / nt}
@@ -377,7 +435,7 @@ SLICE_ROWS = 512
 
 
 def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, tolerance, method,
-                     slice_rows=SLICE_ROWS):
+                     slice_rows=SLICE_ROWS, fill=None):
     """Every variable of ``escape_rate`` for the rows of ``P`` (``(m, 5)``), except the choice
     of ``escape_rate`` itself: ``{name: array}``.
 
@@ -386,7 +444,7 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     without the GIL, so the Python work (and the GIL) is O(1) per slice.  The numbers do not
     depend on ``slice_rows`` (every lane is one tracer; tests/test_escape_finish.py).
     """
-    P, R, m, nt, meth, status = _prepare(P, tracers, method)
+    P, R, m, nt, meth, status = _prepare(P, tracers, method, fill)
     L = int(min(lags, periods))
     flat = [np.empty(m * nt) for _ in range(4)]
     stats = np.empty((NSTAT, m))
@@ -402,12 +460,46 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
              [f[a * nt:b * nt] for f in flat], hist[:b - a], msd[:b - a], status[a * nt:b * nt])
         finish_rows(a, nt, *flat, hist[:b - a], msd[:b - a], float(window), float(tolerance),
                     10.0, stats, msd_out, fpt_out, True)
-    _raise_failed(meth, status, m, nt)
+    _raise_failed(meth, status, m, nt, R)
+    lost = _lost(status, m, nt)
+    for j in np.flatnonzero(lost.any(axis=1)):
+        _rerun_survivors(j, P, R, nt, periods, mode, window, delta, L, tolerance, meth,
+                         ~lost[j], flat, stats, msd_out, fpt_out)
     out = dict(zip(STATS, stats))
     out["escape_slope"] = flat[0].reshape(m, nt)
     out["escape_msd"] = msd_out
     out["escape_first_passage_tracer"] = fpt_out.reshape(m, nt)
     return out
+
+
+def _rerun_survivors(j, P, R, nt, periods, mode, window, delta, L, tolerance, meth, keep, flat,
+                     stats, msd_out, fpt_out):
+    """Point ``j`` again from the seeds of its tracers that were not lost (the lanes are
+    independent, so the survivors' paths are the same), so that every statistic of the point is
+    over the survivors; the lost tracers' per-tracer values become NaN."""
+    idx = np.flatnonzero(keep)
+    nk = idx.size
+    seeds = np.ascontiguousarray(_seed_all_fill(P[j:j + 1], R[j:j + 1], nt, mode)[idx])
+    fl = [np.empty(nk) for _ in range(4)]
+    hist = np.zeros((1, NBINS), dtype=np.int64)
+    msd = np.zeros((1, L))
+    st = np.zeros(nk, dtype=np.int8)
+    escape_run_seeded(meth.kernel, R[j:j + 1], P[j:j + 1], seeds, nk, int(periods), int(window),
+                      float(delta), *fl, hist, msd, st)
+    if st.any():
+        raise RuntimeError(f"escape_rate: a surviving tracer was lost on the rerun of a point "
+                           f"at fill = {R[j, FILL]:g}")
+    s1 = np.empty((stats.shape[0], 1))
+    m1 = np.empty((1, msd_out.shape[1]))
+    f1 = np.empty(nk)
+    finish_rows(0, nk, *fl, hist, msd, float(window), float(tolerance), 10.0, s1, m1, f1, True)
+    stats[:, j] = s1[:, 0]
+    msd_out[j] = m1[0]
+    for a, b in zip(flat, fl):
+        a[j * nt:(j + 1) * nt] = np.nan
+        a[j * nt + idx] = b
+    fpt_out[j * nt:(j + 1) * nt] = np.nan
+    fpt_out[j * nt + idx] = f1
 
 
 def _chunk_inputs(params, knobs):
@@ -416,7 +508,7 @@ def _chunk_inputs(params, knobs):
     knobs = {**{k.name: k.default for k in ESCAPE_RATE.knobs}, **knobs}
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    return knobs, P, min(knobs["window"], knobs["periods"])
+    return knobs, P, min(knobs["window"], knobs["periods"]), params.get("fill")
 
 
 def _with_estimator(knobs, out):
@@ -426,9 +518,10 @@ def _with_estimator(knobs, out):
 
 
 def _compute_chunk(params, knobs, method):
-    knobs, P, w = _chunk_inputs(params, knobs)
+    knobs, P, w, fill = _chunk_inputs(params, knobs)
     r = chunk_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
-                         knobs["band"], knobs["dispersion_periods"], knobs["tolerance"], method)
+                         knobs["band"], knobs["dispersion_periods"], knobs["tolerance"], method,
+                         fill=fill)
     return _with_estimator(knobs, r)
 
 
@@ -436,9 +529,9 @@ def _compute_chunk_numpy(params, knobs, method):
     """:func:`_compute_chunk` as it was before :func:`finish_rows`: the lanes, then the numpy
     reference :func:`finish_numpy` row by row (holding the GIL).  For the tests and
     benchmarks/bench_escape_finish.py."""
-    knobs, P, w = _chunk_inputs(params, knobs)
+    knobs, P, w, fill = _chunk_inputs(params, knobs)
     r = _raw_statistics(P, knobs["tracers"], knobs["periods"], knobs["seeding"], w,
-                        knobs["band"], knobs["dispersion_periods"], method)
+                        knobs["band"], knobs["dispersion_periods"], method, fill)
     return _with_estimator(knobs, finish_numpy(r["slope"], r["stderr"], r["maxdev"], r["fpt"],
                                                r["hist"], r["msd"], w, knobs["tolerance"],
                                                knobs["dispersion_periods"]))
@@ -536,5 +629,8 @@ ESCAPE_RATE = register_output(Output(
     seconds_per_unit=6e-8,
     compute_chunk=_compute_chunk,
     needs_bulk_shell=lambda knobs: True,
+    # seeds below the free surface (dynamics/seeds.py q_max_fill); tracers lost to the corner
+    # set of fill < 1/2 are excluded (NaN in escape_slope; docs/fill_fraction.md section 9)
+    any_fill=True,
     version="3",
 ))

@@ -43,6 +43,21 @@ def output_method(out: Output, method: dict) -> dict:
     return om
 
 
+def output_at_fill(out: Output, spec) -> Output:
+    """``out`` as a study computes it: an output computed at any fill (``any_fill``) depends on
+    ``fill`` as well where the study names a fill other than 1/2.  A study that does not name
+    fill, or names only 1/2, keeps ``out`` itself (the same dims and fingerprints as before fill
+    existed)."""
+    if not out.any_fill or "fill" in out.depends_on or "fill" not in spec.params:
+        return out
+    vals = spec.axes["fill"] if spec.is_product else spec.points["fill"]
+    if np.all(np.asarray(vals, dtype=np.float64) == 0.5):
+        return out
+    import dataclasses
+
+    return dataclasses.replace(out, depends_on=out.depends_on + ("fill",))
+
+
 def output_fingerprint(out: Output, knobs: dict, method: dict, sweeps: dict | None = None,
                        ties: dict | None = None) -> str:
     doc = {"format": ARCHIVE_FORMAT, "tumblerstudy": __version__, "output": out.name,
@@ -60,7 +75,7 @@ def study_fingerprint(spec) -> str:
     h = hashlib.sha256()
     ties = dict(spec.ties)
     for name, knobs in spec.outputs.items():
-        out = get_output(name)
+        out = output_at_fill(get_output(name), spec)
         h.update(output_fingerprint(out, knobs, spec.method, spec.sweeps.of(out), ties).encode())
     if spec.is_product:
         for p in spec.axes:

@@ -13,7 +13,7 @@ import numpy as np
 from ...scenes.base import get_output
 from ..errors import StudyError
 from ..executors import AUTO, executor_choices, get_executor
-from ..fingerprint import output_fingerprint, output_method
+from ..fingerprint import output_at_fill, output_fingerprint, output_method
 from ..spec.grid import tied_dims
 from ..spec.records import StudySpec
 from .budget import (check_budget, fmt_bytes, machine_memory, memory_cap_points, memory_report,
@@ -171,7 +171,7 @@ def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = Fals
 def _output_plan(spec, name, knobs, ties, theta) -> OutputPlan:
     """The point set of output ``name``: its projection of the grid (a product of its axes,
     or the unique rows of ``[[cases]]``) times its sweep dimensions."""
-    out = get_output(name)
+    out = output_at_fill(get_output(name), spec)
     sweeps = spec.sweeps.of(out)
     if spec.is_product:
         pdims = tied_dims(out.depends_on, ties)      # a tied parameter adds no dimension
