@@ -39,11 +39,15 @@ def q_max_fill(rbar, emax, ys):
     """:func:`q_max` at a free surface ``y = ys`` (any fill; docs/fill_fraction.md section 4.2):
     on the shell every interface point has the same ``w`` with ``(1 - e^2) w^2 + 2 e ys w =
     1 - rbar^2`` (both rotations' interfaces are ``y = ys - e sqrt(1 - ys^2 - x^2 - z^2)``), so
-    ``q_max = 1 - ys^2 - w^2``, capped at ``rbar^2`` (the seeds stay on the lower half)."""
+    ``q_max = 1 - ys^2 - w^2``.  Where the crossing ``y = ys - e w`` lies above ``y = 0``
+    (well above half full) the whole lower half-shell is bulk: ``q_max = rbar^2`` (the seeds stay
+    on the lower half)."""
     e2 = emax * emax
     W = (1.0 - rbar) * (1.0 + rbar)
     q = math.sqrt(e2 * ys * ys + (1.0 - e2) * W)
     w = W / (emax * ys + q) if ys > 0.0 else (q - emax * ys) / (1.0 - e2)
+    if ys - emax * w >= 0.0:
+        return rbar * rbar
     return min(1.0 - ys * ys - w * w, rbar * rbar)
 
 
