@@ -67,16 +67,16 @@ import numpy as np
 
 from collections import namedtuple
 
-from ..dynamics.seeds import SEEDINGS, rbar_min_fill, seed_points, seed_points_fill
+from ..dynamics.seeds import SEEDINGS, seed_points, seed_points_fill
 from ..model.driver import accumulator, drive
 from ..model.fastmath import select
 from ..model.integrators import EXACT
 from ..model.stepper import BLOCK, ClosedForm, block_radius, flat_rows
-from ..model.closed_form_fill import CORNER, OUTSIDE
 from ..protocol import (EPS_X, EPS_Z, FILL, FILL_HALF, NPARAM, YS, THETA_X, THETA_Z, param_record,
-                        rbar_message, rbar_violation, surface_heights)
+                        rbar_message, rbar_violation)
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
+from .escape_fill import LOST, _lost, _raise_failed, _rerun_survivors, check_fill_rbar  # noqa: F401
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
                                 STATS, dispersion_fit, finish_numpy, finish_rows,
                                 first_passage_median, hist_quantile, median_stderr,
@@ -343,16 +343,8 @@ def _check_points(P, fill=None):
         j = np.flatnonzero(half)[j]
         raise ValueError("escape_rate: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
                                                          "escape_rate"))
-    if fill is None or half.all():
-        return
-    ys = surface_heights(fill)
-    for j in np.flatnonzero(~half):
-        lo = rbar_min_fill(max(P[j, 0], P[j, 1]), ys[j])
-        if not lo < P[j, 4] <= 1.0:
-            raise ValueError(f"escape_rate: rbar = {P[j, 4]:g} at eps_z = {P[j, 0]:g}, eps_x = "
-                             f"{P[j, 1]:g}, fill = {fill[j]:g} is outside the allowed range "
-                             f"({lo:.6g}, 1] (rbar > max(eps_z, eps_x) sqrt(1 - ys^2) - ys: the "
-                             f"shell must reach below the free surface and outside the layer)")
+    if fill is not None and not half.all():
+        check_fill_rbar(P, fill, half)
 
 
 def _prepare(P, tracers, method, fill=None):
@@ -376,30 +368,6 @@ def _run(P, R, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
     """One driver call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
     escape_run(meth.kernel, R, P, nt, int(periods), mode, int(window), float(delta), *flat, hist,
                msd, status)
-
-
-#: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3: its layer
-#: streamline crosses the wall): excluded from the statistics, counted per point.
-LOST = (CORNER, OUTSIDE)
-
-
-def _lost(status, m, nt):
-    return np.isin(status.reshape(m, nt), LOST)
-
-
-def _raise_failed(meth, status, m, nt, R=None):
-    st = status.reshape(m, nt)
-    lost = _lost(status, m, nt)
-    bad = np.flatnonzero((st != 0).any(axis=1) & ~(lost | (st == 0)).all(axis=1))
-    if bad.size:
-        raise RuntimeError(f"{meth.name}: integration failed for "
-                           f"{np.count_nonzero((st[bad[0]] != 0) & ~lost[bad[0]])} "
-                           f"tracer(s) (step limit or step-size underflow)")
-    gone = np.flatnonzero(lost.all(axis=1))
-    if gone.size:
-        f = "" if R is None else f" at fill = {R[gone[0], FILL]:g}"
-        raise RuntimeError(f"escape_rate: all {nt} tracers of a point{f} were lost to the corner "
-                           f"set (their layer streamline crosses the wall, fill < 1/2)")
 
 
 def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method, fill=None):
@@ -470,36 +438,6 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     out["escape_msd"] = msd_out
     out["escape_first_passage_tracer"] = fpt_out.reshape(m, nt)
     return out
-
-
-def _rerun_survivors(j, P, R, nt, periods, mode, window, delta, L, tolerance, meth, keep, flat,
-                     stats, msd_out, fpt_out):
-    """Point ``j`` again from the seeds of its tracers that were not lost (the lanes are
-    independent, so the survivors' paths are the same), so that every statistic of the point is
-    over the survivors; the lost tracers' per-tracer values become NaN."""
-    idx = np.flatnonzero(keep)
-    nk = idx.size
-    seeds = np.ascontiguousarray(_seed_all_fill(P[j:j + 1], R[j:j + 1], nt, mode)[idx])
-    fl = [np.empty(nk) for _ in range(4)]
-    hist = np.zeros((1, NBINS), dtype=np.int64)
-    msd = np.zeros((1, L))
-    st = np.zeros(nk, dtype=np.int8)
-    escape_run_seeded(meth.kernel, R[j:j + 1], P[j:j + 1], seeds, nk, int(periods), int(window),
-                      float(delta), *fl, hist, msd, st)
-    if st.any():
-        raise RuntimeError(f"escape_rate: a surviving tracer was lost on the rerun of a point "
-                           f"at fill = {R[j, FILL]:g}")
-    s1 = np.empty((stats.shape[0], 1))
-    m1 = np.empty((1, msd_out.shape[1]))
-    f1 = np.empty(nk)
-    finish_rows(0, nk, *fl, hist, msd, float(window), float(tolerance), 10.0, s1, m1, f1, True)
-    stats[:, j] = s1[:, 0]
-    msd_out[j] = m1[0]
-    for a, b in zip(flat, fl):
-        a[j * nt:(j + 1) * nt] = np.nan
-        a[j * nt + idx] = b
-    fpt_out[j * nt:(j + 1) * nt] = np.nan
-    fpt_out[j * nt + idx] = f1
 
 
 def _chunk_inputs(params, knobs):
