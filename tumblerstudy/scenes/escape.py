@@ -433,7 +433,7 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     lost = _lost(status, m, nt)
     for j in np.flatnonzero(lost.any(axis=1)):
         _rerun_survivors(j, P, R, nt, periods, mode, window, delta, L, tolerance, meth,
-                         ~lost[j], flat, stats, msd_out, fpt_out)
+                         ~lost[j], flat, stats, msd_out, fpt_out, _seed_all_fill, escape_run_seeded)
     out = dict(zip(STATS, stats))
     out["escape_slope"] = flat[0].reshape(m, nt)
     out["escape_msd"] = msd_out

@@ -49,15 +49,14 @@ def _raise_failed(meth, status, m, nt, R=None):
 
 
 def _rerun_survivors(j, P, R, nt, periods, mode, window, delta, L, tolerance, meth, keep, flat,
-                     stats, msd_out, fpt_out):
+                     stats, msd_out, fpt_out, seed_all_fill, escape_run_seeded):
     """Point ``j`` again from the seeds of its tracers that were not lost (the lanes are
     independent, so the survivors' paths are the same), so that every statistic of the point is
-    over the survivors; the lost tracers' per-tracer values become NaN."""
+    over the survivors; the lost tracers' per-tracer values become NaN.  ``seed_all_fill`` and
+    ``escape_run_seeded`` are escape's own (passed in: this module sits below it)."""
     idx = np.flatnonzero(keep)
     nk = idx.size
-    from .escape import _seed_all_fill, escape_run_seeded
-
-    seeds = np.ascontiguousarray(_seed_all_fill(P[j:j + 1], R[j:j + 1], nt, mode)[idx])
+    seeds = np.ascontiguousarray(seed_all_fill(P[j:j + 1], R[j:j + 1], nt, mode)[idx])
     fl = [np.empty(nk) for _ in range(4)]
     hist = np.zeros((1, NBINS), dtype=np.int64)
     msd = np.zeros((1, L))
