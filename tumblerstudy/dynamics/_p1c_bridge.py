@@ -1,10 +1,10 @@
 """Bridging pieces of ``period_one_curves``: continuation of a curve through a band.
 
 Where a period-one curve passes from one region pair to another (bulk/layer of each
-rotation), the grid scan of :mod:`.period_one_curves` leaves a gap; these functions
+rotation), the grid scan of :mod:`.period_one` leaves a gap; these functions
 write the region's pieces as the zero set of two smooth functions of ``(x, y, z)``
 (:func:`_band_system`) and continue the curve through the band by pseudo-arclength
-Newton steps (:func:`_continue_in_band`).  Split from ``period_one_curves.py`` (issue 9:
+Newton steps (:func:`_continue_in_band`).  Split from ``period_one.py`` (issue 9:
 one idea per module); the names are re-exported there.
 """
 
