@@ -44,11 +44,6 @@ ALLOWED = {
     # both are initialised).  Fix: the loader in base.py, re-exported by __init__.
     ("tumblerstudy.scenes.base", "tumblerstudy.scenes"):
         "the output registry's lazy loader lives in scenes/__init__",
-    # the barrier of the transport partition needs the surface's hyperbolic points, found by
-    # the constructed fixed-point search that still lives in scenes/_fp_search (moving that
-    # search into dynamics/ is the fix)
-    ("tumblerstudy.dynamics.transport", "tumblerstudy.scenes.connections"):
-        "hyperbolic_points(): the fixed-point search is still in scenes/",
     # an output module's ``if __name__ == "__main__":`` block (a small command line)
     # opens archives through the facade (tumblerstudy.open_archive: the engine)
     ("tumblerstudy.scenes.mixing", "tumblerstudy"): "its __main__ block reads archives",

@@ -219,7 +219,7 @@ def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
     import warnings
 
     from ..protocol import Protocol
-    from ..scenes.connections import hyperbolic_points
+    from .fp_search import hyperbolic_points
     from .grow import GrowthStoppedWarning
     from .manifolds import manifold
 

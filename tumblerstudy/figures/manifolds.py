@@ -37,7 +37,7 @@ BARRIERS_DEFAULT = dict(rbars=(0.58, 0.6, 0.62, 0.64), rbars_b=(0.56, 0.58, 0.6)
 
 
 def _hyperbolic(theta_x, rbar):
-    from ..scenes.connections import hyperbolic_points
+    from ..dynamics.fp_search import hyperbolic_points
 
     return hyperbolic_points(EPS, PI, theta_x, rbar)
 

@@ -2,7 +2,7 @@
 
 The invariant surface ``rbar`` of the symmetric case (:mod:`tumblerstudy.dynamics.surface`)
 is two graphs over one disk: the bulk shell (sheet 0) and the cap through the flowing layer
-(sheet 1).  On each sheet both searches of :mod:`._fp_search` run: the period equations
+(sheet 1).  On each sheet both searches of :mod:`tumblerstudy.dynamics.fp_search` run: the period equations
 (points fixed by both rotations, ``k, m <= kmax``) and the multi-start Gauss-Newton on
 ``Phi(X) - X`` (other period-one points, a lower bound).  Every point found is classified
 with the Appendix-C Jacobian (:func:`tumblerstudy.dynamics.classify.classify`), which also gives its three
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.classify import KIND_HYPERBOLIC, classify
-from ._fp_search import ContinuumError, constructed_fixed_points, other_fixed_points
+from ..dynamics.fp_search import ContinuumError, constructed_fixed_points, other_fixed_points
 
 #: ``surface_fixed_point_origin`` codes.
 ORIGIN_NONE, ORIGIN_CONSTRUCTED, ORIGIN_RESONANT, ORIGIN_OTHER = -1, 0, 1, 2

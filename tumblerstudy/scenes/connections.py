@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from ..dynamics.fp_search import hyperbolic_points  # noqa: F401  (re-exported)
 from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
 
 REGIONS = ("bulk", "layer")
@@ -41,29 +42,6 @@ ROLES = ("forward", "rear")
 BRANCHES = ("+", "-")
 DIMS = ("region", "source", "target", "branch_u", "branch_s")
 SHAPE = (2, 2, 2, 2, 2)
-
-
-def hyperbolic_points(eps, theta_z, theta_x, rbar):
-    """``{(region, role): point}`` of the constructed hyperbolic points on the surface."""
-    from ..dynamics.classify import KIND_HYPERBOLIC, classify
-    from ._fp_search import constructed_fixed_points
-
-    out = {}
-    for reg in (0, 1):
-        found = [d for d in constructed_fixed_points(eps, eps, theta_z, theta_x, rbar, sheet=reg)
-                 if (d["k"], d["m"]) == (1, 1)]
-        if not found:
-            continue
-        P = np.array([[d["x"], d["y"], d["z"]] for d in found])
-        kind = classify(P, eps, eps, theta_z, theta_x)["kind"]
-        H = P[kind == KIND_HYPERBOLIC]
-        if len(H) == 0:
-            continue
-        s = H[:, 0] + H[:, 2]
-        out[(reg, 0)] = H[int(np.argmax(s))]
-        if len(H) > 1:
-            out[(reg, 1)] = H[int(np.argmin(s))]
-    return out
 
 
 def _branch(ds, br):

@@ -133,8 +133,8 @@ import numpy as np
 from ..dynamics.classify import *  # noqa: F401,F403
 from ..dynamics.classify import (KIND_ELLIPTIC, KIND_HYPERBOLIC, KIND_NONE, KIND_PARABOLIC,
                                  KIND_UNRESOLVED, classify, get_method_of, refine_with_method)
-from ._fp_search import *  # noqa: F401,F403
-from ._fp_search import (_verify_kernel, DEFAULTS, ContinuumError, constructed_fixed_points,
+from ..dynamics.fp_search import *  # noqa: F401,F403
+from ..dynamics.fp_search import (_verify_kernel, DEFAULTS, ContinuumError, constructed_fixed_points,
                          other_fixed_points)
 from ._fp_surface import surface_fixed_points, surface_outputs, surface_variables  # noqa: F401
 

@@ -1,9 +1,10 @@
-"""Search kernels of ``fixed_points``: period equations and ``Phi(X) = X`` on a sheet.
+"""Search kernels of the fixed-point outputs: period equations and ``Phi(X) = X`` on a sheet.
 
 The sheet of the invariant surface ``rbar`` is a graph over the disk ``x^2 + z^2 <
 rho_max^2`` (:mod:`tumblerstudy.dynamics.surface`): sheet 0 the bulk shell ``|X| = rbar``,
 sheet 1 the cap in the flowing layer (symmetric case; ``eps_s`` is the layer parameter of
-the surface).  See :mod:`tumblerstudy.scenes.fixed_points` for the method.
+the surface).  See :mod:`tumblerstudy.scenes.fixed_points` for the method.  :func:`hyperbolic_points`
+gives the constructed hyperbolic points that the connections and transport start from.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from ..dynamics.surface import _surf_y, _to_points, bulk_disk_radius2
+from .surface import _surf_y, _to_points, bulk_disk_radius2
 from ..model.exact import advance, period_map, streamline_state
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -369,3 +370,23 @@ def other_fixed_points(eps_z, eps_x, theta_z, theta_x, rbar, *, n_seeds_other=No
     return other, again
 
 
+def hyperbolic_points(eps, theta_z, theta_x, rbar):
+    """``{(region, role): point}`` of the constructed hyperbolic points on the surface."""
+    from .classify import KIND_HYPERBOLIC, classify
+
+    out = {}
+    for reg in (0, 1):
+        found = [d for d in constructed_fixed_points(eps, eps, theta_z, theta_x, rbar, sheet=reg)
+                 if (d["k"], d["m"]) == (1, 1)]
+        if not found:
+            continue
+        P = np.array([[d["x"], d["y"], d["z"]] for d in found])
+        kind = classify(P, eps, eps, theta_z, theta_x)["kind"]
+        H = P[kind == KIND_HYPERBOLIC]
+        if len(H) == 0:
+            continue
+        s = H[:, 0] + H[:, 2]
+        out[(reg, 0)] = H[int(np.argmax(s))]
+        if len(H) > 1:
+            out[(reg, 1)] = H[int(np.argmin(s))]
+    return out
