@@ -90,3 +90,30 @@ def _seed_cap(rbar, qlim, n, mode, out):
         out[k, 0] = x
         out[k, 1] = -math.sqrt(max(0.0, (rbar - math.sqrt(q)) * (rbar + math.sqrt(q))))
         out[k, 2] = z
+
+
+def check_rbar_fill(name, P, fill):
+    """The fill-aware R-bar rule of the rows of ``P`` (``(m, 5)``) whose ``fill`` is not 1/2:
+    one line naming the output, the row and the allowed range (``rbar_min_fill``)."""
+    import numpy as np
+
+    from ..protocol import FILL_HALF, surface_heights
+
+    ys = surface_heights(fill)
+    for j in np.flatnonzero(np.asarray(fill) != FILL_HALF):
+        lo = rbar_min_fill(max(P[j, 0], P[j, 1]), ys[j])
+        if not lo < P[j, 4] <= 1.0:
+            raise ValueError(f"{name}: rbar = {P[j, 4]:g} at eps_z = {P[j, 0]:g}, eps_x = "
+                             f"{P[j, 1]:g}, fill = {fill[j]:g} is outside the allowed range "
+                             f"({lo:.6g}, 1] (rbar > max(eps_z, eps_x) sqrt(1 - ys^2) - ys: the "
+                             f"shell must reach below the free surface and outside the layer)")
+
+
+@numba.njit(**_JIT)
+def seed_row(rbar, emax, fill, ys, n, mode, out):
+    """The seeds of one row at its fill: half full (``fill == 0.5``) the very :func:`seed_points`
+    call, else :func:`seed_points_fill` below ``y = ys``."""
+    if fill != 0.5:
+        seed_points_fill(rbar, emax, ys, n, mode, out)
+    else:
+        seed_points(rbar, emax, n, mode, out)

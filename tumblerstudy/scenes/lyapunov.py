@@ -48,15 +48,22 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.lyapunov import H_DEFAULT, _checkpoints, _start_vectors, tangent_run
-from ..dynamics.seeds import SEEDINGS, seed_points
-from ..protocol import param_record
+from ..dynamics.seeds import SEEDINGS, check_rbar_fill, seed_points, seed_row
+from ..model.closed_form_fill import CORNER, OUTSIDE
+from ..protocol import FILL, FILL_HALF, YS, param_record
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 
 KERNEL_CALLS = 0
 
 
-def _check(P):
+def _check(P, fill=None):
+    if fill is not None and np.any(fill != FILL_HALF):
+        half = fill == FILL_HALF
+        if half.any():
+            _check(P[half])
+        check_rbar_fill("lyapunov", P, fill)
+        return
     emax = np.maximum(P[:, 0], P[:, 1])
     bad = np.flatnonzero(~(P[:, 4] > emax) | ~(P[:, 4] <= 1.0))
     if bad.size:
@@ -65,24 +72,41 @@ def _check(P):
                          f"otherwise); got rbar={P[j, 4]:g} with eps_z={P[j, 0]:g}, eps_x={P[j, 1]:g}")
 
 
-def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT, method=None):
+#: Lane statuses of a tracer lost below half full (its layer streamline crosses the wall,
+#: docs/fill_fraction.md section 1.3): its exponent is NaN and it is left out of the fractions.
+LOST = (CORNER, OUTSIDE)
+
+
+def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT, method=None, fill=None):
     """Exponents at the checkpoints for the seeds of each row of ``P`` (``(m, 5)``) under
-    ``method`` (the ``[method]`` dict or a Method; ``None``: exact).
+    ``method`` (the ``[method]`` dict or a Method; ``None``: exact), at the fill fraction
+    ``fill`` (scalar or one per row; ``None``: half full).  At a fill other than 1/2 the seeds
+    lie on the bulk cap below ``y = ys`` (:func:`~tumblerstudy.dynamics.seeds.seed_points_fill`)
+    and a tracer lost to the corner set (any of its three lanes) has NaN exponents.
 
     Returns ``(history (m, tracers, k), checkpoints (k,))``.
     """
     global KERNEL_CALLS
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
-    _check(P)
+    if fill is not None:
+        fill = np.broadcast_to(np.asarray(fill, dtype=np.float64), P.shape[:1]).copy()
+    _check(P, fill)
     meth = resolve_method(method, "lyapunov")
-    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    if fill is None:
+        R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    else:
+        R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3], fill)
     meth.check_record(R)
     ck = _checkpoints(periods, None)
     mode = SEEDINGS.index(seeding)
     m = P.shape[0]
     seeds = np.empty((m * tracers, 3))
     for j, (ez, ex, tz, tx, rb) in enumerate(P):
-        seed_points(rb, max(ez, ex), tracers, mode, seeds[j * tracers:(j + 1) * tracers])
+        if R[j, FILL] != FILL_HALF:
+            seed_row(rb, max(ez, ex), R[j, FILL], R[j, YS], tracers, mode,
+                     seeds[j * tracers:(j + 1) * tracers])
+        else:
+            seed_points(rb, max(ez, ex), tracers, mode, seeds[j * tracers:(j + 1) * tracers])
     v0 = np.tile(_start_vectors(tracers, None), (m, 1))
     hist = np.empty((m * tracers, ck.size))
     final = np.empty((m * tracers, 3))
@@ -90,10 +114,17 @@ def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT, method=
     KERNEL_CALLS += 1
     tangent_run(meth.kernel, R, np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, v0, ck,
                 float(h), hist, final, status)
-    if status.any():
+    failed = (status != 0) & ~np.isin(status, LOST)
+    if failed.any():
         raise RuntimeError(f"lyapunov: {meth.name}: the integration failed for "
-                           f"{np.count_nonzero(status)} tracer(s) (step limit or step-size "
+                           f"{np.count_nonzero(failed)} tracer(s) (step limit or step-size "
                            f"underflow)")
+    lost = np.isin(status, LOST).reshape(m, tracers)
+    gone = np.flatnonzero(lost.all(axis=1))
+    if gone.size:
+        raise RuntimeError(f"lyapunov: all {tracers} tracers of a point at fill = "
+                           f"{R[gone[0], FILL]:g} were lost to the corner set (their layer "
+                           f"streamline crosses the wall, fill < 1/2)")
     return hist.reshape(m, tracers, ck.size), ck
 
 
@@ -101,10 +132,17 @@ def _compute_chunk(params, knobs, method):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
     hist, ck = shell_exponents(P, knobs["tracers"], knobs["periods"], knobs["seeding"], knobs["h"],
-                               method)
+                               method, params.get("fill"))
     lam = hist[:, :, -1]
     chaotic = lam > knobs["threshold"]
     m = P.shape[0]
+    kept = np.isfinite(lam)
+    if not kept.all():       # below half full: tracers lost to the corner set are left out
+        frac = chaotic.sum(axis=1) / kept.sum(axis=1)
+        lmax = np.nanmax(lam, axis=1)
+    else:                    # the half-full expressions, unchanged
+        frac = chaotic.mean(axis=1)
+        lmax = lam.max(axis=1)
     med = np.full(m, np.nan)
     conv = np.full((m, ck.size), np.nan)
     for j in range(m):
@@ -113,9 +151,9 @@ def _compute_chunk(params, knobs, method):
             conv[j] = np.median(hist[j][chaotic[j]], axis=0)
     per = lam if knobs["store_tracers"] else np.full((m, 1), np.nan)
     return {
-        "chaotic_fraction": chaotic.mean(axis=1),
+        "chaotic_fraction": frac,
         "lyapunov_median": med,
-        "lyapunov_max": lam.max(axis=1),
+        "lyapunov_max": lmax,
         "lyapunov_convergence": conv,
         "lyapunov_exponent": per,
     }
@@ -172,5 +210,8 @@ LYAPUNOV = register_output(Output(
     cost_unit="tracer-periods",
     seconds_per_unit=2.5e-7,
     compute_chunk=_compute_chunk,
+    # seeds below the free surface (dynamics/seeds.py seed_row); tracers lost to the corner set
+    # of fill < 1/2 are NaN and left out of the fractions (docs/fill_fraction.md section 11)
+    any_fill=True,
     version="1",
 ))

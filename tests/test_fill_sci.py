@@ -1,0 +1,74 @@
+"""lyapunov, poincare and mixing at a fill other than 1/2 (docs/fill_fraction.md section 11),
+each against the Python reference map (``model/fill_closed_form.py``) run in a plain loop for a
+few tracers; the half-full results are the existing tests' (unchanged code paths)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tumblerstudy.dynamics.seeds import seed_row
+from tumblerstudy.model import fill_closed_form as fc
+from tumblerstudy.model.geometry import surface_height
+from tumblerstudy.scenes import lyapunov as ly
+
+PI = math.pi
+
+
+def _ref_map(p, row, ys):
+    q, st = fc.period_map(p, row[0], row[1], row[2], row[3], ys)
+    return np.array(q), st
+
+
+def _ref_lyapunov(p, v, row, ys, checkpoints, h=1e-7):
+    """The central-difference tangent of dynamics/lyapunov.py, written out on the reference map:
+    w = (Phi(X + h v) - Phi(X - h v)) / 2h, log|w| summed, v = w / |w|, X = Phi(X)."""
+    X = np.array(p, dtype=float)
+    v = np.array(v, dtype=float) / np.linalg.norm(v)
+    ls, out = 0.0, []
+    for n in range(1, checkpoints[-1] + 1):
+        a, _ = _ref_map(X + h * v, row, ys)
+        b, _ = _ref_map(X - h * v, row, ys)
+        w = (a - b) / (2 * h)
+        nw = np.linalg.norm(w)
+        ls += math.log(nw)
+        v = w / nw
+        X, st = _ref_map(X, row, ys)
+        if st not in (fc.OK, fc.CORE):
+            return None
+        if n in checkpoints:
+            out.append(ls / n)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("fill", [0.35, 0.65])
+@pytest.mark.parametrize("eps_x, theta", [(0.15, PI), (0.165, 0.7 * PI)])
+def test_lyapunov_any_fill_against_the_reference(fill, eps_x, theta):
+    """Exponents of 6 seeds over 40 periods equal the reference loop's to 2e-5 (the stencil's
+    round-off ~1e-9 / h per period, and the two maps' 1e-12 difference amplified by the orbit)."""
+    ys = surface_height(fill)
+    row = (0.15, eps_x, theta, theta, 0.8)
+    nt, periods = 6, 40
+    hist, ck = ly.shell_exponents(np.array([row]), nt, periods, "uniform", method=None, fill=fill)
+    seeds = np.empty((nt, 3))
+    seed_row(0.8, max(0.15, eps_x), fill, ys, nt, 1, seeds)
+    for p in seeds:             # the seeds: on the shell, in the bulk of both rotations
+        assert abs(np.linalg.norm(p) - 0.8) < 1e-12
+        assert not fc.in_layer(p, 0.15, ys, "z") and not fc.in_layer(p, eps_x, ys, "x")
+    v0 = ly._start_vectors(nt, None)
+    compared = 0
+    for i in range(nt):
+        ref = _ref_lyapunov(seeds[i], v0[i], row, ys, list(ck))
+        if ref is None:
+            assert np.isnan(hist[0, i]).all()
+            continue
+        assert np.allclose(hist[0, i], ref, rtol=0, atol=2e-5), (i, hist[0, i], ref)
+        compared += 1
+    assert compared >= 4
+
+
+def test_lyapunov_rbar_rule_at_any_fill():
+    with pytest.raises(ValueError, match=r"lyapunov: rbar = 0.3 .* fill = 0.3 is outside"):
+        ly.shell_exponents(np.array([[0.15, 0.15, PI, PI, 0.3]]), 4, 8, fill=0.3)
