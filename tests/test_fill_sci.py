@@ -72,3 +72,40 @@ def test_lyapunov_any_fill_against_the_reference(fill, eps_x, theta):
 def test_lyapunov_rbar_rule_at_any_fill():
     with pytest.raises(ValueError, match=r"lyapunov: rbar = 0.3 .* fill = 0.3 is outside"):
         ly.shell_exponents(np.array([[0.15, 0.15, PI, PI, 0.3]]), 4, 8, fill=0.3)
+
+
+from tumblerstudy.scenes import poincare as pc  # noqa: E402
+
+
+@pytest.mark.parametrize("fill", [0.35, 0.65])
+@pytest.mark.parametrize("seeding", ["transect", "uniform"])
+def test_poincare_any_fill_against_the_reference(fill, seeding):
+    """Stored positions and bulk radii of the shell seeds at fill != 1/2 equal the reference
+    map's orbit in a plain loop (positions 1e-9 over 20 periods; radius: fc.bulk_radius)."""
+    ys = surface_height(fill)
+    P = np.array([[0.15, 0.165, PI, PI, 0.8], [0.15, 0.15, 0.7 * PI, 0.7 * PI, 0.9]])
+    knobs = pc.POINCARE.validate_knobs({"tracers": 5, "periods": 20, "seeding": seeding})
+    pos, rad = pc.poincare_points(P, knobs, None, fill=fill)
+    mode = ["transect", "uniform"].index(seeding)
+    for j, row in enumerate(P):
+        seeds = np.empty((5, 3))
+        seed_row(row[4], max(row[0], row[1]), fill, ys, 5, mode, seeds)
+        for i in range(5):
+            X = seeds[i]
+            for n in range(21):
+                assert np.allclose(pos[j, i, n], X, rtol=0, atol=1e-9), (j, i, n)
+                assert abs(rad[j, i, n] - fc.bulk_radius(X, row[0], ys, "z")) < 1e-9
+                X, st = _ref_map(X, row, ys)
+                assert st in (fc.OK, fc.CORE)
+
+
+def test_poincare_corner_tracer_is_nan_not_a_failure():
+    """At fill 0.3 a tracer on the free surface is in the corner set (docs/fill_fraction.md
+    1.3): NaN from period 1, no error; the other tracer runs."""
+    ys = surface_height(0.3)
+    knobs = pc.POINCARE.validate_knobs({"seeding": "points", "periods": 3,
+                                       "points": [[0.1, ys, 0.2], [0.1, -0.7, 0.2]]})
+    pos, rad = pc.poincare_points(np.array([[0.15, 0.15, PI, PI, 0.8]]), knobs, None, fill=0.3)
+    assert np.isfinite(pos[0, 0, 0]).all() and np.isnan(pos[0, 0, 1:]).all()
+    assert np.isnan(rad[0, 0, 1:]).all()
+    assert np.isfinite(pos[0, 1]).all()

@@ -53,10 +53,11 @@ import numpy as np
 from collections import namedtuple
 
 from ..dynamics.actions import bulk_action
-from ..dynamics.seeds import seed_points
+from ..dynamics.seeds import check_rbar_fill, seed_row
+from ..model.closed_form_fill import CORNER, OUTSIDE, bulk_radius_fill
 from ..model.driver import accumulator, drive
 from ..model.stepper import block_radius, flat_rows
-from ..protocol import param_record, rbar_message, rbar_violation
+from ..protocol import FILL, FILL_HALF, YS, param_record, rbar_message, rbar_violation
 from .base import Knob, KnobError, Output, Variable, all_methods, register_output, resolve_method
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -101,22 +102,24 @@ def n_tracers(knobs) -> int:
 
 
 @numba.njit(**_JIT)
-def _seeds(rbar, eps, seeds_in, n_tracers, mode, seeds):
-    """Fill ``seeds``: transect/uniform on the shell ``rbar`` (mode 0/1) or ``seeds_in`` (2)."""
+def _seeds(rbar, eps, fill, ys, seeds_in, n_tracers, mode, seeds):
+    """Fill ``seeds``: transect/uniform on the shell ``rbar`` (mode 0/1; below ``y = ys`` at a
+    fill other than 1/2, :func:`~tumblerstudy.dynamics.seeds.seed_row`) or ``seeds_in`` (2)."""
     if mode == 2:
         for i in range(n_tracers):
             for c in range(3):
                 seeds[i, c] = seeds_in[i, c]
     else:
-        seed_points(rbar, eps, n_tracers, mode, seeds)
+        seed_row(rbar, eps, fill, ys, n_tracers, mode, seeds)
 
 
 @numba.njit(**_JIT)
-def _seed_all(P, seeds_in, n_tracers, mode):
-    """Flat seeds of every row of ``P`` (tracer ``i`` of row ``j`` at ``j * n_tracers + i``)."""
+def _seed_all(P, R, seeds_in, n_tracers, mode):
+    """Flat seeds of every row of ``P`` (tracer ``i`` of row ``j`` at ``j * n_tracers + i``;
+    row ``j``'s fill from the parameter record ``R``)."""
     seeds = np.empty((P.shape[0] * n_tracers, 3))
     for j in range(P.shape[0]):
-        _seeds(P[j, 4], max(P[j, 0], P[j, 1]), seeds_in, n_tracers, mode,
+        _seeds(P[j, 4], max(P[j, 0], P[j, 1]), R[j, FILL], R[j, YS], seeds_in, n_tracers, mode,
                seeds[j * n_tracers:(j + 1) * n_tracers])
     return seeds
 
@@ -197,7 +200,7 @@ def poincare_run(kernel, R, P, seeds_in, n_tracers, mode, store, out, rad, statu
     in; ``status[j * n_tracers + i]`` its failure code) and ``rad[j, i, k]`` its bulk radius
     (z rotation), taken from the streamline state of the next period's z rotation.
     """
-    seeds = _seed_all(P, seeds_in, n_tracers, mode)
+    seeds = _seed_all(P, R, seeds_in, n_tracers, mode)
     rows = flat_rows(P.shape[0], n_tracers)
     nk = store.shape[0]
     last = store[nk - 1] if nk > 0 else 0
@@ -215,10 +218,26 @@ def _bulk_radius_kernel(eps_z, pos, rad):
                 rad[j, i, k] = bulk_action(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2], eps_z[j])
 
 
+@numba.njit(**_JIT)
+def _bulk_radius_fill_kernel(eps_z, ys, pos, rad):
+    """:func:`_bulk_radius_kernel` at the free surface ``ys[j]`` of each row (any fill)."""
+    for j in range(pos.shape[0]):
+        for i in range(pos.shape[1]):
+            for k in range(pos.shape[2]):
+                rad[j, i, k] = bulk_radius_fill(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2],
+                                                eps_z[j], ys[j])
+
+
+#: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3): its
+#: positions are NaN from the period it was lost in; not an integration failure.
+LOST = (CORNER, OUTSIDE)
+
+
 def _raise_failed(P, nt, meth, status, what=""):
     """The method's error for the first row where a tracer failed."""
     from ..model.integrators import STATUS_TEXT, NonConvergenceError
 
+    status = np.where(np.isin(status, LOST), 0, status)
     bad = np.flatnonzero(status.any(axis=1))
     if bad.size:
         st = status[bad[0]]
@@ -231,7 +250,7 @@ def _raise_failed(P, nt, meth, status, what=""):
             f"rtol/atol, or use method='exact'")
 
 
-def poincare_points(P, knobs, method=None, part=None):
+def poincare_points(P, knobs, method=None, part=None, fill=None):
     """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``.
 
     ``method``: ``None``/``{"kind": "exact"}`` for the exact map, else a ``[method]`` dict
@@ -240,13 +259,31 @@ def poincare_points(P, knobs, method=None, part=None):
     without ``part``, and only the slice of seeds is advanced; each tracer's orbit does
     not depend on the others, so the result is the ``[a, b)`` slice of the unsplit one,
     bit for bit.
+
+    ``fill``: the fill fraction (scalar or one per row; ``None``: half full).  At a fill other
+    than 1/2 the shell seeds lie below ``y = ys``, the bulk radius is the fill's
+    (``closed_form_fill.bulk_radius_fill``), and a tracer lost to the corner set (fill < 1/2)
+    is NaN from the period it was lost in.
     """
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     if not np.isfinite(P).all():
         raise ValueError("poincare: parameters must be finite")
     mode = SEEDINGS.index(knobs["seeding"])
     nt = n_tracers(knobs)
-    if mode < 2:
+    if fill is not None:
+        fill = np.broadcast_to(np.asarray(fill, dtype=np.float64), P.shape[:1]).copy()
+        if np.all(fill == FILL_HALF):
+            fill = None             # the half-full path, unchanged
+    if mode < 2 and fill is not None:
+        half = fill == FILL_HALF
+        j = rbar_violation(P[half, 4], P[half, 0], P[half, 1], strict=True)
+        if j is not None:
+            raise ValueError("poincare: " + rbar_message(P[half][j, 4], P[half][j, 0],
+                                                         P[half][j, 1], True,
+                                                         "poincare seeding on the shell"))
+        check_rbar_fill("poincare", P, fill)
+        seeds = np.zeros((1, 3))
+    elif mode < 2:
         j = rbar_violation(P[:, 4], P[:, 0], P[:, 1], strict=True)
         if j is not None:
             raise ValueError("poincare: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
@@ -258,28 +295,52 @@ def poincare_points(P, knobs, method=None, part=None):
         a, b = int(part[0]), int(part[1])
         if not 0 <= a < b <= nt:
             raise ValueError(f"poincare: part [{a}, {b}) outside the {nt} tracers")
-        return _poincare_part(P, seeds, nt, mode, a, b, knobs, method)
-    return _poincare_rows(P, seeds, nt, mode, knobs, method)
+        return _poincare_part(P, seeds, nt, mode, a, b, knobs, method, fill)
+    return _poincare_rows(P, seeds, nt, mode, knobs, method, fill=fill)
 
 
-def _poincare_rows(P, seeds, nt, mode, knobs, method, what=""):
+def _record(P, fill):
+    if fill is None:
+        return param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    return param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3], fill)
+
+
+def _poincare_rows(P, seeds, nt, mode, knobs, method, what="", fill=None):
     store = stored_periods(knobs)
     m = P.shape[0]
     out = np.empty((m, nt, store.size, 3))
     rad = np.empty((m, nt, store.size))
     meth = resolve_method(method)
-    R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    R = _record(P, fill)
     meth.check_record(R)                           # rk4: StiffnessError for a too large dt
     status = np.zeros(m * nt, dtype=np.int8)
     poincare_run(meth.kernel, R, P, seeds, nt, mode, store, out, rad, status)
     _raise_failed(P, nt, meth, status.reshape(m, nt), what)
     if meth.lane_dtype is None or meth.entry.round_positions is not None:
-        meth.round_positions(out)            # e.g. exact32: into the half-ball, as orbit()
-        _bulk_radius_kernel(P[:, 0].copy(), out, rad)   # the radii of the stored points
+        if fill is None:
+            meth.round_positions(out)        # e.g. exact32: into the half-ball, as orbit()
+        elif meth.entry.round_positions is not None:
+            _round_into_bed(out, R)          # exact32 at any fill: below each row's y = ys
+        if fill is None:
+            _bulk_radius_kernel(P[:, 0].copy(), out, rad)   # the radii of the stored points
+        else:
+            _bulk_radius_fill_kernel(P[:, 0].copy(), R[:, YS].copy(), out, rad)
+    if fill is not None:
+        rad[np.isnan(out[..., 0])] = np.nan  # a lost tracer: no radius either
     return out, rad
 
 
-def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method):
+def _round_into_bed(out, R):
+    """exact32's rounding of stored positions into the filled ball below ``y = R[j, YS]``."""
+    from ..model.integrators import _into_domain32
+
+    for j in range(out.shape[0]):
+        o32 = out[j].reshape(-1, 3).astype(np.float32)
+        _into_domain32(o32, np.float32(R[j, YS]))
+        out[j] = o32.reshape(out[j].shape)
+
+
+def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method, fill=None):
     """Tracers ``[a, b)`` of every row: seeds of the whole row, then the slice as explicit
     seeds (mode 2), one row at a time (a row's seeds depend on its rbar and eps)."""
     store = stored_periods(knobs)
@@ -287,10 +348,11 @@ def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method):
     out = rad = None
     for j in range(m):
         row = np.ascontiguousarray(P[j:j + 1])
-        full = _seed_all(row, seeds_in, nt, mode)           # the seeds of the unsplit run
+        fj = None if fill is None else fill[j:j + 1]
+        full = _seed_all(row, _record(row, fj), seeds_in, nt, mode)   # the unsplit run's seeds
         sl = np.ascontiguousarray(full[a:b])
         o, r = _poincare_rows(row, sl, b - a, 2, knobs, method,
-                              what=f" (tracers {a}..{b - 1} of {nt})")
+                              what=f" (tracers {a}..{b - 1} of {nt})", fill=fj)
         if m == 1:
             return o, r                 # the engine's case: no second copy of the part
         if out is None:
@@ -304,7 +366,7 @@ def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method):
 def _compute_chunk(params, knobs, method, part=None):
     P = np.column_stack([np.asarray(params[p], dtype=float)
                          for p in ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")])
-    pos, rad = poincare_points(P, knobs, method, part)
+    pos, rad = poincare_points(P, knobs, method, part, params.get("fill"))
     return {"poincare_position": pos, "poincare_bulk_radius": rad}
 
 
@@ -378,5 +440,8 @@ POINCARE = register_output(_PoincareOutput(
     compute_chunk=_compute_chunk,
     needs_bulk_shell=lambda knobs: knobs["seeding"] != "points",
     split_dim="tracer",             # each tracer's orbit is independent of the others
+    # seeds below the free surface (dynamics/seeds.py seed_row), the fill's bulk radius; tracers
+    # lost to the corner set of fill < 1/2 are NaN from that period (docs/fill_fraction.md 11)
+    any_fill=True,
     version="1",
 ))
