@@ -109,3 +109,85 @@ def test_poincare_corner_tracer_is_nan_not_a_failure():
     assert np.isfinite(pos[0, 0, 0]).all() and np.isnan(pos[0, 0, 1:]).all()
     assert np.isnan(rad[0, 0, 1:]).all()
     assert np.isfinite(pos[0, 1]).all()
+
+
+from tumblerstudy.dynamics import mixing_bed as mb  # noqa: E402
+from tumblerstudy.protocol import param_record  # noqa: E402
+
+
+def _bed_cell_ref(p, fill, K, M, J):
+    """The bed cell of docs/fill_fraction.md section 11 written with numpy's arctan2."""
+    x, y, z = p
+    g = (2 + 3 * y - y ** 3) / 4 / fill
+    k = min(max(int(math.floor(g * K)), 0), K - 1)
+    j = min(int(math.floor((x * x + z * z) / (1 - y * y) * J)), J - 1)
+    phi = math.atan2(z, x) % (2 * PI)
+    s = min(int(math.floor(phi / (2 * PI) * M)), M - 1)
+    return (j * K + k) * M + s
+
+
+@pytest.mark.parametrize("fill", [0.3, 0.5, 0.7])
+def test_bed_cells_have_equal_volume(fill):
+    """Uniform points in the bed (rejection from the cube) fill the cells equally within 5
+    sigma; the reference cell function agrees with the kernel's on every point."""
+    ys = surface_height(fill)
+    rng = np.random.default_rng(5)
+    p = rng.uniform(-1, 1, size=(400_000, 3))
+    p = p[(np.einsum("ij,ij->i", p, p) < 1) & (p[:, 1] < ys)][:150_000]
+    K, M, J = mb.bed_shape(40, 2)
+    c = mb.bed_cell(p, fill, K, M, J)
+    assert all(c[i] == _bed_cell_ref(p[i], fill, K, M, J) for i in range(0, len(p), 97))
+    n = np.bincount(c, minlength=K * M * J)
+    mean = len(p) / (K * M * J)
+    assert n.size == K * M * J and np.abs(n - mean).max() < 5 * math.sqrt(mean)
+    s = mb.seed_bed(K * M * J * 3, fill, K, M, J, rng)      # stratified: 3 in every cell
+    assert np.all(np.einsum("ij,ij->i", s, s) <= 1 + 1e-12) and np.all(s[:, 1] <= ys + 1e-12)
+    assert np.all(np.bincount(mb.bed_cell(s, fill, K, M, J)) == 3)
+
+
+@pytest.mark.parametrize("fill", [0.35, 0.65])
+def test_bed_mixing_against_the_reference(fill):
+    """I(n) of 240 tracers over 6 periods equals the one computed from the reference map's
+    orbits in a plain loop, binned by the reference cell function (1e-12)."""
+    ys = surface_height(fill)
+    row = (0.15, 0.165, 0.7 * PI, 0.7 * PI)
+    K, M, J = mb.bed_shape(24, 2)
+    R = param_record(*row, fill)
+    from tumblerstudy.model.integrators import get_method
+    res = mb.bed_curve(R, get_method("exact").kernel, fill=fill, tracers=240, bins=24, radial=2,
+                       periods=6, seed=3, return_points=True)
+    pts = mb.seed_bed(240, fill, K, M, J, np.random.default_rng(3))
+    S = (pts[:, 0] < 0).astype(int)
+    X = [np.array(q) for q in pts]
+    alive = np.ones(len(X), dtype=bool)
+    for n in range(7):
+        cnt = np.zeros(K * M * J)
+        c1 = np.zeros(K * M * J)
+        for i, q in enumerate(X):
+            if alive[i]:
+                c = _bed_cell_ref(q, fill, K, M, J)
+                cnt[c] += 1
+                c1[c] += S[i]
+        occ = cnt > 0
+        conc = c1[occ] / cnt[occ]
+        m = conc.mean()
+        I = conc.var() / (m * (1 - m))
+        assert abs(res["I"][n] - I) < 1e-12, (n, res["I"][n], I)
+        assert res["count"][n] == alive.sum()
+        for i in range(len(X)):
+            if alive[i]:
+                q, st = fc.period_map(X[i], *row, ys)
+                alive[i] = st in (fc.OK, fc.CORE)
+                X[i] = np.array(q)
+    assert res["I"][0] == 1.0
+
+
+def test_mixing_half_full_domains_refuse_other_fills(tmp_path):
+    import tumblerstudy
+    from tumblerstudy.study.errors import StudyError
+    p = tmp_path / "m.toml"
+    p.write_text('[study]\nname = "m"\n[grid]\neps_z = 0.15\neps_x = 0.15\ntheta_z = "pi"\n'
+                 'theta_x = "pi"\nrbar = 0.8\nfill = [0.4, 0.5]\n[outputs]\n'
+                 'mixing = {tracers = 200, bins = 20, periods = 5, domain = "volume"}\n')
+    with pytest.raises(StudyError, match="use domain = 'bed'"):
+        tumblerstudy.run_study(p, tmp_path / "m.nc", client="inline")

@@ -43,7 +43,9 @@ def test_study_file_checks_fill():
 @pytest.mark.parametrize("output", available_outputs())
 def test_every_output_runs_or_refuses_fill(output):
     text = GRID.format(fill="fill = 0.4", output=output)
-    if get_output(output).any_fill:
+    out = get_output(output)
+    refuses = out.fill_refusal is not None and out.fill_refusal(out.validate_knobs({}))
+    if out.any_fill and not refuses:
         spec_from_text(text, "f.toml")
         return
     with pytest.raises(StudyError) as exc:

@@ -3,7 +3,9 @@
 Two species split by a plane (``split``: ``x = 0`` or ``z = 0``), seeded on the
 invariant surface of bulk radius ``rbar`` (``domain = "surface"``, symmetric case
 ``eps_z = eps_x`` only) or in the whole filled half-ball (``domain = "volume"``, any
-``eps_z, eps_x``; ``rbar`` must be on the grid but is not used).  After every period
+``eps_z, eps_x``; ``rbar`` must be on the grid but is not used), or in the granular bed below
+the free surface at any fill fraction (``domain = "bed"``: exact equal-volume cells of the bed,
+:mod:`tumblerstudy.dynamics.mixing_bed`; the only domain a study with ``fill != 0.5`` may use).  After every period
 the tracers are binned on an exact equal-area (surface: the bowl ``|X| = rbar``
 below the layer) or equal-volume partition and the intensity of segregation
 ``I(n) = var_b c_b / (m (1 - m))`` is computed (``I(0) = 1``); the curve is fitted by
@@ -37,6 +39,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import mixing as mx
+from ..dynamics import mixing_bed as mb
+from ..model.closed_form_fill import CORNER, OUTSIDE
+from ..protocol import FILL_HALF, param_record
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 
@@ -53,6 +58,12 @@ def point(params: dict, knobs: dict, method=None) -> dict:
     """All variables of one grid point (``params``: name -> float; ``method``: the
     ``[method]`` dict, ``None``: exact)."""
     domain = knobs["domain"]
+    fill = float(params.get("fill", FILL_HALF))
+    why = _fill_refusal(knobs)
+    if fill != FILL_HALF and why:
+        raise ValueError(f"mixing at fill = {fill:g}: {why}")
+    if domain == "bed":
+        return _bed_point(params, knobs, method, fill)
     if domain == "surface" and params["eps_z"] != params["eps_x"]:
         raise ValueError(f"mixing domain='surface' needs eps_z == eps_x (invariant surfaces exist "
                          f"only in the symmetric case), got eps_z={params['eps_z']:g}, "
@@ -67,6 +78,34 @@ def point(params: dict, knobs: dict, method=None) -> dict:
     if bad:
         raise RuntimeError(f"mixing: the integration failed for {bad} tracer(s) (step limit or "
                            f"step-size underflow)")
+    return _variables(res, knobs, res["layout"].n_cells)
+
+
+def _fill_refusal(knobs):
+    """Why these knobs hold at fill = 1/2 only (``None`` for ``domain = "bed"``)."""
+    if knobs["domain"] == "bed":
+        return None
+    return (f"domain = {knobs['domain']!r} bins the half-full tumbler (the half-ball, or the "
+            f"half-full invariant shell); use domain = 'bed' (equal-volume cells below y = ys)")
+
+
+def _bed_point(params, knobs, method, fill):
+    """One grid point in the bed below ``y = ys`` (:mod:`tumblerstudy.dynamics.mixing_bed`)."""
+    meth = resolve_method(method, "mixing")
+    R = param_record(params["eps_z"], params["eps_x"], params["theta_z"], params["theta_x"], fill)
+    meth.check_record(R)
+    res = mb.bed_curve(R, meth.kernel, fill=fill, tracers=knobs["tracers"], bins=knobs["bins"],
+                       radial=knobs["radial"], periods=knobs["periods"], split=knobs["split"],
+                       seed=knobs["seed"])
+    st = res["status"]
+    bad = np.count_nonzero((st != 0) & ~np.isin(st, (CORNER, OUTSIDE)))
+    if bad:
+        raise RuntimeError(f"mixing: the integration failed for {bad} tracer(s) (step limit or "
+                           f"step-size underflow)")
+    return _variables(res, knobs, res["n_cells"])
+
+
+def _variables(res, knobs, n_cells):
     I = res["I"]
     fit = mx.fit_curve(I, knobs["fit_start"], knobs["fit_end"])
     return {
@@ -80,7 +119,7 @@ def point(params: dict, knobs: dict, method=None) -> dict:
         "mixing_fit_residual": np.float64(fit["residual"]),
         "mixing_fit_status": np.int8(fit["status"]),
         "mixing_counted": np.int64(res["count"][-1]),
-        "mixing_bins": np.int64(res["layout"].n_cells),
+        "mixing_bins": np.int64(n_cells),
     }
 
 
@@ -101,7 +140,7 @@ MIXING = register_output(Output(
         Knob("periods", 100, int, min=5, max=1_000_000, doc="flow periods"),
         Knob("layout", "rings", str, choices=mx.LAYOUTS, doc="equal-area angular partition"),
         Knob("split", "x", str, choices=mx.SPLITS, doc="species 1 on the side x < 0 or z < 0"),
-        Knob("domain", "surface", str, choices=mx.DOMAINS,
+        Knob("domain", "surface", str, choices=mx.DOMAINS + ("bed",),
              doc="'surface': invariant surface rbar (symmetric case); 'volume': half-ball"),
         Knob("radial", 5, int, min=1, max=1000, doc="equal-volume shells (volume domain)"),
         Knob("fit_start", 0, int, min=0, max=1_000_000, doc="first period of the fit window"),
@@ -153,6 +192,9 @@ MIXING = register_output(Output(
     cost_unit="tracer-periods",
     seconds_per_unit=8e-8,
     compute=_compute,
+    # domain = "bed" at any fill (dynamics/mixing_bed.py); "surface" / "volume" refuse f != 1/2
+    any_fill=True,
+    fill_refusal=_fill_refusal,
     version="2",
 ))
 

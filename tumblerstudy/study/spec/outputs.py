@@ -131,10 +131,12 @@ def _check_fill(outputs, params, points, axes, label) -> None:
     if not other:
         return
     for o in outputs:
-        if not get_output(o).any_fill:
+        out = get_output(o)
+        why = out.fill_refusal(outputs[o]) if out.any_fill and out.fill_refusal else None
+        if not out.any_fill or why:
             raise StudyError(label, "grid.fill" if axes is not None else "cases.fill",
                              f"output {o} is computed for a half-full tumbler only (fill = 0.5), "
-                             f"got fill = {other[0]:g}")
+                             f"got fill = {other[0]:g}" + (f": {why}" if why else ""))
 
 
 def study_sweeps(knob_sweeps: dict, method_sweeps: dict, outputs: dict, label) -> Sweeps:
