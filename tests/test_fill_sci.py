@@ -191,3 +191,12 @@ def test_mixing_half_full_domains_refuse_other_fills(tmp_path):
                  'mixing = {tracers = 200, bins = 20, periods = 5, domain = "volume"}\n')
     with pytest.raises(StudyError, match="use domain = 'bed'"):
         tumblerstudy.run_study(p, tmp_path / "m.nc", client="inline")
+
+
+def test_every_half_full_output_names_its_reason():
+    """Each output that is not computed at any fill has a one-line reason in the refusal."""
+    from tumblerstudy.scenes.base import available_outputs, get_output
+    from tumblerstudy.scenes.fill_support import HALF_FULL_ONLY
+    for o in available_outputs():
+        if not get_output(o).any_fill:
+            assert o in HALF_FULL_ONLY and "\n" not in HALF_FULL_ONLY[o]

@@ -132,7 +132,12 @@ def _check_fill(outputs, params, points, axes, label) -> None:
         return
     for o in outputs:
         out = get_output(o)
-        why = out.fill_refusal(outputs[o]) if out.any_fill and out.fill_refusal else None
+        if out.any_fill:
+            why = out.fill_refusal(outputs[o]) if out.fill_refusal else None
+        else:
+            from ...scenes.fill_support import half_full_reason
+
+            why = half_full_reason(o)
         if not out.any_fill or why:
             raise StudyError(label, "grid.fill" if axes is not None else "cases.fill",
                              f"output {o} is computed for a half-full tumbler only (fill = 0.5), "
