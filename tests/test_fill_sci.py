@@ -200,3 +200,46 @@ def test_every_half_full_output_names_its_reason():
     for o in available_outputs():
         if not get_output(o).any_fill:
             assert o in HALF_FULL_ONLY and "\n" not in HALF_FULL_ONLY[o]
+
+
+from tumblerstudy.dynamics import never_sheared as ns  # noqa: E402
+
+
+@pytest.mark.parametrize("fill, eps_x, angles", [(0.7, 0.1, (2.0, 2.7)), (0.8, 0.12, (PI, PI)),
+                                                 (0.75, 0.1, (4.6, 5.1))])
+def test_never_sheared_against_the_reference(fill, eps_x, angles):
+    """Pointwise: the driver's rigid-motion test says 'never sheared' exactly where the
+    reference map's touches_layer never fires in a plain loop (400 points, 12 periods), and the
+    set contains the analytic ball |X| < r_c (docs/fill_fraction.md section 5).  It is *not*
+    always inside Core_z & Core_x: a rotation by theta < 2 pi sweeps only an arc of a circle, so a
+    point whose circle meets the layer may still avoid it for ever (found at fill 0.7, angles
+    (2.0, 2.7): 3 of 4000 points over 200 periods; docs section 11)."""
+    ys = surface_height(fill)
+    eps_z = 0.1
+    rng = np.random.default_rng(11)
+    pts = ns.bed_points(400, fill, rng)
+    # enrich the sample near the core so that the set is not empty by chance
+    pts[:150] *= 0.5
+    got = ns.never_sheared(pts, eps_z, eps_x, *angles, fill, periods=12)
+    rc = max(0.0, ys - max(eps_z, eps_x) * math.sqrt(1 - ys * ys))
+    for p, g in zip(pts, got):
+        q, ok = p, True
+        for _ in range(12):
+            if fc.touches_layer(q, eps_z, ys, angles[0], "z"):
+                ok = False
+                break
+            q, _ = fc.rotate_point(q, eps_z, ys, angles[0], "z")
+            if fc.touches_layer(q, eps_x, ys, angles[1], "x"):
+                ok = False
+                break
+            q, _ = fc.rotate_point(q, eps_x, ys, angles[1], "x")
+        assert g == ok, p
+        if np.linalg.norm(p) < rc:
+            assert g
+    assert 5 < got.sum() < 400
+
+
+def test_never_sheared_is_empty_at_or_below_half_full():
+    for fill in (0.45, 0.5):
+        pts = ns.bed_points(300, fill, np.random.default_rng(1))
+        assert not ns.never_sheared(pts, 0.15, 0.15, PI, PI, fill, periods=10).any()
