@@ -32,7 +32,7 @@ SIZES = {"radial_change": rc.FIGSIZE, "period_one_curves": p1.FIGSIZE,
          "tau_bias": mxf.FIGSIZE_TAU_BIAS, "mixing_map": mxf.FIGSIZE_MAP,
          "mixing_curves": mxf.FIGSIZE_CURVES,
          "manifolds": (10.0, 9.0), "barriers": (11.0, 5.5), "fibres": (11.0, 5.0),
-         "homoclinic_critical": (10.5, 4.6)}
+         "homoclinic_critical": (10.5, 4.6), "fill_fraction": (11.0, 6.6)}
 
 
 def _check_png(path, name):

@@ -26,6 +26,7 @@ name                   paper               archive output needed
 ``manifolds``          Fig. 3d_manifolds   none (model: ``tumblerstudy.manifold``)
 ``barriers``           Fig. barriers       none (model; ``connections`` for the status)
 ``homoclinic_critical`` (new, §5 open q.)  ``homoclinic_critical`` (grid theta_z x theta_x)
+``fill_fraction``      (new, §6 outlook)   ``lyapunov``, ``escape_rate``, ``mixing`` (grid ``fill``)
 =====================  ==================  =======================================
 """
 
@@ -58,6 +59,8 @@ FIGURES = {
     "fibres": ("manifolds", "fibres", "non-symmetric: fibres of the hyperbolic curve, section trace"),
     "homoclinic_critical": ("homoclinic", "homoclinic_critical",
                             "critical rbar of the bulk homoclinic connection over (theta_z, theta_x)"),
+    "fill_fraction": ("fill", "fill_fraction",
+                      "fill fraction (paper 6): chaos, escape, mixing and the unsheared volume vs f"),
 }
 
 __all__ = ["FIGURES", "FigureError", "figure", "main", "DPI", *FIGURES]
@@ -124,6 +127,12 @@ def spexplain(archive=None, **options):
 def chaos_map(archive=None, **options):
     """Chaos map (``lyapunov`` and/or ``islands`` archive over an angle and rbar)."""
     return _function("chaos_map")(archive, **options)
+
+
+def fill_fraction(archive=None, **options):
+    """The fill fraction against the section 6 question (``lyapunov``, ``escape_rate`` and
+    ``mixing`` with ``domain = "bed"`` over a ``fill`` grid); see :mod:`.fill`."""
+    return _function("fill_fraction")(archive, **options)
 
 
 def main(argv=None) -> int:
