@@ -295,7 +295,7 @@ def poincare_points(P, knobs, method=None):
     dt = lane_dtype(meth.kernel)
     store = po.stored_periods(knobs)
     m, nk = P.shape[0], store.size
-    seeds = po._seed_all(P, seeds_in, nt, mode)
+    seeds = po._seed_all(P, param_record(*P[:, :4].T), seeds_in, nt, mode)
     pos = np.empty((m * nt, nk, 3), dtype=dt)
     rad = np.empty((m * nt, nk), dtype=dt)
     launch(accumulator("poincare"), meth.kernel, param_record(*P[:, :4].T),
@@ -461,5 +461,9 @@ def compute_chunk(name, params, knobs, method=None):
 
     if name not in CHUNKS:
         raise ValueError(no_gpu_path(name))
+    fill = np.asarray(params.get("fill", 0.5), dtype=float)
+    if np.any(fill != 0.5):
+        raise ValueError(f"{name}: device='cuda': fill = {float(fill[fill != 0.5][0]):g} is not on "
+                         f"the GPU (its kernels are half full only); use the CPU")
     method = {k: v for k, v in dict(method or {}).items() if k != "device"}
     return CHUNKS[name](params, knobs, method)
