@@ -243,3 +243,24 @@ def test_never_sheared_is_empty_at_or_below_half_full():
     for fill in (0.45, 0.5):
         pts = ns.bed_points(300, fill, np.random.default_rng(1))
         assert not ns.never_sheared(pts, 0.15, 0.15, PI, PI, fill, periods=10).any()
+
+
+def test_half_full_named_equals_unnamed(tmp_path):
+    """A study naming fill = 0.5 gives lyapunov, poincare and mixing (volume) byte for byte what
+    the study without fill gives (the half-full code paths are unchanged; docs section 11 also
+    compares them with the commit before this work: identical archives)."""
+    import tumblerstudy
+    text = ('[study]\nname = "b"\n[grid]\neps_z = 0.15\neps_x = [0.15, 0.165]\ntheta_z = "pi"\n'
+            'theta_x = "0.7*pi"\nrbar = 0.8\n{fill}\n[outputs]\n'
+            'lyapunov = {{tracers = 6, periods = 40}}\npoincare = {{tracers = 3, periods = 20}}\n'
+            'mixing = {{tracers = 300, bins = 20, periods = 20, domain = "volume", curve = true}}\n')
+    ds = []
+    for k, fill in enumerate(("", "fill = 0.5")):
+        p = tmp_path / f"s{k}.toml"
+        p.write_text(text.format(fill=fill))
+        ds.append(tumblerstudy.run_study(p, tmp_path / f"s{k}.nc", client="inline"))
+    import xarray as xr
+    a, b = (xr.open_dataset(tmp_path / f"s{k}.nc") for k in range(2))
+    assert list(a.data_vars) == list(b.data_vars)
+    for v in a.data_vars:
+        assert a[v].values.tobytes() == b[v].values.tobytes(), v
