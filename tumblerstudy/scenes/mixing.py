@@ -16,7 +16,7 @@ compares the results with the 2015 study.
 Knobs
     ``tracers`` (20000), ``bins`` (200: angular cells requested; the layouts round it,
     see ``mixing_bins``), ``periods`` (100), ``layout`` (``"rings"`` | ``"balanced"``),
-    ``split`` (``"x"`` | ``"z"``), ``domain`` (``"surface"`` | ``"volume"``),
+    ``split`` (``"x"`` | ``"z"``), ``domain`` (``"surface"`` | ``"volume"`` | ``"bed"``),
     ``radial`` (5: equal-volume shells in the volume domain), ``fit_start`` (0),
     ``fit_end`` (0 = ``periods``), ``curve`` (false: ``segregation`` holds the last
     period only; true: every period ``0..periods``), ``seed`` (0, the random seeding).
@@ -29,7 +29,9 @@ Variables
     ``mixing_counted`` (tracers binned at the last period), ``mixing_bins`` (cells).
 
 A point that cannot be computed (surface domain with ``eps_z != eps_x``, or
-``rbar <= eps``) is stored as failed with a one-line reason.  Every method: the tracers
+``rbar <= eps``) is stored as failed with a one-line reason.  At a fill other than 1/2 only
+``domain = "bed"`` runs (the others are refused at validation, ``Output.fill_refusal``); there a
+tracer lost to the corner set is not binned from then on (``mixing_counted`` drops).  Every method: the tracers
 run on the driver of the kernel contract with the method's stepper (an ODE method's point
 whose integration fails for a tracer is stored as failed).
 """
