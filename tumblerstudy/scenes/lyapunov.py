@@ -11,6 +11,12 @@ Seeds
     §3, §4.3): the fraction is then that of the tracers *started* on the shell, whose
     orbits explore a volume.
 
+Fill
+    At a fill other than 1/2 (``grid.fill``) the seeds lie on the bulk cap of the shell below
+    the free surface (:func:`tumblerstudy.dynamics.seeds.seed_row`), with the fill-aware rule
+    ``rbar > max(eps) sqrt(1 - ys^2) - ys``; a tracer lost to the corner set (fill < 1/2) has NaN
+    exponents and is left out of every variable (``chaotic_fraction`` is over the survivors).
+
 Indicator
     Per tracer the finite-time largest Lyapunov exponent ``lambda_n`` of ``Phi``
     (:func:`tumblerstudy.dynamics.lyapunov.lyapunov`: central-difference tangent,

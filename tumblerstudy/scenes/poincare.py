@@ -11,6 +11,12 @@ Seeds
       the filled half-ball (``tracers`` is then ignored; ``rbar`` must still be on the
       grid, as for every output depending on it, but is not used).
 
+Fill
+    At a fill other than 1/2 the shell seeds lie below the free surface
+    (:func:`tumblerstudy.dynamics.seeds.seed_row`), the bulk radius is the fill's
+    (generalised Eq. r_final), and a tracer lost to the corner set (fill < 1/2) is NaN from the
+    period it was lost in (not a failure).
+
 Stored periods
     The map is applied ``periods`` times; the positions after ``n`` periods are stored
     for ``n = first, first + every, first + 2 every, ... <= periods`` (``n = 0`` is the
