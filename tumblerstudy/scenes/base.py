@@ -320,8 +320,7 @@ class Output:
     #: the output is computed at any fill fraction (``grid.fill``); otherwise a study with a
     #: fill other than 1/2 is refused in one line (docs/fill_fraction.md: what holds at 1/2 only)
     any_fill: bool = False
-    #: ``fill_refusal(knobs)``: why these knobs hold at fill = 1/2 only (one line), or ``None``
-    fill_refusal: Callable[[Mapping], str | None] | None = None
+    fill_refusal: Callable | None = None  #: knobs -> why they hold at fill = 1/2 only, or None
 
     def __post_init__(self):
         if not self.name.isidentifier():
