@@ -83,6 +83,20 @@ def test_output_without_gpu_path_is_refused(tmp_path):
                                                    "no GPU path"), r.stderr
 
 
+def test_fill_other_than_half_is_refused_on_the_gpu(tmp_path):
+    """The GPU kernels are the half-full map: a fill study is refused at plan time, on any
+    machine, in one line (it used to fail at compute time, point by point)."""
+    p = tmp_path / "s.toml"
+    p.write_text(STUDY.format(device='device = "cuda"', output="escape_rate", tracers=6)
+                 .replace("rbar = 0.9", "rbar = 0.6\nfill = [0.4, 0.5]"))
+    r = _cli(["plan", p.name, "--no-pilot"], tmp_path)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("s.toml: method.device: the GPU kernels are "
+                                                   "written for a half-full tumbler"), r.stderr
+    assert "fill = 0.4" in lines[0] and not list(tmp_path.glob("*.nc"))
+
+
 def test_bad_device_value(tmp_path):
     p = _write(tmp_path, device='device = "gpu"')
     r = _cli(["plan", p.name, "--no-pilot"], tmp_path)

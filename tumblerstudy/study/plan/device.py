@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ...model.backends import (GPU_HOST_SECONDS_PER_POINT, GPU_RATES, GPU_TASK_SECONDS,
                                DeviceUnavailable, check_device)
+from ...protocol import FILL_HALF
 from ...scenes.gpu import GPU_OUTPUTS, no_gpu_path
 from ..errors import StudyError
 
@@ -56,11 +59,26 @@ def check_plan_device(spec, here: bool = True) -> None:
     for name in spec.outputs:
         if get_output(name).needs_kernel and name not in GPU_OUTPUTS:
             raise StudyError(spec.label, KEY, no_gpu_path(name))
+    other = _fill_other_than_half(spec)
+    if other is not None:
+        raise StudyError(spec.label, KEY, f"the GPU kernels are written for a half-full tumbler "
+                         f"(fill = 0.5), got fill = {other:g}: run this study on the CPU "
+                         f"(device = \"cpu\")")
     if here:
         try:
             check_device("cuda")
         except DeviceUnavailable as exc:
             raise StudyError(spec.label, KEY, " ".join(str(exc).split())) from None
+
+
+def _fill_other_than_half(spec):
+    """The first fill of the study's grid or cases other than 1/2 (None if there is none)."""
+    if "fill" not in spec.params:
+        return None
+    axes = spec.axes
+    vals = axes["fill"] if axes is not None and "fill" in axes else spec.points["fill"]
+    other = [float(v) for v in np.ravel(vals) if float(v) != FILL_HALF]
+    return other[0] if other else None
 
 
 def gpu_seconds_per_point(out, knobs: dict, method: dict) -> float:
