@@ -137,6 +137,7 @@ TINY = {
     "poincare": {"tracers": 2, "periods": 10},
     "mixing": {"tracers": 64, "bins": 16, "periods": 5},
     "lyapunov": {"tracers": 3, "periods": 8},
+    "transport": {"periods": 3, "spacing": 0.1, "lobes": False},
 }
 PARAMS = {"eps_z": 0.15, "eps_x": 0.15, "theta_z": math.pi, "theta_x": math.pi, "rbar": 0.8}
 METHOD_SETTINGS = {"rk4": {"dt": 0.01}}

@@ -5,7 +5,11 @@
 * the invariant measure is conserved: the flux into each region equals the flux out of it
   (columns and rows of the flux matrix have the same sums) up to the tracer sampling;
 * a partition that Phi preserves gives no flux: with theta_x = 0 (one rotation about z) the
-  sides of the plane z = 0 never exchange.
+  sides of the plane z = 0 never exchange;
+* on the driver, every method: exchange sums, memory and escape fractions equal, bit for bit,
+  a plain Python loop over the method's scalar map (``exact.period_map``, ``exact32.period_map32``
+  on float32 scalars, the ODE method's ``Method.period_map``), the sums taken in the driver's
+  order (block of 256 tracers, period, lane).
 """
 
 import math
@@ -110,3 +114,78 @@ def test_the_heteroclinic_barrier_stops_direct_exchange():
     assert direct_bar < 0.01 * (bar[0, 2] + bar[1, 2])
     with pytest.raises(ValueError, match="barrier"):
         transport(EPS, math.pi, 0.95 * math.pi, 0.62, "barrier", periods=2, spacing=0.05)
+
+
+# ------------------------------------------------ the driver against the scalar maps, exactly
+def _scalar_step(name, settings):
+    from tumblerstudy.model import exact32
+    from tumblerstudy.model.integrators import get_method
+
+    if name == "exact32":
+        f = np.float32
+        return (lambda x, y, z, P: tuple(float(v) for v in exact32.period_map32(
+            f(x), f(y), f(z), *map(f, P)))), f
+    pm = get_method(name, **settings).period_map
+    return (lambda x, y, z, P: pm(x, y, z, *P)), float
+
+
+def _label_py(x, y, z, partition, layer):
+    a, b = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0)}[partition]
+    if layer and y > -EPS * math.sqrt(max(1.0 - x * x - z * z, 0.0)):
+        return 2
+    return 0 if a * x + b * z > 0.0 else 1
+
+
+@pytest.mark.parametrize("name,settings,periods", [("exact", {}, 25), ("exact32", {}, 25),
+                                                    ("rk4", {"dt": 0.02}, 3)])
+def test_the_driver_equals_a_plain_loop_over_the_scalar_map_exactly(name, settings, periods):
+    from tumblerstudy.model.integrators import get_method
+
+    theta_x, rbar, part, layer, spacing = 0.95 * math.pi, 0.62, "x=z", True, 0.05
+    r = transport(EPS, math.pi, theta_x, rbar, part, periods=periods, spacing=spacing,
+                  layer=layer, bins=8, method=get_method(name, **settings))
+    step, f = _scalar_step(name, settings)
+    grids = [sheet_grid(rbar, EPS, s, spacing) for s in (0, 1)]
+    pts = np.concatenate([g[0] for g in grids])
+    w = np.concatenate([g[1] for g in grids])
+    w = w / np.array([math.sqrt(sum(c * c for c in sf._label_grad(*p, EPS))) for p in pts])
+    w = w / w.sum()
+    assert pts.shape[0] > 256                      # a block boundary inside the tracers
+    P = (EPS, EPS, math.pi, theta_x)
+    T = np.zeros((3, 3))
+    same = np.zeros(periods)
+    left = np.zeros(pts.shape[0], bool)
+    lab0 = np.empty(pts.shape[0], np.int64)
+    for start in range(0, pts.shape[0], 256):      # the driver's order of the sums
+        block = range(start, min(start + 256, pts.shape[0]))
+        X = [tuple(float(f(c)) for c in pts[t]) for t in block]
+        cur = [_label_py(*x, part, layer) for x in X]
+        lab0[start:start + len(X)] = cur
+        first = list(cur)
+        for n in range(periods):
+            X = [step(*x, P) for x in X]
+            for j, t in enumerate(block):
+                new = _label_py(*X[j], part, layer)
+                T[cur[j], new] += w[t]
+                if new == first[j]:
+                    same[n] += w[t]
+                left[t] |= new != first[j]
+                cur[j] = new
+    np.testing.assert_array_equal(r.flux, T / periods)
+    np.testing.assert_array_equal(r.same, same)
+    area = np.array([w[lab0 == k].sum() for k in range(3)])
+    np.testing.assert_array_equal(r.area, area)
+    esc = np.array([w[(lab0 == k) & left].sum() for k in range(3)]) / area
+    np.testing.assert_array_equal(r.escaped, esc)
+    assert r.failed == 0
+
+
+def test_every_method_runs_or_refuses_with_the_registry_reason():
+    from tumblerstudy.model.integrators import METHODS, get_method
+    from tumblerstudy.scenes.base import get_output
+
+    out = get_output("transport")
+    assert set(out.methods) == {k for k, e in METHODS.items() if "transport" not in e.refuses}
+    r = transport(EPS, math.pi, math.pi, 0.62, "barrier", periods=3, spacing=0.05, layer=True,
+                  method=get_method("exact32"))
+    assert np.allclose(r.exchange.sum(axis=1), 1.0)

@@ -22,23 +22,27 @@ Per period the kernel adds each tracer's weight to ``T[from, to]`` (the exchange
 off-diagonal over the total is the flux per period as a fraction of the surface), and when a
 tracer leaves a region it adds its weight to the residence-time histogram of that region at
 the length of the stay (``residence[region, min(n, bins - 1)]``; stays still running at the
-end: ``censored``).  The loop is one blocked lane loop on :func:`tumblerstudy.model.exact.
-_lanes` (the ``model`` branch's driver had not landed; the accumulator is ``init`` = zeroed
-arrays, ``update`` = the labelling below, ``finish`` = the division in :func:`transport`).
+end: ``censored``).  The tracers run on the driver of the kernel contract
+(:mod:`tumblerstudy.model.driver`, any method's stepper) with the accumulator :class:`Flux`
+(plane and island labels) or :class:`FluxBarrier` (the barrier curve): one update, the
+labelling picked by the accumulator's class at compile time (:func:`region_of`).
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.extending import overload
 
-from ..model.exact import BLOCK, _lanes
+from ..model.driver import accumulator, drive
 from . import surface as sf
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+_INLINE = dict(_JIT, inline="always")
 PLANES = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0), "z=0": (0.0, 1.0)}
 PARTITIONS = tuple(PLANES) + ("islands", "barrier")
 SQ2 = math.sqrt(2.0)
@@ -86,51 +90,6 @@ def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
 
 
 @numba.njit(**_JIT)
-def transport_kernel(pts, wts, eps, theta_z, theta_x, n_periods, a, b, use_grid, grid0, grid1,
-                     h, m, layer, T, residence, censored, first_exit, same):
-    """Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
-    exchange matrix ``T``, the residence histogram, the censored stays and the first exit
-    period of each tracer (-1: never left its start region); ``same[n]``: weight of the
-    tracers in their start region after ``n + 1`` periods."""
-    n = pts.shape[0]
-    nb = residence.shape[1]
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    lab = np.empty(BLOCK, np.int64)
-    run = np.empty(BLOCK, np.int64)
-    lab0 = np.empty(BLOCK, np.int64)
-    for start in range(0, n, BLOCK):
-        mm = min(BLOCK, n - start)
-        for j in range(mm):
-            bx[j] = pts[start + j, 0]
-            by[j] = pts[start + j, 1]
-            bz[j] = pts[start + j, 2]
-            lab[j] = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
-            lab0[j] = lab[j]
-            run[j] = 0
-            first_exit[start + j] = -1
-        for it in range(n_periods):
-            _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
-            for j in range(mm):
-                new = _label(bx[j], by[j], bz[j], eps, a, b, use_grid, grid0, grid1, h, m, layer)
-                w = wts[start + j]
-                old = lab[j]
-                T[old, new] += w
-                if new == lab0[j]:
-                    same[it] += w
-                run[j] += 1
-                if new != old:
-                    residence[old, min(run[j], nb - 1)] += w
-                    run[j] = 0
-                    if first_exit[start + j] < 0:
-                        first_exit[start + j] = it + 1
-                    lab[j] = new
-        for j in range(mm):
-            censored[lab[j]] += wts[start + j]
-
-
-@numba.njit(**_JIT)
 def _label_barrier(x, y, z, eps, layer, ub, vb):
     w = 1.0 - x * x - z * z
     if w < 0.0:
@@ -140,51 +99,85 @@ def _label_barrier(x, y, z, eps, layer, ub, vb):
     return _barrier_side(x, z, ub, vb)
 
 
-@numba.njit(**_JIT)
-def barrier_kernel(pts, wts, eps, theta_z, theta_x, n_periods, layer, ub, vb, T, residence,
-                   censored, first_exit, same):
-    """As :func:`transport_kernel`, regions by the barrier curve (:func:`_barrier_side`).
+# --- the accumulator of the driver (docs/contract.md) ------------------------------------
+#: per tracer ``t``: ``wts[t]`` its weight, ``lab[t]`` its present region, ``lab0[t]`` its start
+#: region, ``run[t]`` the length of its present stay, ``first_exit[t]`` the period it first left
+#: its start region (-1: never), ``status[t]`` its failure code; sums: ``T[from, to]``, the
+#: residence histogram, the censored stays, ``same[n - 1]`` (weight in the start region after
+#: period ``n``).  The labelling's constants: ``eps``, the plane ``a x + b z > 0`` or the grids
+#: ``grid0/grid1`` (cell ``h``, offset ``m``; ``use_grid``), ``layer``, the barrier ``ub, vb``.
+_FIELDS = ("wts", "lab", "lab0", "run", "first_exit", "status", "T", "residence", "censored",
+           "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "ub", "vb")
+#: regions by a plane or the island grids (:func:`_label`)
+Flux = namedtuple("Flux", _FIELDS)
+#: regions by the barrier curve (:func:`_label_barrier`); the same update, another labelling
+FluxBarrier = namedtuple("FluxBarrier", _FIELDS)
 
-    Streams ``n_periods`` periods of the tracers ``pts`` (weights ``wts``) and accumulates the
-    exchange matrix ``T``, the residence histogram, the censored stays and the first exit
-    period of each tracer (-1: never left its start region); ``same[n]``: weight of the
-    tracers in their start region after ``n + 1`` periods."""
-    n = pts.shape[0]
-    nb = residence.shape[1]
-    bx = np.empty(BLOCK)
-    by = np.empty(BLOCK)
-    bz = np.empty(BLOCK)
-    lab = np.empty(BLOCK, np.int64)
-    run = np.empty(BLOCK, np.int64)
-    lab0 = np.empty(BLOCK, np.int64)
-    for start in range(0, n, BLOCK):
-        mm = min(BLOCK, n - start)
-        for j in range(mm):
-            bx[j] = pts[start + j, 0]
-            by[j] = pts[start + j, 1]
-            bz[j] = pts[start + j, 2]
-            lab[j] = _label_barrier(bx[j], by[j], bz[j], eps, layer, ub, vb)
-            lab0[j] = lab[j]
-            run[j] = 0
-            first_exit[start + j] = -1
-        for it in range(n_periods):
-            _lanes(bx, by, bz, mm, eps, eps, theta_z, theta_x, True)
-            for j in range(mm):
-                new = _label_barrier(bx[j], by[j], bz[j], eps, layer, ub, vb)
-                w = wts[start + j]
-                old = lab[j]
-                T[old, new] += w
-                if new == lab0[j]:
-                    same[it] += w
-                run[j] += 1
-                if new != old:
-                    residence[old, min(run[j], nb - 1)] += w
-                    run[j] = 0
-                    if first_exit[start + j] < 0:
-                        first_exit[start + j] = it + 1
-                    lab[j] = new
-        for j in range(mm):
-            censored[lab[j]] += wts[start + j]
+
+def region_of(a, x, y, z):
+    """The region of ``(x, y, z)`` under the labelling of the accumulator ``a``'s class (njit)."""
+    raise NotImplementedError("region_of is for numba-compiled code")
+
+
+@overload(region_of, inline="always", jit_options=dict(nogil=True, error_model="numpy"))
+def _ov_region_of(a, x, y, z):
+    cls = getattr(a, "instance_class", None)
+    if cls is Flux:
+        return lambda a, x, y, z: _label(x, y, z, a.eps, a.a, a.b, a.use_grid, a.grid0,
+                                         a.grid1, a.h, a.m, a.layer)
+    if cls is FluxBarrier:
+        return lambda a, x, y, z: _label_barrier(x, y, z, a.eps, a.layer, a.ub, a.vb)
+    return None
+
+
+@numba.njit(**_JIT)
+def _flux_init(a, blk, start, m):
+    for j in range(m):
+        t = start + j
+        k = region_of(a, np.float64(blk.x[j]), np.float64(blk.y[j]), np.float64(blk.z[j]))
+        a.lab[t] = k
+        a.lab0[t] = k
+        a.run[t] = 0
+        a.first_exit[t] = -1
+
+
+@numba.njit(**_INLINE)
+def _flux_update(a, blk, start, m, n):
+    nb = a.residence.shape[1]
+    T = a.T
+    for j in range(m):
+        t = start + j
+        new = region_of(a, np.float64(blk.x[j]), np.float64(blk.y[j]), np.float64(blk.z[j]))
+        w = a.wts[t]
+        old = a.lab[t]
+        T[old, new] += w
+        if new == a.lab0[t]:
+            a.same[n - 1] += w
+        a.run[t] += 1
+        if new != old:
+            a.residence[old, min(a.run[t], nb - 1)] += w
+            a.run[t] = 0
+            if a.first_exit[t] < 0:
+                a.first_exit[t] = n
+            a.lab[t] = new
+
+
+@numba.njit(**_JIT)
+def _flux_finish(a, blk, start, m, n):
+    for j in range(m):
+        a.censored[a.lab[start + j]] += a.wts[start + j]
+        a.status[start + j] = blk.status[j]
+
+
+accumulator(Flux, _flux_init, _flux_update, _flux_finish, radius=False)
+accumulator(FluxBarrier, _flux_init, _flux_update, _flux_finish, radius=False)
+
+
+@numba.njit(**_JIT)
+def flux_run(kernel, R, rows, seeds, n_periods, acc):
+    """``n_periods`` periods of the tracers ``seeds`` under ``kernel`` (the driver), labelled
+    and summed into ``acc`` (:class:`Flux` or :class:`FluxBarrier`) after each."""
+    drive(kernel, R, rows, seeds, n_periods, acc)
 
 
 @dataclass
@@ -196,7 +189,8 @@ class Transport:
     ``mean_residence[k]``: mean stay (periods) of the completed stays; ``escaped[k]``: fraction
     of ``k``'s tracers that ever left it; ``same[n]``: fraction of the tracers in their start
     region after ``n + 1`` periods (a partition that mixes tends to ``sum_k area_k^2``);
-    ``names``: region names."""
+    ``names``: region names; ``failed``: tracers whose integration failed (an ODE method's
+    step limit; such a tracer stays where it failed)."""
 
     partition: str
     names: tuple
@@ -209,6 +203,7 @@ class Transport:
     same: np.ndarray
     periods: int
     tracers: int
+    failed: int = 0
 
 
 def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
@@ -272,14 +267,20 @@ def _names(partition, layer):
 
 
 def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing=0.02,
-              layer=False, bins=64, grid=None, grid_periods=1000):
+              layer=False, bins=64, grid=None, grid_periods=1000, method="exact"):
     """Measure the transport between the regions of ``partition`` on the surface ``rbar``.
 
     ``spacing``: the tracer grid (:func:`.island_grid.sheet_grid`, both sheets); ``bins``: the
     residence histogram length (the last bin collects longer stays); ``grid``: for
     ``"islands"``, a pair of :class:`.island_grid.SheetRegions` (bowl, cap) or None to compute
-    them (``grid_periods``).  Returns :class:`Transport`.
+    them (``grid_periods``); ``method``: a method name or
+    :class:`~tumblerstudy.model.integrators.Method` (any registered method: the tracers run on
+    the driver with its stepper; the barrier curve and the island grids are the exact map's).
+    Returns :class:`Transport`.
     """
+    from ..model.integrators import Method, get_method
+    from ..model.stepper import for_record
+    from ..protocol import param_record
     from .island_grid import sheet_grid, sheet_regions
     from .surface_islands import cap_points, surface_area
     from .islands import shell_points
@@ -290,6 +291,9 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
         raise ValueError(f"spacing must lie in [0.001, 0.1], got {spacing!r}")
     if int(periods) < 1 or int(bins) < 2:
         raise ValueError(f"need periods >= 1 and bins >= 2, got {periods!r}, {bins!r}")
+    meth = get_method(method) if isinstance(method, str) else method
+    if not isinstance(meth, Method):
+        raise ValueError(f"method must be a method name or a Method, got {method!r}")
     pts, wts = [], []
     for sheet in (0, 1):
         p, w, _ij, _shape = sheet_grid(rbar, eps, sheet, spacing)
@@ -302,7 +306,7 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
     g = np.array([math.sqrt(sum(c * c for c in sf._label_grad(p[0], p[1], p[2], eps)))
                   for p in pts])
     wts = wts / g
-    wts = wts / wts.sum()
+    wts = np.ascontiguousarray(wts / wts.sum())
     nreg = 3 if layer else 2
     a, b = PLANES.get(partition, (0.0, 0.0))
     use_grid = partition == "islands"
@@ -318,23 +322,19 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
         g0 = np.ascontiguousarray(grid[0].labels.astype(np.int64))
         g1 = np.ascontiguousarray(grid[1].labels.astype(np.int64))
         h, m = float(spacing), g0.shape[0] // 2
-    T = np.zeros((nreg, nreg))
-    res = np.zeros((nreg, int(bins)))
-    cen = np.zeros(nreg)
-    fe = np.empty(pts.shape[0], np.int64)
-    same = np.zeros(int(periods))
     ub = vb = np.zeros(1)
     if partition == "barrier":
         ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
-    if partition == "barrier":
-        lab0 = np.array([_label_barrier(p[0], p[1], p[2], eps, layer, ub, vb) for p in pts])
-        barrier_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods),
-                       bool(layer), ub, vb, T, res, cen, fe, same)
-    else:
-        lab0 = np.array([_label(p[0], p[1], p[2], eps, a, b, use_grid, g0, g1, h, m, layer)
-                         for p in pts])
-        transport_kernel(pts, wts, float(eps), float(theta_z), float(theta_x), int(periods), a,
-                         b, use_grid, g0, g1, h, m, bool(layer), T, res, cen, fe, same)
+    n = pts.shape[0]
+    i64 = lambda: np.empty(n, np.int64)  # noqa: E731
+    acc = (FluxBarrier if partition == "barrier" else Flux)(
+        wts, i64(), i64(), i64(), i64(), np.zeros(n, np.int8), np.zeros((nreg, nreg)),
+        np.zeros((nreg, int(bins))), np.zeros(nreg), np.zeros(int(periods)), float(eps),
+        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb)
+    R = param_record(float(eps), float(eps), float(theta_z), float(theta_x))
+    meth.check_record(R)                                  # e.g. rk4's dt against eps
+    flux_run(for_record(meth.kernel, R), R, np.zeros(n, np.int64), pts, int(periods), acc)
+    T, res, fe, same, lab0 = acc.T, acc.residence, acc.first_exit, acc.same, acc.lab0
     area = np.array([wts[lab0 == k].sum() for k in range(nreg)])
     rows = T.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -344,4 +344,5 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
         resn = res / done[:, None]
         esc = np.array([wts[(lab0 == k) & (fe > 0)].sum() for k in range(nreg)]) / area
     return Transport(partition, _names(partition, layer), area, ex, T / int(periods), resn,
-                     mean_res, esc, same, int(periods), int(pts.shape[0]))
+                     mean_res, esc, same, int(periods), int(pts.shape[0]),
+                     int(np.count_nonzero(acc.status)))

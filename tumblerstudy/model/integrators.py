@@ -210,8 +210,7 @@ def _exact_only(name, **more):
                            f"points only; use method exact",
             "homoclinic_critical": f"{name}: homoclinic_critical bisects on the connections "
                                    f"output, which runs the exact map only; use method exact",
-            "transport": f"{name}: transport's lane loop and barrier run the exact map only "
-                         f"(not yet on the driver); use method exact", **more}
+            **more}
 
 
 METHODS = {e.name: e for e in (

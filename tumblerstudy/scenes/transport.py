@@ -10,6 +10,10 @@ regions of the Lyapunov grid), ``layer`` (the flowing layer a region of its own)
 ``transport_residence`` (distribution of completed stays), ``transport_memory`` (fraction in
 the start region after ``n`` periods, dim ``transport_period``).
 
+Every method of the registry: the tracers run on the driver with its stepper (an ODE method's
+failed tracer is an error of the point); the barrier curve, the island grids and the lobes are
+the exact map's.
+
 Lobes (``lobes = true``): the ``connections`` output on the same surface gives the first lobe
 area of the bulk heteroclinic pairs (forward <-> rear; 0 where intact: no turnstile, no flux)
 and of the layer ones, ``transport_lobe_area`` (dim ``region``: bulk, layer), the flux lobe
@@ -20,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Knob, Output, Variable, all_methods, register_output, resolve_method
+from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
+                   resolve_method)
 
 PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands", "barrier")
 
@@ -43,7 +48,7 @@ def _lobes(params):
 
 
 def _compute(params, knobs, method):
-    resolve_method(method, "transport")          # the registry's refusal, if any
+    meth = resolve_method(method, "transport")   # the registry's refusal, if any
     from ..dynamics.transport import transport
 
     ez, ex = float(params["eps_z"]), float(params["eps_x"])
@@ -54,7 +59,10 @@ def _compute(params, knobs, method):
         raise ValueError(f"transport: rbar must lie in (eps, 1], got {params['rbar']!r}")
     r = transport(ez, float(params["theta_z"]), float(params["theta_x"]), float(params["rbar"]),
                   knobs["partition"], knobs["periods"], knobs["spacing"], knobs["layer"],
-                  knobs["residence_bins"])
+                  knobs["residence_bins"], method=meth)
+    if r.failed:
+        raise RuntimeError(f"transport: the integration failed for {r.failed} tracer(s) (step "
+                           f"limit or step-size underflow)")
     k = r.area.size
     pad = lambda a, shape: np.pad(a, [(0, s - n) for s, n in zip(shape, a.shape)],  # noqa: E731
                                   constant_values=np.nan)
@@ -90,6 +98,7 @@ TRANSPORT = register_output(Output(
     ),
     kernel="exact_map",
     methods=all_methods("transport"),
+    method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         V("transport_exchange", "exchange probability per period", "1",
           "fraction of the tracers (invariant measure) of region from that are in region to one "
@@ -119,7 +128,8 @@ TRANSPORT = register_output(Output(
         "transport_stay": (np.arange(knobs["residence_bins"]), {"long_name": "stay length",
                                                                 "units": "period"}),
         "transport_region": (np.array(["bulk", "layer"]), {"long_name": "region", "units": "1"})},
-    cost=lambda knobs, method: float(2.0 * 3.0 / knobs["spacing"] ** 2 * knobs["periods"]),
+    cost=lambda knobs, method: float(2.0 * 3.0 / knobs["spacing"] ** 2 * knobs["periods"])
+    * method_cost_factor(method),
     cost_unit="tracer-periods",
     seconds_per_unit=1e-7,
     compute=_compute,
