@@ -2,10 +2,13 @@
 
 ``manifolds``: stable (black) and unstable (red) manifolds of the forward (x, z > 0) and rear
 (x, z < 0) hyperbolic points of the surface ``rbar = 0.62`` (``theta = pi``, ``eps = 0.15``),
-(a, b) in the flowing layer, grown for at most 27 periods, (c, d) in the bulk, at most 40
-(the paper's counts; the arc length per branch is capped, and the periods reached are in the
-returned data).  Computed from the model (:func:`tumblerstudy.manifold`); an archive is not
-used.
+(a, b) in the flowing layer, (c, d) in the bulk, each branch grown to arc length 10 (the
+paper's 27 and 40 periods stop the bulk branches at arc length 0.02 from a first vertex at
+1e-6: the periods reached are in the returned data).  Blue, with a label: the run of a branch
+of ``W^s(forward)`` that lies within ``coincide`` (1e-4) of a branch of ``W^u(rear)`` over
+more than ``coincide_length`` -- the coincidence Fig. 13 (c, d) marks with arrows, drawn where
+the data show it (the bulk heteroclinic connection; none in the layer).  Computed from the model
+(:func:`tumblerstudy.manifold`); an archive is not used.
 
 ``barriers``: (a) ``theta_z = theta_x = pi`` on 0.58-0.64, (b) ``theta_x = 19 pi / 20`` on 0.56
 (where the bulk homoclinic connection is intact) and 0.58, 0.60 (where it is broken), each
@@ -28,8 +31,13 @@ PI = math.pi
 EPS = 0.15
 FIGSIZE = (10.0, 9.0)
 FIGSIZE_BARRIERS = (11.0, 5.5)
-MANIFOLDS_DEFAULT = dict(rbar=0.62, periods_layer=27, periods_bulk=40, arc_length=3.0,
-                         alpha_layer=1e-6, alpha_bulk=1e-4)
+# arc length 10 per branch (the tangle); the period limit only as a guard: the layer points
+# reach it in 13-24 periods, the bulk ones in 56-59 (lambda_u 4.04 and 1.27).  The two branches
+# of the bulk heteroclinic connection end at the other saddle at arc length 1.16 (stopped by
+# the evaluation limit while crawling into it): that is the coincidence the caption points at.
+MANIFOLDS_DEFAULT = dict(rbar=0.62, periods_layer=200, periods_bulk=200, arc_length_layer=10.0,
+                         arc_length_bulk=10.0, alpha_layer=1e-6, alpha_bulk=1e-6,
+                         max_evaluations=1_000_000, coincide=1e-4, coincide_length=0.05)
 # (a): the heteroclinic barrier, intact on every surface; (b): the homoclinic connection,
 # intact on 0.56 and broken from 0.58 (connections output; homoclinic_critical: 0.565)
 BARRIERS_DEFAULT = dict(rbars=(0.58, 0.6, 0.62, 0.64), rbars_b=(0.56, 0.58, 0.6), arc_length=1.6,
@@ -47,9 +55,60 @@ def _curve(ds, br):
     return ds.position.sel(branch=br).values[:n]
 
 
+def _grow(X, prot, kind, o, reg, others):
+    """Both branches of ``W^s`` / ``W^u`` of ``X`` with the figure's limits.  A branch stopped
+    short of the arc length is a connection when it ends within ``o["coincide"]`` of another
+    hyperbolic point of its region (it crawls into that saddle: the length of a connection is
+    finite); any other stop is warned about as :class:`GrowthStoppedWarning` says."""
+    import warnings
+
+    from .. import manifold
+    from ..dynamics.grow import GrowthStoppedWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GrowthStoppedWarning)
+        ds = manifold(X, prot, kind, periods=o[f"periods_{reg}"], arc_length=o[f"arc_length_{reg}"],
+                      alpha=o[f"alpha_{reg}"], max_evaluations=o["max_evaluations"])
+    ends = {}
+    for br in ("+", "-"):
+        P = _curve(ds, br)
+        d = [float(np.linalg.norm(P[-1] - Y)) for Y in others]
+        ends[br] = str(ds.stopped_by.sel(branch=br).values) != "arc_length" and \
+            bool(d) and min(d) < o["coincide"]
+    for w in caught:
+        if not (issubclass(w.category, GrowthStoppedWarning)
+                and any(ends[br] and f"branch {br}" in str(w.message) for br in ends)):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return ds, ends
+
+
+def _coincidence(Ws, Wu, tol):
+    """``(run, max distance, length)`` of the longest run of vertices of ``Ws`` within ``tol``
+    of the polyline ``Wu`` (None where shorter than 20 vertices)."""
+    from ..dynamics.grow import polyline_distance
+
+    close = polyline_distance(Ws, Wu) < tol
+    best, i = (0, 0), 0
+    while i < close.size:
+        if close[i]:
+            j = i
+            while j < close.size and close[j]:
+                j += 1
+            best = max(best, (j - i, i))
+            i = j
+        else:
+            i += 1
+    n, i0 = best
+    if n < 20:
+        return None
+    run = Ws[i0:i0 + n]
+    return run, float(polyline_distance(run, Wu).max()), float(
+        np.linalg.norm(np.diff(run, axis=0), axis=1).sum())
+
+
 def manifolds(archive=None, **options):
     """Fig. 3d_manifolds (see the module docstring).  Returns ``(figure, data)``."""
-    from .. import Protocol, manifold
+    from .. import Protocol
 
     o = dict(MANIFOLDS_DEFAULT, **options)
     prot = Protocol(EPS, EPS, PI, PI)
@@ -59,8 +118,10 @@ def manifolds(archive=None, **options):
     titles = {(1, 0): "(a) forward (x, z > 0), flowing layer",
               (1, 1): "(b) rear (x, z < 0), flowing layer",
               (0, 0): "(c) forward (x, z > 0), bulk", (0, 1): "(d) rear (x, z < 0), bulk"}
+    curves, axes = {}, {}
     for k, key in enumerate([(1, 0), (1, 1), (0, 0), (0, 1)]):
         ax = fig.add_subplot(2, 2, k + 1, projection="3d")
+        axes[key] = ax
         hemisphere(ax, r=o["rbar"], n=13, alpha=0.3)
         setup_3d(ax, lim=o["rbar"], elev=25, azim=-60 if key[0] == 1 else 120)
         ax.set_title(titles[key], fontsize=9)
@@ -68,21 +129,42 @@ def manifolds(archive=None, **options):
             continue
         X = pts[key]
         reg = "layer" if key[0] == 1 else "bulk"
-        per = o["periods_layer"] if key[0] == 1 else o["periods_bulk"]
-        alpha = o["alpha_layer"] if key[0] == 1 else o["alpha_bulk"]
+        others = [pts[q] for q in pts if q[0] == key[0] and q != key]
         entry = {"point": X}
         for kind, color in (("stable", "k"), ("unstable", "tab:red")):
-            ds = manifold(X, prot, kind, periods=per, arc_length=o["arc_length"], alpha=alpha)
+            ds, ends = _grow(X, prot, kind, o, reg, others)
             for br in ("+", "-"):
                 P = _curve(ds, br)
-                plot3(ax, P, color=color, lw=0.6)
+                plot3(ax, P, color=color, lw=0.4)
                 entry[f"{kind}{br}"] = P
+                curves[key + (kind, br)] = P
             entry[f"{kind}_periods_reached"] = ds.periods_reached.values.tolist()
+            entry[f"{kind}_stopped_by"] = [str(v) for v in ds.stopped_by.values]
+            entry[f"{kind}_ends_at_the_other_point"] = [ends["+"], ends["-"]]
             entry[f"{kind}_invariance_error"] = float(ds.invariance_error.max())
         scatter3(ax, X[None], marker="x", color="tab:green", s=40)
         data[f"{reg}_{'forward' if key[1] == 0 else 'rear'}"] = entry
-    fig.suptitle(rf"W^s (black), W^u (red), $\bar R$ = {o['rbar']}, $\theta$ = $\pi$, "
-                 rf"$\epsilon$ = {EPS}", fontsize=10)
+    # the coincidence of the caption (arrows in the paper): a branch of W^s(forward) that runs
+    # on a branch of W^u(rear), per region, where the data show it
+    for reg_i, reg in ((1, "layer"), (0, "bulk")):
+        for bs in ("+", "-"):
+            for bu in ("+", "-"):
+                a, b = curves.get((reg_i, 0, "stable", bs)), curves.get((reg_i, 1, "unstable", bu))
+                if a is None or b is None:
+                    continue
+                hit = _coincidence(a, b, o["coincide"])
+                if hit is None or hit[2] < o["coincide_length"]:
+                    continue
+                run, dmax, length = hit
+                data[f"{reg}_coincidence_s{bs}_u{bu}"] = {"max_distance": dmax, "length": length}
+                for key in ((reg_i, 0), (reg_i, 1)):
+                    ax = axes[key]
+                    plot3(ax, run, color="tab:blue", lw=2.5, alpha=0.6)
+                    ax.text2D(0.0, 0.9, f"blue: $W^s$(forward) = $W^u$(rear) over arc length "
+                              f"{length:.2f},\nwithin {dmax:.0e}", transform=ax.transAxes,
+                              fontsize=7, color="tab:blue")
+    fig.suptitle(rf"W^s (black), W^u (red), blue: W^s(forward) on W^u(rear); $\bar R$ = "
+                 rf"{o['rbar']}, $\theta$ = $\pi$, $\epsilon$ = {EPS}", fontsize=10)
     return fig, data
 
 
