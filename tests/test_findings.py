@@ -4,7 +4,8 @@ Runs the cheap findings (escape slopes at the Fig. 7 setting, from
 studies/findings_escape_rates.toml; the escape estimators against the perturbation, from
 studies/escape_perturbation.toml and its 200-tracer twin; the radial range explored after n
 periods; the share of the layer vertices of Fig. 5(c) where the Jacobian's type differs from
-the xz rule; notebook 08's Lyapunov numbers; the period-one points of the surface rbar = 0.62)
+the xz rule; notebook 08's Lyapunov numbers; the period-one points of the surface rbar = 0.62;
+the manifold grower's cost, errors and limits, and the manifolds figure)
 and checks that README.md, docs/GALLERY.md, docs/escape_estimators.md, docs/chaos.md,
 docs/manifolds.md and the docstring quote them. The expensive ones (fixed-point sweeps, the mixing documentation
 studies: `tumblerstudy findings --all`) are not run here.
@@ -52,6 +53,13 @@ def test_cheap_findings_values_make_sense(results):
     ex = v["escape_exploration"][1.1]["rows"]
     spans = [ex[n][0] for n in sorted(ex)]                  # a tracer's span only grows
     assert np.all(np.diff(spans) >= 0) and 0 < spans[0] < spans[-1] <= 1
+    # docs/manifolds.md: the invariance error falls with the tolerances; the figure's branches
+    # reach arc length 10, and only the bulk heteroclinic pair coincides
+    tol = v["manifold_cost"]["layer_error_by_tolerance"]
+    assert np.all(np.diff(tol) < 0)
+    fig = v["manifold_limits"]["figure"]
+    assert fig["coincidences_bulk"] == 1 and fig["coincidences_layer"] == 0
+    assert fig["coincidence_distance"] < 1e-5 and v["manifold_limits"]["crawl_end"] < 1e-6
 
 
 def test_stale_text_is_reported(tmp_path, capsys):

@@ -3,7 +3,8 @@
 Each :class:`Finding` names the study files it runs (``studies/*.toml``), computes its
 numbers from their archives, and renders the exact phrases the docs must contain
 (``README.md``, ``docs/GALLERY.md``, ``docs/escape_estimators.md``, ``docs/mixing.md``,
-``docs/chaos.md``, ``docs/manifolds.md`` (:mod:`.findings_chaos`), a docstring).  The command runs the findings, prints each number beside the phrase it
+``docs/chaos.md``, ``docs/manifolds.md`` (:mod:`.findings_chaos`, :mod:`.findings_manifolds`),
+a docstring).  The command runs the findings, prints each number beside the phrase it
 expects, and exits 1 when a quoted phrase is missing (the text no longer says what the
 code measures), 0 when every phrase is found.
 
@@ -358,8 +359,9 @@ FINDINGS = [
 
 def _more():
     from .findings_chaos import findings as chaos_findings
+    from .findings_manifolds import findings as manifold_findings
 
-    return chaos_findings(Finding)
+    return chaos_findings(Finding) + manifold_findings(Finding)
 
 
 FINDINGS += _more()
