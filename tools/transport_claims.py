@@ -22,7 +22,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=200)
     ap.add_argument("--spacing", type=float, default=0.01)
+    ap.add_argument("--islands", action="store_true",
+                    help="also the island-to-island paths (dynamics.island_paths, ~20 s)")
+    ap.add_argument("--only-islands", action="store_true", help="only those")
     a = ap.parse_args(argv)
+    if a.only_islands:
+        return island_claim()
     n = a.periods
     for tx, rbs in ((math.pi, (0.58, 0.62, 0.9)), (0.95 * math.pi, (0.56, 0.62))):
         for rb in rbs:
@@ -48,6 +53,27 @@ def main(argv=None):
     # species composition of the x = z hemispheres (mixing split x = 0): the plateau
     for rb in (0.62, 0.9):
         species(rb, a.spacing)
+    if a.islands:
+        island_claim()
+
+
+def island_claim():
+    """The layer tangle carries the transport between the KAM islands (dynamics.island_paths)."""
+    from tumblerstudy.dynamics.island_paths import island_paths
+
+    for tx, rb in ((math.pi, 0.6), (math.pi, 0.62), (math.pi, 0.64), (0.95 * math.pi, 0.6),
+                   (0.95 * math.pi, 0.62)):
+        try:
+            r = island_paths(EPS, math.pi, tx, rb, periods=1000, spacing=0.01, near=0.05)
+        except ValueError as e:
+            print(f"islands, theta_x = {tx / math.pi:.3g} pi, rbar = {rb:g}: {e}")
+            continue
+        print(f"islands, theta_x = {tx / math.pi:.3g} pi, rbar = {rb:g} ({r.barrier}, {r.seeds} "
+              f"seeds): arrived {r.arrived:.3f} (median {r.median_arrival:.0f} periods), never on "
+              f"the cap {r.arrived_without_cap:.3f}, a direct crossing {r.arrived_direct:.3f}, "
+              f"last change via the cap {r.last_via_cap:.3f}; {r.switches} side changes, "
+              f"{r.switch_from_cap:.2f} from the cap, {r.switch_near_tangle:.3f} within 0.01 of "
+              f"the layer manifolds (measure there {r.measure_near_tangle:.3f})")
 
 
 def species(rb, spacing):
