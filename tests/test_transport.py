@@ -83,7 +83,7 @@ def test_output_and_errors():
     knobs = out.validate_knobs({"periods": 20, "spacing": 0.04, "lobes": False})
     r = out.run_point({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": math.pi,
                        "rbar": 0.62}, knobs, {"kind": "exact"})
-    assert r["transport_exchange"].shape == (3, 3) and r["transport_regions"] == 3
+    assert r["transport_exchange"].shape == (4, 4) and r["transport_regions"] == 3
     assert r["transport_memory"].shape == (20,)
     with pytest.raises(ValueError, match="symmetric"):
         out.run_point({"eps_z": 0.15, "eps_x": 0.1, "theta_z": math.pi, "theta_x": math.pi,
@@ -189,3 +189,26 @@ def test_every_method_runs_or_refuses_with_the_registry_reason():
     r = transport(EPS, math.pi, math.pi, 0.62, "barrier", periods=3, spacing=0.05, layer=True,
                   method=get_method("exact32"))
     assert np.allclose(r.exchange.sum(axis=1), 1.0)
+
+
+def test_the_layer_pseudo_separatrix_against_its_lobe():
+    """theta = pi, rbar = 0.62, partition "tangle" (bowl: the heteroclinic curve; cap: the layer
+    pseudo-separatrix).  Lobe dynamics: across the manifold part of the boundary one lobe of
+    measure per period; the rest of the boundary (the line beyond the layer points, the crease)
+    adds to it, so the measured cap-to-cap crossing is at least the lobe measure.  The sides
+    exchange less than the sides of the plane x = z."""
+    from tumblerstudy.dynamics.transport import layer_polygon
+    from tumblerstudy.scenes.transport import _lobes
+
+    pu, pv = layer_polygon(EPS, math.pi, math.pi, 0.62)
+    assert pu.size > 2048 and np.all(np.isfinite(pu))
+    kw = dict(periods=60, spacing=0.02)
+    tg = transport(EPS, math.pi, math.pi, 0.62, "tangle", layer=True, **kw)
+    assert tg.names[2:] == ("cap x > z side", "cap x < z side") and tg.flux.shape == (4, 4)
+    _lob, meas = _lobes({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": math.pi,
+                         "rbar": 0.62}, measure=True)
+    assert meas[0] == 0.0 and 0 < meas[1] < 1e-3
+    assert tg.flux[2, 3] >= meas[1] and tg.flux[3, 2] >= meas[1]
+    two = transport(EPS, math.pi, math.pi, 0.62, "tangle", layer=False, **kw).flux
+    plane = transport(EPS, math.pi, math.pi, 0.62, "x=z", layer=False, **kw).flux
+    assert two[0, 1] + two[1, 0] < plane[0, 1] + plane[1, 0]

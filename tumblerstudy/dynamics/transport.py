@@ -44,7 +44,7 @@ from . import surface as sf
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_JIT, inline="always")
 PLANES = {"x=z": (1.0, -1.0), "x=-z": (1.0, 1.0), "x=0": (1.0, 0.0), "z=0": (0.0, 1.0)}
-PARTITIONS = tuple(PLANES) + ("islands", "barrier")
+PARTITIONS = tuple(PLANES) + ("islands", "barrier", "tangle")
 SQ2 = math.sqrt(2.0)
 RESAMPLE = 2048
 
@@ -99,6 +99,34 @@ def _label_barrier(x, y, z, eps, layer, ub, vb):
     return _barrier_side(x, z, ub, vb)
 
 
+@numba.njit(**_JIT)
+def _inside(u, v, pu, pv):
+    """Whether ``(u, v)`` lies inside the closed polygon ``pu, pv`` (even-odd ray casting)."""
+    c = False
+    n = pu.size
+    j = n - 1
+    for i in range(n):
+        if (pv[i] > v) != (pv[j] > v):
+            if u < pu[i] + (v - pv[i]) * (pu[j] - pu[i]) / (pv[j] - pv[i]):
+                c = not c
+        j = i
+    return c
+
+
+@numba.njit(**_JIT)
+def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv):
+    """Bowl: the side of the barrier curve (0: x > z); cap: the side of the layer
+    pseudo-separatrix polygon (inside: the x < z side), regions 2 / 3 with ``layer``."""
+    w = 1.0 - x * x - z * z
+    if w < 0.0:
+        w = 0.0
+    if y > -eps * math.sqrt(w):
+        k = 1 if _inside((x + z) / 1.4142135623730951, (x - z) / 1.4142135623730951, pu, pv) \
+            else 0
+        return k + 2 if layer else k
+    return _barrier_side(x, z, ub, vb)
+
+
 # --- the accumulator of the driver (docs/contract.md) ------------------------------------
 #: per tracer ``t``: ``wts[t]`` its weight, ``lab[t]`` its present region, ``lab0[t]`` its start
 #: region, ``run[t]`` the length of its present stay, ``first_exit[t]`` the period it first left
@@ -107,11 +135,14 @@ def _label_barrier(x, y, z, eps, layer, ub, vb):
 #: period ``n``).  The labelling's constants: ``eps``, the plane ``a x + b z > 0`` or the grids
 #: ``grid0/grid1`` (cell ``h``, offset ``m``; ``use_grid``), ``layer``, the barrier ``ub, vb``.
 _FIELDS = ("wts", "lab", "lab0", "run", "first_exit", "status", "T", "residence", "censored",
-           "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "ub", "vb")
+           "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "ub", "vb",
+           "pu", "pv")
 #: regions by a plane or the island grids (:func:`_label`)
 Flux = namedtuple("Flux", _FIELDS)
 #: regions by the barrier curve (:func:`_label_barrier`); the same update, another labelling
 FluxBarrier = namedtuple("FluxBarrier", _FIELDS)
+#: bowl by the barrier curve, cap by the layer pseudo-separatrix polygon (:func:`_label_tangle`)
+FluxTangle = namedtuple("FluxTangle", _FIELDS)
 
 
 def region_of(a, x, y, z):
@@ -127,6 +158,8 @@ def _ov_region_of(a, x, y, z):
                                          a.grid1, a.h, a.m, a.layer)
     if cls is FluxBarrier:
         return lambda a, x, y, z: _label_barrier(x, y, z, a.eps, a.layer, a.ub, a.vb)
+    if cls is FluxTangle:
+        return lambda a, x, y, z: _label_tangle(x, y, z, a.eps, a.layer, a.ub, a.vb, a.pu, a.pv)
     return None
 
 
@@ -171,6 +204,7 @@ def _flux_finish(a, blk, start, m, n):
 
 accumulator(Flux, _flux_init, _flux_update, _flux_finish, radius=False)
 accumulator(FluxBarrier, _flux_init, _flux_update, _flux_finish, radius=False)
+accumulator(FluxTangle, _flux_init, _flux_update, _flux_finish, radius=False)
 
 
 @numba.njit(**_JIT)
@@ -255,11 +289,80 @@ def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
     return best[1], best[2]
 
 
+def layer_polygon(eps, theta_z, theta_x, rbar, arc_length=3.0, capture=0.02, n=2048):
+    """The x < z side of the cap bounded by the layer pseudo-separatrix, as a closed polygon in
+    ``(u, v) = ((x + z), (x - z)) / sqrt 2``: the branch of ``W^s`` of one layer hyperbolic point
+    that comes within ``capture`` of the other and stays on the cap, cut at its closest approach
+    and joined to that point (the broken connection's gap, at most ``capture``), then the line
+    ``v = 0`` out to beyond the rim on both sides, closed around the ``v < 0`` half; the curve
+    resampled to ``n`` vertices along its length.  ``ValueError`` where there is none."""
+    import warnings
+
+    from ..protocol import Protocol
+    from ..scenes.connections import hyperbolic_points
+    from .grow import GrowthStoppedWarning
+    from .manifolds import manifold
+
+    pts = hyperbolic_points(eps, theta_z, theta_x, rbar)
+    lay = {r: pts[(1, r)] for r in (0, 1) if (1, r) in pts}
+    prot = Protocol(eps, eps, theta_z, theta_x)
+    best = None
+    for r, X in lay.items():
+        if 1 - r not in lay:
+            continue
+        Y = lay[1 - r]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GrowthStoppedWarning)
+            ds = manifold(X, prot, "stable", arc_length=arc_length, alpha=1e-6)
+        for br in ("+", "-"):
+            k = int(ds.n_vertices.sel(branch=br))
+            P = ds.sel(branch=br).position.values[:k]
+            d = np.where(np.linalg.norm(P - X, axis=1) > 0.05, np.linalg.norm(P - Y, axis=1),
+                         np.inf)
+            i = int(np.argmin(d))
+            if d[i] > capture or np.any(sf.region(P[:i + 1], eps) != sf.LAYER):
+                continue
+            if best is None or d[i] < best[0]:
+                best = (d[i], np.vstack([P[:i + 1], Y[None]]))
+    if best is None:
+        raise ValueError(f"tangle: no layer W^s branch between the layer hyperbolic points of "
+                         f"rbar = {rbar:g} (theta_z = {theta_z:g}, theta_x = {theta_x:g})")
+    C = best[1]
+    u, v = (C[:, 0] + C[:, 2]) / SQ2, (C[:, 0] - C[:, 2]) / SQ2
+    if u[0] > u[-1]:
+        u, v = u[::-1], v[::-1]                     # from the low-u point to the high-u one
+    seg = np.r_[0.0, np.cumsum(np.hypot(np.diff(u), np.diff(v)))]
+    q = np.linspace(0.0, seg[-1], n)                # the curve resampled along its length
+    u, v = np.interp(q, seg, u), np.interp(q, seg, v)
+    R = 1.5
+    t = np.linspace(0.0, -np.pi, 64)                # around the v < 0 half, high u to low u
+    pu = np.concatenate([u, [R], R * np.cos(t)[1:-1], [-R]])
+    pv = np.concatenate([v, [0.0], R * np.sin(t)[1:-1], [0.0]])
+    return np.ascontiguousarray(pu), np.ascontiguousarray(pv)
+
+
+def lobe_measure(eps, rbar, area, point, spacing=0.01):
+    """A lobe's surface ``area`` as a fraction of the surface's invariant measure (the unit of
+    ``transport_flux``): ``area / |grad D|`` at ``point`` (the lobe is small: the density is
+    taken constant on it) over the surface's ``sum dA / |grad D|`` (tracer grid ``spacing``)."""
+    from .island_grid import sheet_grid
+
+    total = 0.0
+    for sheet in (0, 1):
+        p, w, _ij, _shape = sheet_grid(rbar, eps, sheet, spacing)
+        g = np.linalg.norm(np.array([sf._label_grad(*q, eps) for q in p]), axis=1)
+        total += float((w / g).sum())
+    return float(area) / float(np.linalg.norm(sf._label_grad(*point, eps))) / total
+
+
 def _names(partition, layer):
     if partition == "islands":
         base = ("sea", "islands")
     elif partition == "barrier":
         base = ("x > z side", "x < z side")
+    elif partition == "tangle":
+        return (("bowl x > z side", "bowl x < z side", "cap x > z side", "cap x < z side")
+                if layer else ("x > z side", "x < z side"))
     else:
         p = partition.split("=")
         base = (f"{p[0]} > {p[1]}", f"{p[0]} < {p[1]}")
@@ -307,7 +410,7 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
                   for p in pts])
     wts = wts / g
     wts = np.ascontiguousarray(wts / wts.sum())
-    nreg = 3 if layer else 2
+    nreg = (4 if partition == "tangle" else 3) if layer else 2
     a, b = PLANES.get(partition, (0.0, 0.0))
     use_grid = partition == "islands"
     g0 = g1 = np.zeros((1, 1), np.int64)
@@ -323,14 +426,17 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
         g1 = np.ascontiguousarray(grid[1].labels.astype(np.int64))
         h, m = float(spacing), g0.shape[0] // 2
     ub = vb = np.zeros(1)
-    if partition == "barrier":
+    pu = pv = np.zeros(1)
+    if partition in ("barrier", "tangle"):
         ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
+    if partition == "tangle":
+        pu, pv = layer_polygon(eps, theta_z, theta_x, rbar)
     n = pts.shape[0]
     i64 = lambda: np.empty(n, np.int64)  # noqa: E731
-    acc = (FluxBarrier if partition == "barrier" else Flux)(
+    acc = {"barrier": FluxBarrier, "tangle": FluxTangle}.get(partition, Flux)(
         wts, i64(), i64(), i64(), i64(), np.zeros(n, np.int8), np.zeros((nreg, nreg)),
         np.zeros((nreg, int(bins))), np.zeros(nreg), np.zeros(int(periods)), float(eps),
-        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb)
+        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb, pu, pv)
     R = param_record(float(eps), float(eps), float(theta_z), float(theta_x))
     meth.check_record(R)                                  # e.g. rk4's dt against eps
     flux_run(for_record(meth.kernel, R), R, np.zeros(n, np.int64), pts, int(periods), acc)

@@ -2,9 +2,11 @@
 
 Per grid point: :func:`tumblerstudy.dynamics.transport.transport` with the knob ``partition``
 (``x=z``, ``x=-z``, ``x=0``, ``z=0``: sides of a plane; ``islands``: sea against the regular
-regions of the Lyapunov grid), ``layer`` (the flowing layer a region of its own), ``periods``,
-``spacing`` (tracer grid), ``residence_bins``.  Variables over the dims ``transport_from``,
-``transport_to`` (3 regions; the third is NaN without ``layer``): ``transport_exchange``
+regions of the Lyapunov grid; ``barrier``: the sides of the bulk heteroclinic curve;
+``tangle``: those on the bowl, the sides of the layer pseudo-separatrix on the cap), ``layer``
+(the flowing layer a region of its own; ``tangle``: its two sides), ``periods``, ``spacing``
+(tracer grid), ``residence_bins``.  Variables over the dims ``transport_from``,
+``transport_to`` (4 regions, NaN beyond the partition's): ``transport_exchange``
 (probability per period), ``transport_flux`` (fraction of the invariant measure per period),
 ``transport_area``, ``transport_mean_residence``, ``transport_escaped``,
 ``transport_residence`` (distribution of completed stays), ``transport_memory`` (fraction in
@@ -17,7 +19,9 @@ the exact map's.
 Lobes (``lobes = true``): the ``connections`` output on the same surface gives the first lobe
 area of the bulk heteroclinic pairs (forward <-> rear; 0 where intact: no turnstile, no flux)
 and of the layer ones, ``transport_lobe_area`` (dim ``region``: bulk, layer), the flux lobe
-dynamics predicts across the barrier they bound, beside the measured ``transport_flux``.
+dynamics predicts across the barrier they bound, beside the measured ``transport_flux``, and
+``transport_lobe_measure``, the same as a fraction of the invariant measure (the unit of
+``transport_flux``).  Version 2: 4 regions (``tangle``), ``transport_lobe_measure``.
 """
 
 from __future__ import annotations
@@ -27,10 +31,15 @@ import numpy as np
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 
-PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands", "barrier")
+PARTS = ("x=z", "x=-z", "x=0", "z=0", "islands", "barrier", "tangle")
+NREG = 4                     # the most regions of a partition ("tangle" with the layer)
 
 
-def _lobes(params):
+def _lobes(params, measure=False):
+    """First lobe areas (bulk, layer) of the forward <-> rear pairs; ``measure``: also as
+    fractions of the invariant measure (:func:`~..dynamics.transport.lobe_measure`, at the
+    region's forward hyperbolic point)."""
+    from ..dynamics.transport import lobe_measure
     from .base import get_output
 
     conn = get_output("connections")
@@ -44,7 +53,14 @@ def _lobes(params):
             out[reg] = 0.0
         elif np.any(np.isfinite(a)):
             out[reg] = float(np.nanmax(np.abs(a)))
-    return out
+    if not measure:
+        return out
+    meas = np.full(2, np.nan)
+    for reg in (0, 1):
+        P = r["connection_point"][reg, 0]
+        if np.isfinite(out[reg]) and np.all(np.isfinite(P)):
+            meas[reg] = lobe_measure(float(params["eps_z"]), float(params["rbar"]), out[reg], P)
+    return out, meas
 
 
 def _compute(params, knobs, method):
@@ -67,16 +83,17 @@ def _compute(params, knobs, method):
     pad = lambda a, shape: np.pad(a, [(0, s - n) for s, n in zip(shape, a.shape)],  # noqa: E731
                                   constant_values=np.nan)
     out = {
-        "transport_exchange": pad(r.exchange, (3, 3)),
-        "transport_flux": pad(r.flux, (3, 3)),
-        "transport_area": pad(r.area, (3,)),
-        "transport_mean_residence": pad(r.mean_residence, (3,)),
-        "transport_escaped": pad(r.escaped, (3,)),
-        "transport_residence": pad(r.residence, (3, knobs["residence_bins"])),
+        "transport_exchange": pad(r.exchange, (NREG, NREG)),
+        "transport_flux": pad(r.flux, (NREG, NREG)),
+        "transport_area": pad(r.area, (NREG,)),
+        "transport_mean_residence": pad(r.mean_residence, (NREG,)),
+        "transport_escaped": pad(r.escaped, (NREG,)),
+        "transport_residence": pad(r.residence, (NREG, knobs["residence_bins"])),
         "transport_memory": r.same,
         "transport_regions": np.int64(k),
-        "transport_lobe_area": _lobes(params) if knobs["lobes"] else np.full(2, np.nan),
     }
+    lob, meas = _lobes(params, measure=True) if knobs["lobes"] else (np.full(2, np.nan),) * 2
+    out["transport_lobe_area"], out["transport_lobe_measure"] = lob, meas
     return out
 
 
@@ -119,8 +136,12 @@ TRANSPORT = register_output(Output(
         V("transport_lobe_area", "first lobe area of the heteroclinic pairs", "1",
           "connections output: forward <-> rear pairs of the region (bulk, layer); 0 where "
           "intact (no turnstile), NaN where unresolved", dims=("transport_region",)),
+        V("transport_lobe_measure", "first lobe as a fraction of the invariant measure", "1",
+          "transport_lobe_area / |grad D| at the forward point over the surface's measure: the "
+          "flux per period lobe dynamics predicts across the broken connection, in the unit of "
+          "transport_flux", dims=("transport_region",)),
     ),
-    extra_dims=lambda knobs: {F: 3, T: 3, "transport_stay": knobs["residence_bins"],
+    extra_dims=lambda knobs: {F: NREG, T: NREG, "transport_stay": knobs["residence_bins"],
                               "transport_period": knobs["periods"], "transport_region": 2},
     extra_coords=lambda knobs: {
         "transport_period": (np.arange(1, knobs["periods"] + 1),
@@ -133,5 +154,5 @@ TRANSPORT = register_output(Output(
     cost_unit="tracer-periods",
     seconds_per_unit=1e-7,
     compute=_compute,
-    version="1",
+    version="2",
 ))
