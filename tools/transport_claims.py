@@ -25,9 +25,14 @@ def main(argv=None):
     ap.add_argument("--islands", action="store_true",
                     help="also the island-to-island paths (dynamics.island_paths, ~20 s)")
     ap.add_argument("--only-islands", action="store_true", help="only those")
+    ap.add_argument("--only-tangle", action="store_true",
+                    help="only the lobe measure against the flux across the layer "
+                         "pseudo-separatrix (~2 min)")
     a = ap.parse_args(argv)
     if a.only_islands:
         return island_claim()
+    if a.only_tangle:
+        return tangle_claim(a.periods, a.spacing)
     n = a.periods
     for tx, rbs in ((math.pi, (0.58, 0.62, 0.9)), (0.95 * math.pi, (0.56, 0.62))):
         for rb in rbs:
@@ -55,6 +60,25 @@ def main(argv=None):
         species(rb, a.spacing)
     if a.islands:
         island_claim()
+
+
+def tangle_claim(periods, spacing):
+    """Lobe measure against the measured flux where the cap is split by the layer
+    pseudo-separatrix (partition "tangle"), theta = pi."""
+    for rb in (0.58, 0.62):
+        lob, meas = _lobes({"eps_z": EPS, "eps_x": EPS, "theta_z": math.pi, "theta_x": math.pi,
+                            "rbar": rb}, measure=True)
+        r = transport(EPS, math.pi, math.pi, rb, "tangle", periods, spacing, layer=True)
+        two = transport(EPS, math.pi, math.pi, rb, "tangle", periods, spacing, layer=False)
+        f = r.flux
+        print(f"tangle, rbar = {rb:g}: layer lobe area {lob[1]:.3g}, as measure {meas[1]:.3g} "
+              f"(bulk {meas[0]:.3g}); measure of bowl/cap sides {r.area.round(4)}; per period: "
+              f"cap -> other cap side {f[2, 3]:.3g} / {f[3, 2]:.3g}, bowl -> other bowl side "
+              f"{f[0, 1]:.3g} / {f[1, 0]:.3g}, bowl -> other side's cap {f[0, 3]:.3g} / "
+              f"{f[1, 2]:.3g}, cap -> other side's bowl {f[2, 1]:.3g} / {f[3, 0]:.3g}; the two "
+              f"sides exchange {two.flux[0, 1]:.3g} / {two.flux[1, 0]:.3g}; memory n=10, 100, "
+              f"{periods}: {two.same[9]:.3f} {two.same[min(99, periods - 1)]:.3f} "
+              f"{two.same[-1]:.3f}")
 
 
 def island_claim():
