@@ -79,8 +79,8 @@ def _cost_compute(arch):
 def _cost_quotes(v):
     sweep = ", ".join(_e(x) for x in v["layer_error_by_tolerance"])
     return [("docs/manifolds.md", f"max error `{sweep}` (it falls with the tolerances)"),
-            ("docs/manifolds.md", f"With the defaults `(0.01, 1e-5)` it is `{_e(v['layer_error'])}` "
-                                  f"for the layer point and `{_e(v['bulk_error'])}` for the bulk "
+            ("docs/manifolds.md", f"With the defaults `(0.01, 1e-5)` it is "
+                                  f"`{_e(v['layer_error'])}` for the layer point and `{_e(v['bulk_error'])}` for the bulk "
                                   f"point"),
             ("docs/manifolds.md", f"about {round(v['layer_evals_per_length'], -2):,.0f} map "
                                   f"evaluations per unit arc length for the layer point and "
@@ -147,7 +147,8 @@ def _limits_quotes(v):
     crawl = " and ".join(str(p) for p in sorted(f["crawl_periods"], reverse=True))
     return [("docs/manifolds.md", f"stopped at arc length {v['periods40_length']:.2f} from "
                                   f"`alpha = 1e-6`; they need about "
-                                  f"{round(v['periods_for_10'], -1):.0f} periods for arc length 10"),
+                                  f"{round(v['periods_for_10'], -1):.0f} periods for arc length "
+                                  f"10"),
             ("docs/manifolds.md", f"ends {_e(v['crawl_end'], 1)} from the rear point at arc length "
                                   f"{v['crawl_length']:.2f}"),
             ("docs/manifolds.md", f"{v['join_gap']:.2f} on the stable branch of the bulk point of "
@@ -219,7 +220,8 @@ def _crit_compute(arch):
 
     r = critical_point(EPS, PI, 19 * PI / 20)
     return {"rbar": float(r["homoclinic_critical_rbar"]),
-            "low": float(r["homoclinic_critical_low"]), "high": float(r["homoclinic_critical_high"]),
+            "low": float(r["homoclinic_critical_low"]),
+            "high": float(r["homoclinic_critical_high"]),
             "scan_rbar": [float(x) for x in r["homoclinic_scan_rbar"]],
             "scan_state": [int(x) for x in r["homoclinic_scan_state"]],
             "evaluations": int(r["homoclinic_evaluations"]),

@@ -20,7 +20,8 @@ period that changed its side, the distance of its start from the layer manifolds
 ``W^s`` of both layer hyperbolic points, ``arc_length`` per branch: the layer tangle).
 Returned: the measure that arrives, the share of it that never touched the cap ("layer
 blocked": the flux that would remain if the cap were closed), the share with a direct crossing,
-the share whose last side change involved the cap (started or ended there), and the share of the side changes that start within ``tangle`` of the layer manifolds against
+the share whose last side change involved the cap (started or ended there), and the share of
+the side changes that start within ``tangle`` of the layer manifolds against
 the share of the surface's measure that lies there (the tangle's own weight).
 """
 
@@ -184,5 +185,6 @@ def island_paths(eps, theta_z, theta_x, rbar, periods=300, spacing=0.01, near=0.
     cum = np.cumsum(w[arr][order])
     med = float(arrival[arr][order][np.searchsorted(cum, 0.5 * cum[-1])]) if arr.any() else math.nan
     return IslandPaths(int(n), float(w[arr].sum()), float(w[arr & ~touched].sum()),
-                       float(w[arr & direct].sum()), float(w[arr & last_cap].sum()), med, len(sw), from_cap, near_sw, meas_near,
+                       float(w[arr & direct].sum()), float(w[arr & last_cap].sum()), med,
+                       len(sw), from_cap, near_sw, meas_near,
                        kind)
