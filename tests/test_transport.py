@@ -212,3 +212,21 @@ def test_the_layer_pseudo_separatrix_against_its_lobe():
     two = transport(EPS, math.pi, math.pi, 0.62, "tangle", layer=False, **kw).flux
     plane = transport(EPS, math.pi, math.pi, 0.62, "x=z", layer=False, **kw).flux
     assert two[0, 1] + two[1, 0] < plane[0, 1] + plane[1, 0]
+
+
+def test_the_lanes_point_in_polygon_test_against_matplotlib():
+    """The banded even-odd test of the tangle partition agrees with matplotlib's Path on random
+    points around the layer pseudo-separatrix polygon of rbar = 0.62."""
+    from matplotlib.path import Path
+
+    from tumblerstudy.dynamics.transport import _inside, layer_polygon, polygon_bands
+
+    pu, pv = layer_polygon(EPS, math.pi, math.pi, 0.62)
+    pb, pe, v0, dv = polygon_bands(pu, pv)
+    rng = np.random.default_rng(1)
+    Q = np.concatenate([rng.uniform(-1.6, 1.6, (20000, 2)),
+                        np.stack([pu, pv], 1)[rng.integers(0, pu.size, 20000)]
+                        + rng.normal(0, 2e-3, (20000, 2))])
+    ours = np.array([_inside(u, v, pu, pv, pb, pe, v0, dv) for u, v in Q])
+    ref = Path(np.stack([pu, pv], 1)).contains_points(Q)
+    assert np.mean(ours != ref) < 1e-3           # matplotlib's own edge convention differs

@@ -40,6 +40,7 @@ from numba.extending import overload
 
 from ..model.driver import accumulator, drive
 from . import surface as sf
+from .transport_regions import layer_polygon, lobe_measure, polygon_bands  # noqa: F401
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_JIT, inline="always")
@@ -49,7 +50,7 @@ SQ2 = math.sqrt(2.0)
 RESAMPLE = 2048
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _barrier_side(x, z, ub, vb):
     """0 / 1: the side of the barrier curve ``v = vb(u)`` (``u = (x + z)/sqrt 2``,
     ``v = (x - z)/sqrt 2``) between the hyperbolic points, of the plane ``x = z`` beyond."""
@@ -89,7 +90,7 @@ def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
     return lab
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _label_barrier(x, y, z, eps, layer, ub, vb):
     w = 1.0 - x * x - z * z
     if w < 0.0:
@@ -99,30 +100,38 @@ def _label_barrier(x, y, z, eps, layer, ub, vb):
     return _barrier_side(x, z, ub, vb)
 
 
-@numba.njit(**_JIT)
-def _inside(u, v, pu, pv):
-    """Whether ``(u, v)`` lies inside the closed polygon ``pu, pv`` (even-odd ray casting)."""
+@numba.njit(**_INLINE)
+def _inside(u, v, pu, pv, pb, pe, v0, dv):
+    """Whether ``(u, v)`` lies inside the closed polygon ``pu, pv`` (even-odd ray casting).
+    Only the edges listed for the band of ``v`` are tested: ``pe[pb[k]:pb[k + 1]]`` are the
+    edges ``(i - 1, i)`` whose ``v`` range meets band ``k = floor((v - v0) / dv)``
+    (:func:`polygon_bands`); an edge the ray can cross spans ``v``, so it is listed there."""
+    k = int(math.floor((v - v0) / dv))
+    if k < 0 or k >= pb.size - 1:
+        return False
     c = False
     n = pu.size
-    j = n - 1
-    for i in range(n):
+    for q in range(pb[k], pb[k + 1]):
+        i = pe[q]
+        j = i - 1 if i > 0 else n - 1
         if (pv[i] > v) != (pv[j] > v):
             if u < pu[i] + (v - pv[i]) * (pu[j] - pu[i]) / (pv[j] - pv[i]):
                 c = not c
-        j = i
     return c
 
 
-@numba.njit(**_JIT)
-def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv):
+# inlined: a call per lane that passes six arrays costs their reference counting (4.6x
+# ts.iterate per tracer-period measured before, against ~1.3x for the other partitions)
+@numba.njit(**_INLINE)
+def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv, pb, pe, v0, dv):
     """Bowl: the side of the barrier curve (0: x > z); cap: the side of the layer
     pseudo-separatrix polygon (inside: the x < z side), regions 2 / 3 with ``layer``."""
     w = 1.0 - x * x - z * z
     if w < 0.0:
         w = 0.0
     if y > -eps * math.sqrt(w):
-        k = 1 if _inside((x + z) / 1.4142135623730951, (x - z) / 1.4142135623730951, pu, pv) \
-            else 0
+        k = 1 if _inside((x + z) / 1.4142135623730951, (x - z) / 1.4142135623730951, pu, pv,
+                         pb, pe, v0, dv) else 0
         return k + 2 if layer else k
     return _barrier_side(x, z, ub, vb)
 
@@ -136,7 +145,7 @@ def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv):
 #: ``grid0/grid1`` (cell ``h``, offset ``m``; ``use_grid``), ``layer``, the barrier ``ub, vb``.
 _FIELDS = ("wts", "lab", "lab0", "run", "first_exit", "status", "T", "residence", "censored",
            "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "ub", "vb",
-           "pu", "pv")
+           "pu", "pv", "pb", "pe", "pv0", "pdv")
 #: regions by a plane or the island grids (:func:`_label`)
 Flux = namedtuple("Flux", _FIELDS)
 #: regions by the barrier curve (:func:`_label_barrier`); the same update, another labelling
@@ -159,7 +168,8 @@ def _ov_region_of(a, x, y, z):
     if cls is FluxBarrier:
         return lambda a, x, y, z: _label_barrier(x, y, z, a.eps, a.layer, a.ub, a.vb)
     if cls is FluxTangle:
-        return lambda a, x, y, z: _label_tangle(x, y, z, a.eps, a.layer, a.ub, a.vb, a.pu, a.pv)
+        return lambda a, x, y, z: _label_tangle(x, y, z, a.eps, a.layer, a.ub, a.vb, a.pu, a.pv,
+                                                a.pb, a.pe, a.pv0, a.pdv)
     return None
 
 
@@ -289,72 +299,6 @@ def barrier_curve(eps, theta_z, theta_x, rbar, arc_length=1.6, capture=0.02):
     return best[1], best[2]
 
 
-def layer_polygon(eps, theta_z, theta_x, rbar, arc_length=3.0, capture=0.02, n=2048):
-    """The x < z side of the cap bounded by the layer pseudo-separatrix, as a closed polygon in
-    ``(u, v) = ((x + z), (x - z)) / sqrt 2``: the branch of ``W^s`` of one layer hyperbolic point
-    that comes within ``capture`` of the other and stays on the cap, cut at its closest approach
-    and joined to that point (the broken connection's gap, at most ``capture``), then the line
-    ``v = 0`` out to beyond the rim on both sides, closed around the ``v < 0`` half; the curve
-    resampled to ``n`` vertices along its length.  ``ValueError`` where there is none."""
-    import warnings
-
-    from ..protocol import Protocol
-    from ..scenes.connections import hyperbolic_points
-    from .grow import GrowthStoppedWarning
-    from .manifolds import manifold
-
-    pts = hyperbolic_points(eps, theta_z, theta_x, rbar)
-    lay = {r: pts[(1, r)] for r in (0, 1) if (1, r) in pts}
-    prot = Protocol(eps, eps, theta_z, theta_x)
-    best = None
-    for r, X in lay.items():
-        if 1 - r not in lay:
-            continue
-        Y = lay[1 - r]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", GrowthStoppedWarning)
-            ds = manifold(X, prot, "stable", arc_length=arc_length, alpha=1e-6)
-        for br in ("+", "-"):
-            k = int(ds.n_vertices.sel(branch=br))
-            P = ds.sel(branch=br).position.values[:k]
-            d = np.where(np.linalg.norm(P - X, axis=1) > 0.05, np.linalg.norm(P - Y, axis=1),
-                         np.inf)
-            i = int(np.argmin(d))
-            if d[i] > capture or np.any(sf.region(P[:i + 1], eps) != sf.LAYER):
-                continue
-            if best is None or d[i] < best[0]:
-                best = (d[i], np.vstack([P[:i + 1], Y[None]]))
-    if best is None:
-        raise ValueError(f"tangle: no layer W^s branch between the layer hyperbolic points of "
-                         f"rbar = {rbar:g} (theta_z = {theta_z:g}, theta_x = {theta_x:g})")
-    C = best[1]
-    u, v = (C[:, 0] + C[:, 2]) / SQ2, (C[:, 0] - C[:, 2]) / SQ2
-    if u[0] > u[-1]:
-        u, v = u[::-1], v[::-1]                     # from the low-u point to the high-u one
-    seg = np.r_[0.0, np.cumsum(np.hypot(np.diff(u), np.diff(v)))]
-    q = np.linspace(0.0, seg[-1], n)                # the curve resampled along its length
-    u, v = np.interp(q, seg, u), np.interp(q, seg, v)
-    R = 1.5
-    t = np.linspace(0.0, -np.pi, 64)                # around the v < 0 half, high u to low u
-    pu = np.concatenate([u, [R], R * np.cos(t)[1:-1], [-R]])
-    pv = np.concatenate([v, [0.0], R * np.sin(t)[1:-1], [0.0]])
-    return np.ascontiguousarray(pu), np.ascontiguousarray(pv)
-
-
-def lobe_measure(eps, rbar, area, point, spacing=0.01):
-    """A lobe's surface ``area`` as a fraction of the surface's invariant measure (the unit of
-    ``transport_flux``): ``area / |grad D|`` at ``point`` (the lobe is small: the density is
-    taken constant on it) over the surface's ``sum dA / |grad D|`` (tracer grid ``spacing``)."""
-    from .island_grid import sheet_grid
-
-    total = 0.0
-    for sheet in (0, 1):
-        p, w, _ij, _shape = sheet_grid(rbar, eps, sheet, spacing)
-        g = np.linalg.norm(np.array([sf._label_grad(*q, eps) for q in p]), axis=1)
-        total += float((w / g).sum())
-    return float(area) / float(np.linalg.norm(sf._label_grad(*point, eps))) / total
-
-
 def _names(partition, layer):
     if partition == "islands":
         base = ("sea", "islands")
@@ -427,16 +371,19 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
         h, m = float(spacing), g0.shape[0] // 2
     ub = vb = np.zeros(1)
     pu = pv = np.zeros(1)
+    pb, pe, pv0, pdv = np.zeros(2, np.int64), np.zeros(1, np.int64), 0.0, 1.0
     if partition in ("barrier", "tangle"):
         ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
     if partition == "tangle":
         pu, pv = layer_polygon(eps, theta_z, theta_x, rbar)
+        pb, pe, pv0, pdv = polygon_bands(pu, pv)
     n = pts.shape[0]
     i64 = lambda: np.empty(n, np.int64)  # noqa: E731
     acc = {"barrier": FluxBarrier, "tangle": FluxTangle}.get(partition, Flux)(
         wts, i64(), i64(), i64(), i64(), np.zeros(n, np.int8), np.zeros((nreg, nreg)),
         np.zeros((nreg, int(bins))), np.zeros(nreg), np.zeros(int(periods)), float(eps),
-        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb, pu, pv)
+        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb, pu, pv,
+        pb, pe, float(pv0), float(pdv))
     R = param_record(float(eps), float(eps), float(theta_z), float(theta_x))
     meth.check_record(R)                                  # e.g. rk4's dt against eps
     flux_run(for_record(meth.kernel, R), R, np.zeros(n, np.int64), pts, int(periods), acc)
