@@ -91,19 +91,17 @@ class SheetRegions:
 
 
 def _components(regular_grid):
-    from scipy import ndimage
+    from .grid_ops import label
 
-    lab, _n = ndimage.label(regular_grid)  # 4-connectivity
-    return lab
+    return label(regular_grid)[0]  # 4-connectivity
 
 
 def sheet_regions(eps, theta_z, theta_x, rbar, sheet, elliptic, spacing=SPACING,
                   periods=PERIODS, threshold=THRESHOLD, surface_total=None):
     """Classify one sheet's grid and measure the regions of the ``elliptic`` points (those of
     the sheet; points not on it are ignored)."""
-    from scipy import ndimage
-
     from ..protocol import Protocol
+    from .grid_ops import dilate
     from .lyapunov import lyapunov
     from .surface_islands import surface_area
 
@@ -125,7 +123,7 @@ def sheet_regions(eps, theta_z, theta_x, rbar, sheet, elliptic, spacing=SPACING,
         if 0 <= i < shape[0] and 0 <= j < shape[1] and lab[i, j] > 0:
             ids.add(int(lab[i, j]))
     mask = np.isin(lab, sorted(ids)) if ids else np.zeros(shape, bool)
-    ring = ndimage.binary_dilation(mask, structure=np.ones((3, 3), bool)) & ~mask
+    ring = dilate(mask, np.ones((3, 3), bool)) & ~mask
     inner = float(cell[mask].sum())
     outer = inner + float(cell[ring].sum())
     labels = np.where(mask, lab, 0)

@@ -55,7 +55,7 @@ class IslandPaths:
 
 def _layer_manifolds(eps, theta_z, theta_x, rbar, arc_length):
     from ..protocol import Protocol
-    from ..scenes.connections import hyperbolic_points
+    from .fp_search import hyperbolic_points
     from .grow import GrowthStoppedWarning
     from .manifolds import manifold
 
@@ -87,9 +87,10 @@ def _near(P, curves):
 def island_paths(eps, theta_z, theta_x, rbar, periods=300, spacing=0.01, near=0.03,
                  tangle=0.01, arc_length=3.0, grid_periods=1000):
     """See the module docstring.  Returns :class:`IslandPaths`."""
-    import tumblerstudy as ts
-    from scipy import ndimage
+    from ..model.api import iterate
+    from ..protocol import Protocol
 
+    from .grid_ops import dilate
     from .island_grid import sheet_grid, sheet_regions
     from .islands import shell_points
     from .surface_islands import surface_area
@@ -119,8 +120,8 @@ def island_paths(eps, theta_z, theta_x, rbar, periods=300, spacing=0.01, near=0.
     k = max(1, int(round(near / spacing)))
     disk = np.hypot(*np.mgrid[-k:k + 1, -k:k + 1]) <= k
     sea = reg.labels == 0
-    nA = ndimage.binary_dilation(reg.labels == ia, structure=disk) & sea
-    nB = ndimage.binary_dilation(reg.labels == ib, structure=disk) & sea
+    nA = dilate(reg.labels == ia, disk) & sea
+    nB = dilate(reg.labels == ib, disk) & sea
     pts, area, ij, _shape = sheet_grid(rbar, eps, 0, spacing)
     grad = np.linalg.norm(np.array([sf._label_grad(*p, eps) for p in pts]), axis=1)
     wsurf = area / grad
@@ -147,7 +148,7 @@ def island_paths(eps, theta_z, theta_x, rbar, periods=300, spacing=0.01, near=0.
         out[ok] = nB[i[ok], j[ok]] & ~cap(P[ok])
         return out
 
-    P = ts.Protocol(eps, eps, theta_z, theta_x)
+    P = Protocol(eps, eps, theta_z, theta_x)
     n = X.shape[0]
     arrival = np.full(n, -1)
     touched = np.zeros(n, bool)
@@ -156,7 +157,7 @@ def island_paths(eps, theta_z, theta_x, rbar, periods=300, spacing=0.01, near=0.
     starts = []                                   # (tracer, start point) of side changes
     s0, c0 = side(X), cap(X)
     for it in range(1, int(periods) + 1):
-        Y = ts.iterate(X, P, 1)
+        Y = iterate(X, P, 1)
         s1, c1 = side(Y), cap(Y)
         live = arrival < 0
         ch = live & (s1 != s0)

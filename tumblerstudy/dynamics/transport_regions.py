@@ -27,7 +27,7 @@ def layer_polygon(eps, theta_z, theta_x, rbar, arc_length=3.0, capture=0.02, n=2
     import warnings
 
     from ..protocol import Protocol
-    from ..scenes.connections import hyperbolic_points
+    from .fp_search import hyperbolic_points
     from .grow import GrowthStoppedWarning
     from .manifolds import manifold
 
