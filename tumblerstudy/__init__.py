@@ -5,7 +5,10 @@ dynamics: granular flow and transport in a bi-axial spherical tumbler",
 SIAM J. Appl. Dyn. Syst. 13 (2014).
 """
 
-__version__ = "0.1.0"
+try:  # written by setuptools-scm when the package is built (pyproject.toml)
+    from ._version import version as __version__
+except ImportError:  # a source tree that was never built or installed
+    __version__ = "0.1.0"
 
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
            "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "trajectory", "analytic",

@@ -77,28 +77,52 @@ def package_version() -> str:
     return d[0].version if d else __version__
 
 
+def built_commit() -> str:
+    """The commit setuptools-scm recorded when this package was built (``_version.py``:
+    ``node`` is ``g`` + the hash for git), with ``+dirty`` when the tree had uncommitted
+    changes; ``""`` for a build without git metadata (a plain tarball)."""
+    try:
+        from ... import _version
+    except ImportError:
+        return ""
+    node = str(getattr(_version, "node", None) or "")
+    if node.startswith("g") and len(node) > 1 and all(c in "0123456789abcdef" for c in node[1:]):
+        node = node[1:]
+    if node and getattr(_version, "dirty", False):
+        node += "+dirty"
+    return node
+
+
 def package_commit() -> str:
     """The commit this package was built from: the install's ``direct_url.json`` (pip
-    records it for VCS installs), else -- only for a source checkout of tumblerstudy
-    itself (``pyproject.toml`` naming it beside the package) -- ``git rev-parse``;
-    never the commit of a repository that merely surrounds the install."""
+    records it for VCS installs); for a source checkout of tumblerstudy itself
+    (``pyproject.toml`` naming it beside the package, e.g. an editable install) the
+    checkout's ``git rev-parse HEAD`` now; else the commit recorded at build time
+    (:func:`built_commit`: ``pip install .`` from a checkout).  Never the commit of a
+    repository that merely surrounds the install."""
     d = _distribution()
     if d and d[1].get("vcs_info", {}).get("commit_id"):
         return str(d[1]["vcs_info"]["commit_id"])
+    live = _checkout_commit()
+    return live if live is not None else built_commit()
+
+
+def _checkout_commit():
+    """HEAD of the source checkout this package lives in, ``None`` if it is not one."""
     pkg = _package_dir()
     root = os.path.dirname(pkg)
     try:
         with open(os.path.join(root, "pyproject.toml"), encoding="utf-8") as fh:
             if 'name = "tumblerstudy"' not in fh.read():
-                return ""
+                return None
         r = subprocess.run(["git", "rev-parse", "--show-toplevel", "HEAD"], cwd=root,
                            capture_output=True, text=True, timeout=5)
         if r.returncode != 0:
-            return ""
+            return None
         top, head = r.stdout.split()[:2]
-        return head if os.path.realpath(top) == os.path.realpath(root) else ""
+        return head if os.path.realpath(top) == os.path.realpath(root) else None
     except (OSError, ValueError, subprocess.SubprocessError):
-        return ""
+        return None
 
 
 def global_attrs(spec, study_fp: str) -> dict:

@@ -3,10 +3,7 @@ a dict, both turned into the equivalent study-file TOML (which the archive store
 
 from __future__ import annotations
 
-import json
-import math
 import os
-import re
 from collections.abc import Mapping
 
 try:  # Python >= 3.11
@@ -15,68 +12,75 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10 with the tomli bac
     import tomli as tomllib
 
 import numpy as np
+import tomli_w
 
 from ..errors import StudyError
 from .parser import spec_from_text
 from .records import StudySpec
 
-def _toml_key(k):
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
-
-
-def _toml_value(v, err):
+def _plain(v, err):
+    """``v`` as the plain Python values TOML holds (numpy scalars and arrays unwrapped);
+    ``err(message)`` builds the error naming the key of a value TOML cannot hold."""
     if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
+        return bool(v)
     if isinstance(v, (int, np.integer)):
-        return str(int(v))
+        return int(v)
     if isinstance(v, (float, np.floating)):
-        f = float(v)
-        return repr(f) if math.isfinite(f) else ("nan" if f != f else ("inf" if f > 0 else "-inf"))
+        return float(v)
     if isinstance(v, str):
-        return json.dumps(v)
+        return v
     if isinstance(v, np.ndarray):
         v = v.tolist()
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x, lambda m, i=i: err(f"item {i}: {m}"))
-                               for i, x in enumerate(v)) + "]"
+        return [_plain(x, lambda m, i=i: err(f"item {i}: {m}")) for i, x in enumerate(v)]
     if isinstance(v, Mapping):
-        items = []
+        out = {}
         for k, x in v.items():
             if not isinstance(k, str):
                 raise err(f"key {k!r} is not a string")
-            items.append(f"{_toml_key(k)} = {_toml_value(x, err)}")
-        return "{" + ", ".join(items) + "}"
+            out[k] = _plain(x, err)
+        return out
     raise err(f"got {v!r} ({type(v).__name__}); expected a number, a string, a list or a table")
 
 
 def dict_to_toml(doc: Mapping, label="<study dict>") -> str:
-    """The TOML text of a study given as a dict (``{"grid": {...}, "outputs": {...}, ...}``).
+    """The TOML text of a study given as a dict (``{"grid": {...}, "outputs": {...}, ...}``),
+    written by tomli-w.
 
     Raises :class:`StudyError` naming the key whose value TOML cannot hold."""
     if not isinstance(doc, Mapping):
         raise StudyError(label, None, f"got {type(doc).__name__}; expected a dict")
-    top, tables = [], []
+    plain = {}
     for k, v in doc.items():
         if not isinstance(k, str):
             raise StudyError(label, repr(k), "section names must be strings")
-        E = lambda m, k=k: StudyError(label, k, m)  # noqa: E731
         if isinstance(v, Mapping):
-            body = []
+            sec = {}
             for kk, vv in v.items():
                 if not isinstance(kk, str):
                     raise StudyError(label, f"{k}.{kk!r}", "keys must be strings")
-                body.append(f"{_toml_key(kk)} = "
-                            f"{_toml_value(vv, lambda m, kk=kk: StudyError(label, f'{k}.{kk}', m))}")
-            tables.append(f"[{_toml_key(k)}]\n" + "\n".join(body))
-        elif (isinstance(v, (list, tuple)) and v and all(isinstance(c, Mapping) for c in v)):
+                sec[kk] = _plain(vv, lambda m, kk=kk: StudyError(label, f"{k}.{kk}", m))
+            plain[k] = sec
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(c, Mapping) for c in v):
+            rows = []
             for i, c in enumerate(v):
-                body = [f"{_toml_key(kk)} = "
-                        f"{_toml_value(vv, lambda m, kk=kk, i=i: StudyError(label, f'{k}[{i}].{kk}', m))}"
-                        for kk, vv in c.items()]
-                tables.append(f"[[{_toml_key(k)}]]\n" + "\n".join(body))
+                row = {}
+                for kk, vv in c.items():
+                    if not isinstance(kk, str):
+                        raise StudyError(label, f"{k}[{i}].{kk!r}", "keys must be strings")
+                    row[kk] = _plain(vv, lambda m, kk=kk, i=i: StudyError(label, f"{k}[{i}].{kk}", m))
+                rows.append(row)
+            plain[k] = rows
         else:
-            top.append(f"{_toml_key(k)} = {_toml_value(v, E)}")
-    return "\n".join(top + [""] + ["\n\n".join(tables)]).strip() + "\n"
+            plain[k] = _plain(v, lambda m, k=k: StudyError(label, k, m))
+    # top-level keys first: TOML puts a bare key after a table into that table
+    ordered = {k: v for k, v in plain.items() if not _is_table(v)}
+    ordered.update((k, v) for k, v in plain.items() if _is_table(v))
+    return tomli_w.dumps(ordered)
+
+
+def _is_table(v) -> bool:
+    return isinstance(v, dict) or (isinstance(v, list) and bool(v) and all(isinstance(c, dict) for c in v))
 
 
 def spec_from_dict(doc: Mapping, label: str = "<study dict>", *, max_points=None,
