@@ -227,7 +227,7 @@ def cmd_info(args) -> int:
         need = info_read_bytes(args.archive)
     except (OSError, ValueError, KeyError, RuntimeError) as exc:
         raise StudyError(args.archive, "archive", "not a readable tumblerstudy archive ("
-                         + " ".join(str(exc).split())[:160] + ")") from None
+                         + clip(exc, 160) + ")") from None
     if need > INFO_READ_BYTES:
         raise StudyError(args.archive, "archive", f"its coordinates and status tables claim "
                          f"{need / 2**30:.3g} GiB (the file has {os.path.getsize(args.archive)} "
@@ -237,7 +237,7 @@ def cmd_info(args) -> int:
         text = describe_archive(args.archive)
     except (OSError, ValueError, KeyError, RuntimeError) as exc:
         raise StudyError(args.archive, "archive", "not a readable tumblerstudy archive ("
-                         + " ".join(str(exc).split())[:160] + ")") from None
+                         + clip(exc, 160) + ")") from None
     print(text)
     return 0
 
@@ -266,6 +266,25 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message}\n")
 
 
+def version_line() -> str:
+    """``tumblerstudy VERSION (commit HASH)``, as the archive records them."""
+    from .study.archive.provenance import package_commit, package_version
+
+    commit = package_commit()
+    where = f"commit {commit}" if commit else ("commit unknown: built without git metadata, "
+                                                "e.g. from a plain tarball")
+    return f"tumblerstudy {package_version()} ({where})"
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_line())
+        parser.exit(0)
+
+
 DEVICE_HELP = "where the period loop runs (overrides [method] device; cuda: docs/gpu.md)"
 
 
@@ -275,6 +294,10 @@ def build_parser() -> argparse.ArgumentParser:
     executors = executor_choices()     # the executor registry
     p = _Parser(prog="tumblerstudy", description="Parameter studies of the blinking spherical tumbler. "
                 "Add --debug to any command for a traceback instead of the one-line error.")
+    p.add_argument("--version", action=_VersionAction,
+                   help="print the version and the commit this package was built from, and exit")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback instead of the one-line error (anywhere on the line)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a study file and write its netCDF archive")
@@ -301,12 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plan", help="show grid size, kernels, tasks and estimated cost; computes nothing "
                         "but one pilot point per kernel output")
-    pl.add_argument("study")
-    pl.add_argument("--workers", type=_workers)
-    pl.add_argument("--max-points", type=_points)
+    pl.add_argument("study", help="study file (TOML); keys documented in studies/README.md")
+    pl.add_argument("--workers", type=_workers,
+                    help="worker processes to plan for (default: CPUs)")
+    pl.add_argument("--max-points", type=_points, help="override [run] max_points")
     pl.add_argument("--no-pilot", action="store_true", help="estimate from the calibrated cost model only")
     pl.add_argument("--executor", choices=executors, default=None,
-                    help="as for run")
+                    help="plan for this executor (as for run; default: auto or [run] executor)")
     pl.add_argument("--pilot-timeout", type=_timeout, default=60.0, metavar="SECONDS",
                     help="give up the pilot after this long and use the cost model (default 60)")
     pl.add_argument("--device", choices=("cpu", "cuda"), default=None, help=DEVICE_HELP)
@@ -314,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=cmd_plan)
 
     i = sub.add_parser("info", help="summarise an archive")
-    i.add_argument("archive")
+    i.add_argument("archive", help="netCDF archive written by 'tumblerstudy run'")
     i.set_defaults(func=cmd_info)
 
     for name, (_, help_) in EXTERNAL_COMMANDS.items():
@@ -326,7 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _one_line(exc) -> str:
     msg = " ".join(str(exc).split())
-    return (f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__)[:300]
+    return clip(f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__, 300)
 
 
 def _report(exc) -> int:

@@ -16,11 +16,15 @@ import numpy as np
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="tumblerstudy demo", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="tumblerstudy demo", description=(
+        "Smoke test of an installation that needs no study file: iterate the map and print the "
+        "symmetric-case invariant (the bulk radius is conserved when eps_z == eps_x, paper section "
+        "3) and a bowl depth (sqrt(c), section 4.1)."))
     ap.add_argument("--eps", type=float, default=0.15, help="layer depth eps (default 0.15)")
-    ap.add_argument("--theta", type=str, default="pi", help="rotation angle (default pi)")
-    ap.add_argument("--tracers", type=int, default=1000)
-    ap.add_argument("--periods", type=int, default=1000)
+    ap.add_argument("--theta", type=str, default="pi",
+                    help="rotation angle in radians, an expression such as pi/2 (default pi)")
+    ap.add_argument("--tracers", type=int, default=1000, help="number of tracers (default 1000)")
+    ap.add_argument("--periods", type=int, default=1000, help="periods of the map per tracer (default 1000)")
     args = ap.parse_args(argv)
 
     import tumblerstudy as ts

@@ -444,11 +444,11 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="about a minute: fewer tracers, short ladder")
     ap.add_argument("-o", "--output", default="tradeoff.nc", help="netCDF archive (default tradeoff.nc); "
                     "the Pareto plot goes next to it as .png")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random tracers (default 0)")
     ap.add_argument("--study", default=None,
                     help="a study file whose [[cases]] give the escape_rate / fixed_points points "
                          "(e.g. studies/speed_vs_accuracy.toml); default: the built-in ones")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines, no summary")
     a = ap.parse_args(argv)
     esc, fpc = None, None
     if a.study:

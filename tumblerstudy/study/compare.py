@@ -47,6 +47,7 @@ from __future__ import annotations
 import os
 
 from ..scenes.comparing import AGREE_ATTRS, VERDICTS, Row, rows_for, set_variable  # noqa: F401
+from .errors import clip
 
 BOWL_TOL = 1e-10
 ESCAPE_TOL = 1e-12
@@ -230,15 +231,18 @@ def main(argv=None) -> int:
         if exc.errno in (errno.ENOSPC, errno.EIO, errno.EROFS, getattr(errno, "EDQUOT", -1)):
             raise  # an environment fault: the command line reports it (exit 1)
         print(f"{args.archive}: archive: cannot compare ({type(exc).__name__}: "
-              + " ".join(str(exc).split())[:160] + ")", file=sys.stderr)
+              + clip(exc, 160) + ")", file=sys.stderr)
         return 2
     except (ValueError, KeyError, RuntimeError) as exc:
         if "HDF error" in str(exc):
             raise
         print(f"{args.archive}: archive: cannot compare ({type(exc).__name__}: "
-              + " ".join(str(exc).split())[:160] + ")", file=sys.stderr)
+              + clip(exc, 160) + ")", file=sys.stderr)
         return 2
     print(format_table(rows))
+    target = args.archive if args.in_place else (args.output or compared_path(args.archive))
+    print(f"wrote {target}" + (" (the agreement variables added in place)" if args.in_place else
+                               f" ({os.path.basename(args.archive)} with the agreement variables added)"))
     bad = [r for r in rows if r.verdict in ("differ", "uncovered", "failed")]
     if bad and args.strict:
         n = {v: sum(r.n for r in bad if r.verdict == v) for v in ("differ", "uncovered", "failed")}

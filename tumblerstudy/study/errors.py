@@ -23,3 +23,15 @@ def short(v, n=60) -> str:
     """``repr(v)`` cut to ``n`` characters (for the offending value in a message)."""
     r = repr(v)
     return r if len(r) <= n else r[:n] + "..."
+
+
+def clip(text, n=200) -> str:
+    """``text`` on one line, cut to at most ``n`` characters at a word boundary (``...``
+    marks the cut); a message is never cut mid-word."""
+    one = " ".join(str(text).split())
+    if len(one) <= n:
+        return one
+    cut = one[:n - 3]
+    if " " in cut and not one[n - 3].isspace():
+        cut = cut.rsplit(" ", 1)[0]
+    return cut.rstrip(" ,;:") + "..."

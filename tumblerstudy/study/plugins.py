@@ -29,7 +29,7 @@ import os
 import sys
 import warnings
 
-from .errors import StudyError
+from .errors import StudyError, clip
 
 ENTRY_POINT_GROUP = "tumblerstudy.outputs"
 _entry_points_loaded = False
@@ -78,7 +78,7 @@ def load_plugin(module: str, label: str = "tumblerstudy"):
                          "from the current directory or the environment") from None
     except Exception as exc:
         raise StudyError(label, "--plugin", f"importing {module!r} failed: {type(exc).__name__}: "
-                         + " ".join(str(exc).split())[:200]) from None
+                         + clip(exc, 200)) from None
 
 
 def output_module(out) -> str:

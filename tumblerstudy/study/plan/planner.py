@@ -22,6 +22,7 @@ from .cost import max_theta, pilot_seconds, probe_seconds, seconds_per_point, ta
 from .device import (check_plan_device, gpu_memory_cap_points, gpu_rate_note,
                      gpu_seconds_per_point, gpu_task_size, is_gpu)
 from .tasks import OutputPlan, Task, part_layout
+from .units import fmt_count, fmt_duration
 
 #: Studies estimated at most this many seconds of kernel time (one core) run on threads.
 AUTO_CLUSTER_SECONDS = 10.0
@@ -127,11 +128,12 @@ class Plan:
                                "in this process: an embedded LocalCluster keeps results on the "
                                "workers until the client writes them")
         if est <= AUTO_CLUSTER_SECONDS:
-            return "threads", (f"estimated kernel time {est:.3g} s <= {AUTO_CLUSTER_SECONDS:g} s: a "
-                               f"thread pool of {self.workers} in this process costs less than "
-                               "starting a cluster (~3-5 s)")
-        return "cluster", (f"estimated kernel time {est:.3g} s > {AUTO_CLUSTER_SECONDS:g} s: an "
-                           f"embedded LocalCluster of {self.workers} processes")
+            return "threads", (f"estimated kernel time {fmt_duration(est)} <= "
+                               f"{fmt_duration(AUTO_CLUSTER_SECONDS)}: a thread pool of {self.workers} in "
+                               "this process costs less than starting a cluster (~3-5 s)")
+        return "cluster", (f"estimated kernel time {fmt_duration(est)} > "
+                           f"{fmt_duration(AUTO_CLUSTER_SECONDS)}: an embedded LocalCluster of "
+                           f"{self.workers} processes")
 
 
 def make_plan(spec: StudySpec, workers: int | None = None, *, pilot: bool = False,
@@ -210,9 +212,9 @@ def describe_plan(plan: Plan) -> str:
     if spec.is_product:
         shape = " x ".join(f"{p}[{len(spec.axes[p])}]" for p in spec.axes)
         ties = "".join(f"; {f} follows {lead}" for f, lead in spec.ties.items())
-        lines.append(f"grid: {spec.n_points} points = {shape}{ties}")
+        lines.append(f"grid: {fmt_count(spec.n_points)} points = {shape}{ties}")
     else:
-        lines.append(f"grid: {spec.n_points} cases over {', '.join(spec.params)}")
+        lines.append(f"grid: {fmt_count(spec.n_points)} cases over {', '.join(spec.params)}")
     lines.append(f"method: {json.dumps(spec.method)}")
     sw = [f"method.{k} = {v}" for k, v in spec.sweeps.method.items()]
     sw += [f"outputs.{o}.{k} = {v}" for o, d in spec.sweeps.knobs.items()
@@ -225,27 +227,30 @@ def describe_plan(plan: Plan) -> str:
         cost = o.cost(op.knobs, spec.method)
         sw = "".join(f" x {d}[{len(v)}]" for d, (_, v) in op.sweeps.items())
         if o.needs_kernel and op.split:
-            lines.append(f"output {o.name}: kernel {o.kernel}; {op.n_param} distinct points over "
-                         f"({', '.join(o.depends_on)}){sw}; {cost:g} {o.cost_unit}/point; "
-                         f"each point split along {o.split_dim} into {op.parts} parts of <= "
+            lines.append(f"output {o.name}: kernel {o.kernel}; {fmt_count(op.n_param)} distinct "
+                         f"points over ({', '.join(o.depends_on)}){sw}; {fmt_count(cost)} "
+                         f"{o.cost_unit}/point; each point split along {o.split_dim} into {op.parts} parts of <= "
                          f"{op.part_len} ({fmt_bytes(op.bytes_per_task())} of results each, point "
                          f"{fmt_bytes(op.bytes_per_point())}); tasks of one part; "
-                         f"~{op.seconds_per_point * 1e3:.3g} ms/point")
+                         f"~{fmt_duration(op.seconds_per_point)}/point")
         elif o.needs_kernel:
             cs = plan.chunk_size(op, op.n)
-            lines.append(f"output {o.name}: kernel {o.kernel}; {op.n_param} distinct points over "
-                         f"({', '.join(o.depends_on)}){sw}; {cost:g} {o.cost_unit}/point; "
-                         f"tasks of <= {cs} points; ~{op.seconds_per_point * 1e3:.3g} ms/point")
+            lines.append(f"output {o.name}: kernel {o.kernel}; {fmt_count(op.n_param)} distinct "
+                         f"points over ({', '.join(o.depends_on)}){sw}; {fmt_count(cost)} "
+                         f"{o.cost_unit}/point; tasks of <= {fmt_count(cs)} points; "
+                         f"~{fmt_duration(op.seconds_per_point)}/point")
         else:
-            lines.append(f"output {o.name}: analytic, no kernel, no task; {op.n} distinct points")
+            lines.append(f"output {o.name}: analytic, no kernel, no task; {fmt_count(op.n)} distinct points")
     est = plan.estimated_seconds()
     how = "pilot" if plan.pilot else "calibrated model"
     if is_gpu(plan):
-        lines.append(f"tasks: {plan.n_tasks()}; estimated GPU time {est:.3g} s on one GPU "
+        lines.append(f"tasks: {fmt_count(plan.n_tasks())}; estimated GPU time {fmt_duration(est)} "
+                     "on one GPU "
                      f"({gpu_rate_note()})")
     else:
-        lines.append(f"tasks: {plan.n_tasks()}; estimated kernel time {est:.3g} s on one core, "
-                     f"~{est / plan.workers:.3g} s on {plan.workers} workers ({how})")
+        lines.append(f"tasks: {fmt_count(plan.n_tasks())}; estimated kernel time "
+                     f"{fmt_duration(est)} on one core, ~{fmt_duration(est / plan.workers)} on "
+                     f"{plan.workers} workers ({how})")
     ex, why = plan.choose_executor(todo_only=False)
     lines.append(f"executor: {ex} ({why})")
     m = memory_report(plan)

@@ -10,7 +10,7 @@ and whether each output has a GPU path, is checked when the study is planned."""
 
 from __future__ import annotations
 
-from ..errors import StudyError, short
+from ..errors import StudyError, clip, short
 from .values import sweep_values
 
 def method_kinds() -> list:
@@ -45,7 +45,7 @@ def _method(method, label):
         try:
             out[k] = check(k, v)
         except (ValueError, TypeError, OverflowError) as exc:
-            raise StudyError(label, f"method.{k}", " ".join(str(exc).split())[:200]) from None
+            raise StudyError(label, f"method.{k}", clip(exc, 200)) from None
     for k, d in defaults.items():
         out.setdefault(k, d)
     return out

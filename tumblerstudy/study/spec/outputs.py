@@ -8,7 +8,7 @@ import numpy as np
 
 from ...protocol import FILL_HALF
 from ...scenes.base import PARAMS, KnobError, Output, available_outputs, get_output
-from ..errors import StudyError, short
+from ..errors import StudyError, clip, short
 from .grid import check_rbar
 from .records import Sweeps
 from .values import sweep_values
@@ -43,17 +43,20 @@ def knob_sweeps_of(out: Output, knobs: dict, label):
     for k, vals in sweeps.items():
         base[k] = vals[0]
     for k, vals in sweeps.items():
-        sizes = set()
+        sizes = {}
         for x in vals:
             try:
                 kn = out.validate_knobs({**base, k: x})
             except KnobError as exc:
                 raise StudyError(label, f"outputs.{out.name}.{exc.key or k}", str(exc)) from None
-            sizes.add(tuple(sorted(out.extra_dims(kn).items())))
+            sizes.setdefault(tuple(sorted(out.extra_dims(kn).items())), x)
         if len(sizes) > 1:
-            raise StudyError(label, f"outputs.{out.name}.{k}", "this knob sets the size of a "
-                             "dimension of the output's variables and cannot be swept (run one "
-                             "study per value)")
+            dims = sorted({d for key in sizes for d, _ in key
+                           if len({dict(kk).get(d) for kk in sizes}) > 1})
+            raise StudyError(label, f"outputs.{out.name}.{k}",
+                             f"sets the size of dimension {', '.join(map(repr, dims))}, so it cannot "
+                             f"be swept; give one value and run one study per value (e.g. "
+                             f"{k} = {vals[0]!r}, then {k} = {vals[-1]!r})")
     return base, sweeps
 
 
@@ -73,9 +76,11 @@ def _one_output(oname, knobs, label, params, kind, in_cases):
         knobs = out.validate_knobs(knobs)
     except KnobError as exc:
         raise StudyError(label, f"outputs.{oname}.{exc.key}", str(exc)) from None
+    except StudyError:
+        raise                       # already one line naming the file and the key
     except (OverflowError, TypeError, ValueError) as exc:
         raise StudyError(label, f"outputs.{oname}", "invalid knob value ("
-                         + " ".join(str(exc).split())[:120] + ")") from None
+                         + clip(exc, 160) + ")") from None
     missing = [p for p in out.depends_on if p not in params]
     if missing:
         where = "cases" if in_cases else f"grid.{missing[0]}"

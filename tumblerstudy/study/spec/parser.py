@@ -13,7 +13,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10 with the tomli backport
     import tomli as tomllib
 
-from ..errors import StudyError, short
+from ..errors import StudyError, clip, short
 from .grid import parse_grid
 from .method import check_method_range, method_with_sweeps
 from .outputs import parse_outputs
@@ -42,7 +42,7 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
         raise StudyError(label, key, f"TOML syntax error: {msg}") from None
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. the int digit limit
         raise StudyError(label, "TOML", "a value cannot be read ("
-                         + " ".join(str(exc).split())[:120] + ")") from None
+                         + clip(exc, 160) + ")") from None
     return _from_doc(doc, text, label, max_points, default_name)
 
 
