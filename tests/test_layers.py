@@ -11,7 +11,8 @@
 
 Imports inside functions count (deferring an import hides a dependency, it does not
 remove it); imports under ``if TYPE_CHECKING:`` do not (they never run).  The package's
-``__version__`` is a constant of the root package, readable from every layer.
+``__version__`` and ``__commit__`` are constants of the root package (set at build time),
+readable from every layer.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ LAYER_NAMES = {0: "protocol/analytic", 1: "model", 2: "dynamics", 3: "outputs (s
                4: "engine (study)", 5: "CLI/figures"}
 
 #: Names of the root package that any layer may import (constants, not the facade).
-ROOT_CONSTANTS = {"__version__"}
+ROOT_CONSTANTS = {"__version__", "__commit__"}
 
 #: ``(importer, imported): reason`` -- the only edges allowed across the rules above.
 #: Keep it tiny; every entry says why it cannot simply be fixed here.

@@ -10,9 +10,26 @@ try:  # written by setuptools-scm when the package is built (pyproject.toml)
 except ImportError:  # a source tree that was never built or installed
     __version__ = "0.1.0"
 
+
+def _built_commit() -> str:
+    """The git commit the build recorded (``node`` is ``g`` + the hash), ``+dirty`` when
+    the tree had uncommitted changes; ``""`` for a build without git metadata."""
+    try:
+        from . import _version
+    except ImportError:
+        return ""
+    node = str(getattr(_version, "node", None) or "")
+    if node.startswith("g") and len(node) > 1 and all(c in "0123456789abcdef" for c in node[1:]):
+        node = node[1:]
+    return node + "+dirty" if node and getattr(_version, "dirty", False) else node
+
+
+#: The commit this package was built from (see ``study.archive.provenance.package_commit``).
+__commit__ = _built_commit()
+
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
            "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "trajectory", "analytic",
-           "__version__", "run_study", "open_archive", "period_one_curves", "lyapunov", "kam_tube",
+           "__version__", "__commit__", "run_study", "open_archive", "period_one_curves", "lyapunov", "kam_tube",
            "manifold", "island_intervals", "Study", "StudyError"]
 
 

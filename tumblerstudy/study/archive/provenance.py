@@ -12,7 +12,7 @@ import subprocess
 
 import numpy as np
 
-from ... import __version__
+from ... import __commit__, __version__
 from ..spec.values import canonical
 
 REFERENCES = ("M. F. Christov, R. M. Lueptow, J. M. Ottino, R. Sturman, A study in three-dimensional "
@@ -77,34 +77,18 @@ def package_version() -> str:
     return d[0].version if d else __version__
 
 
-def built_commit() -> str:
-    """The commit setuptools-scm recorded when this package was built (``_version.py``:
-    ``node`` is ``g`` + the hash for git), with ``+dirty`` when the tree had uncommitted
-    changes; ``""`` for a build without git metadata (a plain tarball)."""
-    try:
-        from ... import _version
-    except ImportError:
-        return ""
-    node = str(getattr(_version, "node", None) or "")
-    if node.startswith("g") and len(node) > 1 and all(c in "0123456789abcdef" for c in node[1:]):
-        node = node[1:]
-    if node and getattr(_version, "dirty", False):
-        node += "+dirty"
-    return node
-
-
 def package_commit() -> str:
     """The commit this package was built from: the install's ``direct_url.json`` (pip
     records it for VCS installs); for a source checkout of tumblerstudy itself
     (``pyproject.toml`` naming it beside the package, e.g. an editable install) the
     checkout's ``git rev-parse HEAD`` now; else the commit recorded at build time
-    (:func:`built_commit`: ``pip install .`` from a checkout).  Never the commit of a
+    (``tumblerstudy.__commit__``: ``pip install .`` from a checkout).  Never the commit of a
     repository that merely surrounds the install."""
     d = _distribution()
     if d and d[1].get("vcs_info", {}).get("commit_id"):
         return str(d[1]["vcs_info"]["commit_id"])
     live = _checkout_commit()
-    return live if live is not None else built_commit()
+    return live if live is not None else __commit__
 
 
 def _checkout_commit():
