@@ -221,8 +221,9 @@ def test_degree_like_angle_warns_once_and_runs(tmp_path, capsys):
     f.write_text(TOML.replace('theta_z = "pi"', "theta_z = 180"))
     assert cli.main(["plan", str(f), "--no-pilot"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f'tumblerstudy: warning: {f}: grid.theta_z: 180 is read as radians (it looks like '
-                   'degrees); for 180 degrees write "1*pi"']
+    line = TOML.splitlines().index('theta_z = "pi"') + 1
+    assert err == [f'tumblerstudy: warning: {f}:{line}: grid.theta_z: 180 is read as radians (it looks '
+                   'like degrees); for 180 degrees write "1*pi"']
 
 
 def test_debug_shows_the_traceback(tmp_path, monkeypatch, capsys):

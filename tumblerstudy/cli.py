@@ -261,9 +261,7 @@ def _external(name: str, argv) -> int:
     return 0 if rc is None else int(rc)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2 (argparse's convention too)
-        self.exit(2, f"{self.prog}: {message}\n")
+from .cli_parser import Parser as _Parser  # noqa: E402 - one-line errors with "did you mean"
 
 
 def version_line() -> str:
@@ -408,6 +406,9 @@ def _report(exc) -> int:
 
 def _showwarning(message, category, filename, lineno, file=None, line=None):
     text = " ".join(str(message).split())
+    head = f"{filename}: "
+    if text.startswith(head) and not str(filename).endswith(".py"):
+        text = f"{filename}:{lineno}: {text[len(head):]}"    # a study file's line
     print(f"tumblerstudy: warning: {text}", file=sys.stderr)
 
 

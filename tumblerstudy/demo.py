@@ -8,15 +8,16 @@ sqrt(c)) and prints them.
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 
 import numpy as np
 
+from .cli_parser import Parser
+
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="tumblerstudy demo", description=(
+    ap = Parser(prog="tumblerstudy demo", description=(
         "Smoke test of an installation that needs no study file: iterate the map and print the "
         "symmetric-case invariant (the bulk radius is conserved when eps_z == eps_x, paper section "
         "3) and a bowl depth (sqrt(c), section 4.1)."))

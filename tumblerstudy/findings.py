@@ -20,7 +20,6 @@ from there.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -29,6 +28,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+
+from .cli_parser import Parser
 
 PI = math.pi
 
@@ -401,7 +402,7 @@ def run_findings(names=None, all_=False, root=".", archives=None, quiet=True):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="tumblerstudy findings",
+    ap = Parser(prog="tumblerstudy findings",
                                  description="Recompute the numbers quoted in the docs and check "
                                              "the text (exit 1 if a phrase is missing).")
     ap.add_argument("--all", action="store_true", help="also the expensive findings (minutes)")

@@ -45,13 +45,15 @@ tracers; the full run uses 10^4 tracers (about 20 minutes on one core).
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
 import time
 
 import numpy as np
+
+from .cli_parser import Parser
+
 
 PI = math.pi
 
@@ -438,7 +440,7 @@ def table(ds):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="tumblerstudy tradeoff",
+    ap = Parser(prog="tumblerstudy tradeoff",
                                  description="Measure speed against accuracy of the integration "
                                              "methods (exact, exact32, rk4, dopri5).")
     ap.add_argument("--quick", action="store_true", help="about a minute: fewer tracers, short ladder")

@@ -7,7 +7,8 @@ numba code can raise an ``OverflowError`` or a ``TypeError`` of its own.
 * :func:`real_number` -- a finite real number (not a bool, a string, a complex number,
   ``None``, or an integer too large for a float);
 * :func:`period_count` -- an integer number of periods within :data:`MAX_PERIODS`;
-* :func:`plain_array` -- refuses masked arrays (their masks would be silently dropped).
+* :func:`plain_array` -- refuses masked arrays (their masks would be silently dropped);
+* :func:`did_you_mean` -- the closest allowed name to a misspelt one, for the message.
 """
 
 from __future__ import annotations
@@ -94,3 +95,12 @@ def real_values(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=Fa
 
 
 __all__ = ["ArgumentTypeError", "real_values", "MAX_PERIODS", "real_number", "period_count", "plain_array"]
+
+
+def did_you_mean(word, choices) -> str:
+    """``"did you mean 'theta_z'? "`` for the closest of ``choices`` to a misspelt
+    ``word`` (difflib), else ``""``; put in front of the list of what is allowed."""
+    import difflib
+
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"did you mean {close[0]!r}? " if close else ""

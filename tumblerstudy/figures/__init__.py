@@ -31,11 +31,12 @@ name                   paper               archive output needed
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
 
+from ..cli_parser import Parser
+from ..validate import did_you_mean
 from ._common import DPI, FigureError, save, write_fingerprint
 
 FIGURES = {
@@ -69,7 +70,8 @@ def _function(name):
     try:
         mod, fn, _ = FIGURES[name]
     except KeyError:
-        raise FigureError(f"unknown figure {name!r} (available: {', '.join(FIGURES)})") from None
+        raise FigureError(f"unknown figure {name!r} ({did_you_mean(name, FIGURES)}available: "
+                          f"{', '.join(FIGURES)})") from None
     return getattr(importlib.import_module(f"{__name__}.{mod}"), fn)
 
 
@@ -128,7 +130,7 @@ def chaos_map(archive=None, **options):
 
 def main(argv=None) -> int:
     """``tumblerstudy figure``: exit 0 on success, 2 on bad input (one line on stderr)."""
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="tumblerstudy figure",
         description="Draw the paper's figures from an archive (or a small default study) as PNG.",
         epilog="figures: " + "; ".join(f"{k} ({v[2]})" for k, v in FIGURES.items()))

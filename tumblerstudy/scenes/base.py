@@ -106,6 +106,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..protocol import PARAM_NAMES, PARAMETERS
+from ..validate import did_you_mean
 
 #: The five study parameters, in the canonical dimension order of the archive, and their
 #: CF attributes: both derived from the one parameter registry,
@@ -364,7 +365,8 @@ class Output:
         for key in given:
             if key not in known:
                 allowed = ", ".join(known) or "none"
-                raise KnobError(f"unknown knob (knobs of {self.name}: {allowed})", key)
+                raise KnobError(f"unknown knob ({did_you_mean(key, [k.name for k in self.knobs])}"
+                               f"knobs of {self.name}: {allowed})", key)
         out = {}
         for k in self.knobs:
             if k.name in given:
@@ -488,7 +490,8 @@ def get_output(name: str) -> Output:
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise KeyError(f"unknown output {name!r} (available: {', '.join(available_outputs())})") from None
+        raise KeyError(f"unknown output {name!r} ({did_you_mean(name, available_outputs())}available: "
+                       f"{', '.join(available_outputs())})") from None
 
 
 def available_outputs() -> list[str]:

@@ -4,6 +4,8 @@ valid but suspicious input.  A module of its own so that every layer of the engi
 
 from __future__ import annotations
 
+from ..validate import did_you_mean  # noqa: F401 - re-exported for the engine
+
 
 class StudyWarning(UserWarning):
     """Valid but suspicious study input (e.g. an angle that looks like degrees)."""
@@ -35,3 +37,4 @@ def clip(text, n=200) -> str:
     if " " in cut and not one[n - 3].isspace():
         cut = cut.rsplit(" ", 1)[0]
     return cut.rstrip(" ,;:") + "..."
+

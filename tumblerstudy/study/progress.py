@@ -49,6 +49,18 @@ def _log_every():
         return LOG_EVERY
 
 
+def _sized_terminal(stream) -> bool:
+    """A terminal a bar can redraw: it has a width (an unsized pty -- CI, ``ssh -t`` without
+    a size -- reports 0 columns, and a bar there prints empty lines) and is not ``dumb``."""
+    if os.environ.get("TERM", "") == "dumb":
+        return False
+    try:
+        cols = os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, ValueError, OSError):
+        return False
+    return cols > 0
+
+
 class Progress:
     def __init__(self, total: int, enabled: bool = True, stream=None, width: int = 30, auto=False):
         self.stream = stream if stream is not None else sys.stderr
@@ -66,7 +78,7 @@ class Progress:
                 tty = False
             if in_notebook():
                 self.mode = "notebook"
-            elif tty:
+            elif tty and _sized_terminal(self.stream):
                 self.mode = "terminal"
             elif not auto:
                 self.mode = "log"
@@ -87,6 +99,7 @@ class Progress:
                                  delay=SHOW_AFTER,
                                  mininterval=0.1, dynamic_ncols=True, leave=True)
         self.every = _log_every()
+        self._logged = None              # ``done`` at the last log line (never printed twice)
 
     def update(self, n: int):
         self.done += n
@@ -99,6 +112,9 @@ class Progress:
                 self._line(now)
 
     def _line(self, now):
+        if self._logged == self.done:
+            return
+        self._logged = self.done
         el = now - self.t0
         rate = self.done / el if el > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")

@@ -10,7 +10,7 @@ import numpy as np
 
 from ...protocol import rbar_message, rbar_violation
 from ...scenes.base import PARAMS
-from ..errors import StudyError
+from ..errors import StudyError, did_you_mean
 from .values import check_param, parse_values, scalar, warn_degrees
 
 
@@ -138,7 +138,8 @@ def _cases(cases, shared, label, E):
             raise StudyError(label, f"cases[{i}]", f"empty case (give parameters: {', '.join(PARAMS)})")
         for k in case:
             if k not in PARAMS:
-                raise StudyError(label, f"cases[{i}].{k}", f"unknown key (allowed: {', '.join(PARAMS)})")
+                raise StudyError(label, f"cases[{i}].{k}", f"unknown key ({did_you_mean(k, PARAMS)}"
+                                 f"allowed: {', '.join(PARAMS)})")
             if k in shared:
                 raise StudyError(label, f"cases[{i}].{k}", f"{k} is also given in [grid]")
         if keys is None:
@@ -191,7 +192,8 @@ def parse_grid(doc, label, max_points):
     grid = doc.get("grid", {})
     for k in grid:
         if k not in PARAMS:
-            raise StudyError(label, f"grid.{k}", f"unknown key (allowed: {', '.join(PARAMS)})")
+            raise StudyError(label, f"grid.{k}", f"unknown key ({did_you_mean(k, PARAMS)}allowed: "
+                             f"{', '.join(PARAMS)})")
     ties = grid_ties(grid, label, "cases" in doc)
     axes = {p: parse_values(grid[p], E(f"grid.{p}"), max_points) for p in PARAMS
             if p in grid and p not in ties}

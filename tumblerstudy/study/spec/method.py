@@ -10,7 +10,7 @@ and whether each output has a GPU path, is checked when the study is planned."""
 
 from __future__ import annotations
 
-from ..errors import StudyError, clip, short
+from ..errors import StudyError, clip, did_you_mean, short
 from .values import sweep_values
 
 def method_kinds() -> list:
@@ -23,7 +23,8 @@ def _method(method, label):
     kind = method.pop("kind", "exact")
     kinds = method_kinds()
     if not isinstance(kind, str) or kind not in kinds:
-        raise StudyError(label, "method.kind", f"unknown method {kind!r} (allowed: {', '.join(kinds)})")
+        raise StudyError(label, "method.kind", f"unknown method {kind!r} ({did_you_mean(kind, kinds)}"
+                         f"allowed: {', '.join(kinds)})")
     out = {"kind": kind}
     from ...model import integrators
 
@@ -35,7 +36,8 @@ def _method(method, label):
     for k, v in method.items():
         if k not in defaults:
             allowed = ", ".join(["kind", *defaults])
-            raise StudyError(label, f"method.{k}", f"unknown setting for kind {kind!r} (allowed: {allowed})")
+            raise StudyError(label, f"method.{k}", f"unknown setting for kind {kind!r} "
+                             f"({did_you_mean(k, allowed.split(', '))}allowed: {allowed})")
         d = defaults[k]
         if isinstance(v, bool) and not isinstance(d, bool):
             raise StudyError(label, f"method.{k}", f"got {v!r}; expected "

@@ -8,7 +8,7 @@ import numpy as np
 
 from ...protocol import FILL_HALF
 from ...scenes.base import PARAMS, KnobError, Output, available_outputs, get_output
-from ..errors import StudyError, clip, short
+from ..errors import StudyError, clip, did_you_mean, short
 from .grid import check_rbar
 from .records import Sweeps
 from .values import sweep_values
@@ -66,7 +66,8 @@ def _one_output(oname, knobs, label, params, kind, in_cases):
         out = get_output(oname)
     except KeyError:
         raise StudyError(label, f"outputs.{oname}",
-                         f"unknown output (available: {', '.join(available_outputs())}; "
+                         f"unknown output ({did_you_mean(oname, available_outputs())}available: "
+                         f"{', '.join(available_outputs())}; "
                          "an output of your own: --plugin MODULE, see docs/plugins.md)") from None
     if not isinstance(knobs, dict):
         raise StudyError(label, f"outputs.{oname}", f"got {short(knobs)}; expected a table of "

@@ -7,18 +7,20 @@ from __future__ import annotations
 
 import hashlib
 import re
+import warnings
 
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10 with the tomli backport
     import tomli as tomllib
 
-from ..errors import StudyError, clip, short
+from ..errors import StudyError, clip, did_you_mean, short
 from .grid import parse_grid
 from .method import check_method_range, method_with_sweeps
 from .outputs import parse_outputs
 from .records import StudySpec
 from .run import run_limits, run_options
+from .where import reemit
 
 SECTIONS = ("study", "grid", "cases", "outputs", "method", "run")
 STUDY_KEYS = ("name", "description")
@@ -49,13 +51,17 @@ def spec_from_text(text: str, label: str = "<study>", *, max_points=None,
 def _from_doc(doc, text, label, max_points, default_name) -> StudySpec:
     for sec in doc:
         if sec not in SECTIONS:
-            raise StudyError(label, sec, f"unknown section or key (allowed sections: {', '.join(SECTIONS)})")
+            raise StudyError(label, sec, f"unknown section or key ({did_you_mean(sec, SECTIONS)}allowed "
+                             f"sections: {', '.join(SECTIONS)})")
     for sec in ("study", "grid", "outputs", "method", "run"):
         if sec in doc and not isinstance(doc[sec], dict):
             raise StudyError(label, sec, f"must be a table [{sec}], got {short(doc[sec])}")
     name, desc = _study_section(doc, label, default_name)
     limits = run_limits(doc, label, max_points)
-    grid = parse_grid(doc, label, limits["max_points"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        grid = parse_grid(doc, label, limits["max_points"])
+    reemit(caught, label, text)               # at the user's line, not this one
     params, points, axes, ties = grid
     msettings, method_sweeps = method_with_sweeps(dict(doc.get("method", {})), label)
     check_method_range(msettings, points, axes, label)
@@ -71,7 +77,8 @@ def _study_section(doc, label, default_name):
     st = doc.get("study", {})
     for k in st:
         if k not in STUDY_KEYS:
-            raise StudyError(label, f"study.{k}", f"unknown key (allowed: {', '.join(STUDY_KEYS)})")
+            raise StudyError(label, f"study.{k}", f"unknown key ({did_you_mean(k, STUDY_KEYS)}allowed: "
+                             f"{', '.join(STUDY_KEYS)})")
     name = st.get("name", default_name)
     if not isinstance(name, str) or not name.strip():
         raise StudyError(label, "study.name", f"got {short(name)}; expected a non-empty string")

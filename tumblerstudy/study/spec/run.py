@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..errors import StudyError, short
+from ..errors import StudyError, did_you_mean, short
 from ..executors import executor_choices
 from .records import DEFAULT_MAX_TASK_SECONDS, RunOptions
 from .values import DEFAULT_MAX_POINTS
@@ -28,7 +28,8 @@ def run_limits(doc, label, max_points=None) -> dict:
     run = doc.get("run", {})
     for k in run:
         if k not in RUN_KEYS:
-            raise StudyError(label, f"run.{k}", f"unknown key (allowed: {', '.join(RUN_KEYS)})")
+            raise StudyError(label, f"run.{k}", f"unknown key ({did_you_mean(k, RUN_KEYS)}allowed: "
+                             f"{', '.join(RUN_KEYS)})")
     mp = run.get("max_points", DEFAULT_MAX_POINTS)
     if isinstance(mp, bool) or not isinstance(mp, int) or mp < 1:
         raise StudyError(label, "run.max_points", f"got {short(mp)}; expected an integer >= 1")

@@ -168,9 +168,10 @@ def warn_degrees(label, key, raw):
     except (OverflowError, ValueError):
         return
     if d is not None:
-        warnings.warn(StudyWarning(
-            f"{label}: {key}: {d!r} is read as radians (it looks like degrees); for {d:g} degrees "
-            f"write \"{d / 180:g}*pi\""), stacklevel=3)
+        w = StudyWarning(f"{label}: {key}: {d!r} is read as radians (it looks like degrees); for "
+                         f"{d:g} degrees write \"{d / 180:g}*pi\"")
+        w.key = key          # the parser points the warning at this key's line (spec/where.py)
+        warnings.warn(w, stacklevel=3)
 
 
 def canonical(obj):
