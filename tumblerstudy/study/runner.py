@@ -212,8 +212,13 @@ def _prepare(study, output, client, scheduler, workers, max_points, executor, pl
         return spec, output, client, None
     if client is not None or scheduler:
         return spec, output, "cluster", client
-    if executor in (None, "auto") and guard.unguarded_script_call():
+    if executor in (None, "auto", "cluster") and guard.unguarded_script_call():
         # dask's spawned workers would re-run a script without a __main__ guard
+        if executor == "cluster":
+            raise StudyError(spec.label, "executor", 'executor="cluster" starts worker processes '
+                             "that would re-run this script (it has no main guard): put the call "
+                             'under if __name__ == "__main__":, or use executor="threads", or '
+                             "give scheduler= a running dask scheduler")
         return spec, output, "threads", client
     return spec, output, executor, client
 
