@@ -32,8 +32,10 @@ def test_stored_without_outputs_or_machine_paths(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=os.path.basename)
 def test_notebook_runs(path, monkeypatch):
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+    # as Jupyter runs it: ipykernel's own backend (inline), which the package must not replace
+    monkeypatch.delenv("MPLBACKEND", raising=False)
     nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import matplotlib; print('BACKEND', matplotlib.get_backend())"))
     t0 = time.perf_counter()
     client = nbclient.NotebookClient(nb, timeout=60, kernel_name="python3",
                                      resources={"metadata": {"path": os.path.dirname(path)}})
@@ -43,3 +45,9 @@ def test_notebook_runs(path, monkeypatch):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.get("output_type") == "error"]
     assert not errors
+    # a cell ending in a figure (``fig``) shows it as an image, not as "<Figure size ...>"
+    for c in nb.cells:
+        if c.cell_type == "code" and re.fullmatch(r"fig\w*", c.source.strip().splitlines()[-1].strip()):
+            assert any("image/png" in o.get("data", {}) for o in c.outputs), c.source
+    backend = "".join(o.get("text", "") for o in nb.cells[-1].outputs)
+    assert "inline" in backend.lower(), backend

@@ -367,12 +367,10 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
 
 def pareto_plot(ds, path):
     """Log-log error against (thread CPU) time per tracer-period, one marker per setting."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig = Figure(figsize=(11, 4.5))
+    axes = fig.subplots(1, 2)
     marks = dict(zip(ds.method.values, "ovs^D*x"))
     panels = [("err1_median", "nonsymmetric", "median position error after 1 period"),
               ("drift_median", None, "median bulk-radius drift per period (symmetric)")]
@@ -414,7 +412,6 @@ def pareto_plot(ds, path):
                  f"{ds.attrs.get('tracers')} tracers)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def table(ds):

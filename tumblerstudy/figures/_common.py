@@ -21,8 +21,16 @@ class FigureError(ValueError):
 
 
 def use_agg():
+    """Agg for pyplot in a command-line process; never in IPython or Jupyter, where the
+    user's backend (inline, widget, ...) stays as it is.  The package's own figures need
+    no backend at all (:func:`new_figure`)."""
+    import sys
+
     import matplotlib
 
+    ip = sys.modules.get("IPython")
+    if ip is not None and getattr(ip, "get_ipython", lambda: None)() is not None:
+        return
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
         try:
             matplotlib.use("Agg", force=False)
@@ -31,10 +39,32 @@ def use_agg():
 
 
 def new_figure(figsize):
-    """A figure not registered with pyplot (no GUI, garbage collected with its last reference)."""
-    from matplotlib.figure import Figure
+    """A figure not registered with pyplot (no GUI, garbage collected with its last
+    reference) that Jupyter shows as an image (:class:`ShownFigure`)."""
+    return _figure_class()(figsize=figsize, dpi=DPI)
 
-    return Figure(figsize=figsize, dpi=DPI)
+
+_SHOWN = None
+
+
+def _figure_class():
+    """:class:`matplotlib.figure.Figure` with ``_repr_png_``: IPython displays a figure that
+    pyplot never saw (so no inline backend registered a formatter for it) as its PNG,
+    not as the text ``<Figure size 540x405 with 2 Axes>``."""
+    global _SHOWN
+    if _SHOWN is None:
+        from matplotlib.figure import Figure
+
+        class ShownFigure(Figure):
+            def _repr_png_(self):
+                import io
+
+                buf = io.BytesIO()
+                self.savefig(buf, format="png", dpi=self.dpi)
+                return buf.getvalue()
+
+        _SHOWN = ShownFigure
+    return _SHOWN
 
 
 def load(archive, default_study: str, name: str):

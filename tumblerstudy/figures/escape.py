@@ -6,6 +6,10 @@ radius is the bulk-radius action ``poincare_bulk_radius`` of the ``poincare`` ou
 (``|X|`` in the bulk); the dashed line is ``r_min = max(eps_x, eps_z)``.  Where the
 archive also holds ``escape_rate`` (same tracers), its windowed rate
 ``escape_window_rate`` is printed (the median |dr/dn| for archives of version 1).
+
+An archive with ``escape_rate`` but no ``poincare`` (``studies/quickstart.toml``) has no
+trajectories to draw: :func:`rates_only` plots its escape rates against eps_x/eps_z
+instead, one line per shell, and the title says how to get the trajectories.
 """
 
 from __future__ import annotations
@@ -47,6 +51,8 @@ def escape_rates(archive=None, *, periods=None, tracers=None):
     kw = dict(DEFAULT)
     kw.update({k: v for k, v in (("periods", periods), ("tracers", tracers)) if v is not None})
     ds, computed = load(archive, escape_study(**kw), "escape_rates")
+    if "poincare_bulk_radius" not in ds and "escape_rate" in ds:
+        return rates_only(ds)     # e.g. studies/quickstart.toml: rates, no trajectories
     need(ds, ("poincare_bulk_radius",), "escape_rates", "poincare", grid=("eps_x",))
     if "rbar" in ds.dims and ds.sizes["rbar"] > 1:
         ds = ds.sel(rbar=0.9, method="nearest")
@@ -85,4 +91,45 @@ def escape_rates(archive=None, *, periods=None, tracers=None):
                  rf"$\theta_z=\theta_x={pi_label(tz)}$, {ds.sizes['tracer']} tracers on z = -x"
                  + extra + r"; dashed: $r_{min}=\max(\epsilon_x,\epsilon_z)$", fontsize=9)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.80, bottom=0.13, wspace=0.08)
+    return fig, data
+
+
+def rates_only(ds):
+    """The escape rate against eps_x/eps_z, one line per ``rbar`` (an archive of the
+    ``escape_rate`` output alone); returns ``(figure, data)``."""
+    from ._common import FigureError
+
+    need(ds, ("escape_rate",), "escape_rates", "escape_rate", grid=("eps_x",))
+    rate = ds.escape_rate.squeeze(drop=False)
+    extra = [d for d in rate.dims if d not in ("eps_x", "rbar")]
+    if extra:
+        raise FigureError(f"figure escape_rates draws escape_rate over eps_x (and rbar) only; this "
+                          f"archive also varies {', '.join(extra)}: select one value first, e.g. "
+                          f"ds.isel({extra[0]}=0)")
+    err = ds.escape_rate_stderr.squeeze(drop=False) if "escape_rate_stderr" in ds else None
+    ez = float(np.atleast_1d(ds.eps_z.values)[0])
+    ratio = ds.eps_x.values / ez
+    fig = new_figure((6.4, 4.4))
+    ax = fig.subplots()
+    rbars = np.atleast_1d(ds.rbar.values) if "rbar" in rate.dims else [None]
+    data = {"eps_x": ds.eps_x.values, "rbar": np.asarray(rbars, dtype=float)}
+    for rb in rbars:
+        r = rate.sel(rbar=rb) if rb is not None else rate
+        y = r.transpose("eps_x").values
+        e = (err.sel(rbar=rb) if rb is not None else err).transpose("eps_x").values if err is not None else None
+        ax.errorbar(ratio, y, yerr=e, marker="o", ms=4, capsize=2,
+                    label=rf"$\bar R={rb:g}$" if rb is not None else None)
+        data[f"escape_rate/{rb}"] = y
+    ax.set_xlabel(r"layer-depth asymmetry $\epsilon_x/\epsilon_z$")
+    ax.set_ylabel("escape rate (per period)")
+    if rbars[0] is not None:
+        ax.legend(fontsize=8, title="shell")
+    tz, tx = (float(np.atleast_1d(ds[p].values)[0]) for p in ("theta_z", "theta_x"))
+    ax.set_title(rf"Escape rate against $\epsilon_x/\epsilon_z$ ($\epsilon_z={ez:g}$, "
+                 rf"$\theta_z={pi_label(tz)}$, $\theta_x={pi_label(tx)}$)", fontsize=10)
+    fig.text(0.5, 0.01, "this archive has escape_rate only; the radius-against-period panels "
+             "need the poincare output too\n(add poincare = {tracers = ..., periods = ...} to "
+             "[outputs] and rerun)",
+             ha="center", va="bottom", fontsize=7, color="0.3")
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.9, bottom=0.24)
     return fig, data
