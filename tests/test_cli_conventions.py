@@ -300,3 +300,40 @@ def test_dict_study_text_is_tomli_w_and_reads_back():
     assert back["study"]["description"] == doc["study"]["description"]
     plain = {"study": back["study"], "grid": back["grid"], "outputs": back["outputs"]}
     assert s.toml == tomli_w.dumps(plain)
+
+
+# --------------------------------------------------------------------------- figures
+
+def test_package_figures_display_as_images_in_jupyter():
+    from tumblerstudy.figures._common import new_figure
+
+    fig = new_figure((2, 2))
+    fig.subplots().plot([0, 1], [0, 1])
+    png = fig._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_titles_use_the_papers_numbers_not_its_labels():
+    import re
+
+    from tumblerstudy.figures import FIGURES
+    from tumblerstudy.figures._common import PAPER_FIGURES, paper_fig
+
+    assert sorted(PAPER_FIGURES.values()) == list(range(1, 16))
+    assert paper_fig("p1_curv_exmpl") == "Fig. 5 of the paper"
+    for name, (_, _, text) in FIGURES.items():
+        assert not re.search(r"(Fig|Eq)\. [a-z_0-9]*[a-z_]", text), (name, text)
+
+
+def test_escape_rates_figure_accepts_an_escape_rate_only_archive(tmp_path):
+    from tumblerstudy.figures import figure
+
+    s = ts.Study("q", grid={"eps_z": 0.15, "eps_x": [0.15, 0.165], "theta_z": "pi", "theta_x": "pi",
+                            "rbar": [0.6, 0.9]},
+                 outputs={"escape_rate": {"tracers": 3, "periods": 40}})
+    path = tmp_path / "q.nc"
+    ts.run_study(s, output=path, client="inline", quiet=True)
+    fig, data = figure("escape_rates", archive=str(path))
+    assert fig.axes[0].get_title().startswith("Escape rate against")
+    assert set(data) >= {"eps_x", "rbar", "escape_rate/0.6", "escape_rate/0.9"}
+    assert "poincare" in " ".join(t.get_text() for t in fig.texts)

@@ -12,19 +12,19 @@ fingerprint of the plotted data that ``tests/test_gallery.py`` compares with wha
 current code draws).
 
 =====================  ==================  =======================================
-name                   paper               archive output needed
+name                   paper (figure no.)  archive output needed
 =====================  ==================  =======================================
-``radial_change``      Fig. radial_change  none (model: ``tumblerstudy.trajectory``)
-``period_one_curves``  Fig. p1_curv_exmpl  ``period_one_curves``
-``poincare_sections``  Fig. psecs_wns      ``poincare`` (grid ``eps_x`` x ``rbar``)
-``escape_rates``       Fig. escape_rates   ``poincare`` (+ ``escape_rate``)
-``saddle_node``        Fig. psecs_dsnbf    ``poincare`` (grid ``rbar``)
-``bowl_depths``        Fig. bowl_depths    ``bowl_depth`` (grid ``eps_z`` x ``theta_z``)
-``kam_tubes``          Fig. kam_tubes      ``islands`` (grid ``rbar``)
-``spexplain``          Fig. spexplain      none (analytic surfaces)
+``radial_change``      Fig. 3              none (model: ``tumblerstudy.trajectory``)
+``period_one_curves``  Fig. 5              ``period_one_curves``
+``poincare_sections``  Fig. 6              ``poincare`` (grid ``eps_x`` x ``rbar``)
+``escape_rates``       Fig. 7              ``poincare`` (+ ``escape_rate``)
+``saddle_node``        Fig. 9              ``poincare`` (grid ``rbar``)
+``bowl_depths``        Fig. 10             ``bowl_depth`` (grid ``eps_z`` x ``theta_z``)
+``kam_tubes``          Fig. 8              ``islands`` (grid ``rbar``)
+``spexplain``          Fig. 4              none (analytic surfaces)
 ``chaos_map``          (new)               ``lyapunov`` / ``islands`` (angle x ``rbar``)
-``manifolds``          Fig. 3d_manifolds   none (model: ``tumblerstudy.manifold``)
-``barriers``           Fig. barriers       none (model; ``connections`` for the status)
+``manifolds``          Fig. 13             none (model: ``tumblerstudy.manifold``)
+``barriers``           Fig. 14             none (model; ``connections`` for the status)
 ``homoclinic_critical`` (new, §5 open q.)  ``homoclinic_critical`` (grid theta_z x theta_x)
 =====================  ==================  =======================================
 """
@@ -40,22 +40,24 @@ from ..validate import did_you_mean
 from ._common import DPI, FigureError, save, write_fingerprint
 
 FIGURES = {
-    "radial_change": ("radial", "radial_change", "Fig. radial_change: 3D path and r vs angle"),
-    "period_one_curves": ("period_one", "period_one_curves", "Fig. p1_curv_exmpl: period-one curves"),
+    "radial_change": ("radial", "radial_change", "paper Fig. 3: 3D path and r vs angle"),
+    "period_one_curves": ("period_one", "period_one_curves", "paper Fig. 5: period-one curves"),
     "poincare_sections": ("sections", "poincare_sections",
-                          "Fig. psecs_wns: 3x3 Poincare sections"),
-    "escape_rates": ("escape", "escape_rates", "Fig. escape_rates: radius vs period"),
+                          "paper Fig. 6: 3x3 Poincare sections"),
+    "escape_rates": ("escape", "escape_rates", "paper Fig. 7: radius vs period"),
     "saddle_node": ("sections", "saddle_node",
-                    "Fig. psecs_dsnbf: sections from below as rbar -> sqrt(c1)+"),
-    "bowl_depths": ("bowls", "bowl_depths", "Fig. bowl_depths: contours of c and sqrt(c)-eps"),
-    "kam_tubes": ("chaos", "kam_tubes", "Fig. kam_tubes: stacked KAM islands and island area vs rbar"),
-    "spexplain": ("chaos", "spexplain", "Fig. spexplain: bowls and caps of period-one points"),
+                    "paper Fig. 9: sections from below as rbar -> sqrt(c1)+"),
+    "bowl_depths": ("bowls", "bowl_depths", "paper Fig. 10: contours of c and sqrt(c)-eps"),
+    "kam_tubes": ("chaos", "kam_tubes", "paper Fig. 8: stacked KAM islands and island area vs rbar"),
+    "spexplain": ("chaos", "spexplain", "paper Fig. 4: bowls and caps of period-one points"),
     "chaos_map": ("chaos", "chaos_map", "chaotic fraction / island area over (theta, rbar)"),
     "tau_bias": ("mixing", "tau_bias", "mixing: tau-bias scatter coloured by a parameter"),
     "mixing_map": ("mixing", "mixing_map", "mixing: tau or bias over theta_z x theta_x"),
     "mixing_curves": ("mixing", "mixing_curves", "mixing: I(n) curves with floor and fit"),
-    "manifolds": ("manifolds", "manifolds", "Fig. 3d_manifolds: W^s, W^u of layer and bulk points"),
-    "barriers": ("manifolds", "barriers", "Fig. barriers: heteroclinic/homoclinic W^s branches"),
+    "manifolds": ("manifolds", "manifolds",
+                  "paper Fig. 13: stable and unstable manifolds of layer and bulk points"),
+    "barriers": ("manifolds", "barriers",
+                 "paper Fig. 14: heteroclinic/homoclinic stable-manifold branches"),
     "fibres": ("manifolds", "fibres", "non-symmetric: fibres of the hyperbolic curve, section trace"),
     "homoclinic_critical": ("homoclinic", "homoclinic_critical",
                             "critical rbar of the bulk homoclinic connection over (theta_z, theta_x)"),

@@ -38,6 +38,32 @@ def use_agg():
             pass
 
 
+#: The paper's figure numbers, by LaTeX label, in the order of its figure environments
+#: (LaTeX numbers figures in that order; the paper has 15): titles say "Fig. 5 of the
+#: paper", never the label.
+PAPER_FIGURES = {"biaxsphere": 1, "sym_nonsymm": 2, "radial_change": 3, "spexplain": 4,
+                 "p1_curv_exmpl": 5, "psecs_wns": 6, "escape_rates": 7, "kam_tubes": 8,
+                 "psecs_dsnbf": 9, "bowl_depths": 10, "sepr_perturb": 11, "lobe_dynamics": 12,
+                 "3d_manifolds": 13, "barriers": 14, "circ_tumb": 15}
+
+
+def paper_fig(label) -> str:
+    """``"Fig. 5 of the paper"`` for the paper's LaTeX label ``p1_curv_exmpl``."""
+    return f"Fig. {PAPER_FIGURES[label]} of the paper"
+
+
+def plain_log_ticks(axis):
+    """Label a log ``axis`` at 1, 2, 5 times the powers of ten as plain numbers (``2``,
+    ``50``, ``0.1``) instead of crowded ``2x10^0`` minor labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(plain)
+    axis.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10))))
+    axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+
+
 def new_figure(figsize):
     """A figure not registered with pyplot (no GUI, garbage collected with its last
     reference) that Jupyter shows as an image (:class:`ShownFigure`)."""

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from ._common import load, need, new_figure
+from ._common import load, need, new_figure, paper_fig
 
 FIGSIZE = (10.0, 4.4)
 PI = math.pi
@@ -137,9 +137,9 @@ def bowl_depths(archive=None, *, n=241):
     axes[1].set_title(r"(b) reach below the layer, depth $-\ \epsilon$; black: numeric",
                       fontsize=9)
     src = "numeric bowls computed here (default study)" if computed else "numeric bowls from the archive"
-    fig.suptitle("Fig. bowl_depths: deepest period-one bowl of one rotation. Hatched /: no bowl "
-                 r"($\theta<\epsilon\pi$); hatched \: resonant bowl of period $\theta/2$ "
-                 r"($\theta>(1+\epsilon)\pi$: no streamline has period $\theta$, Eq. c_bowls "
-                 "dotted);\n" + src, fontsize=8)
+    fig.suptitle(f"{paper_fig('bowl_depths')}: deepest period-one bowl of one rotation; {src}\n"
+                 r"hatched /: no bowl ($\theta<\epsilon\pi$); hatched \: resonant bowl of period "
+                 r"$\theta/2$ ($\theta>(1+\epsilon)\pi$: no streamline has period $\theta$; "
+                 r"the closed form for $\mathfrak{c}$ of §4.1 dotted there)", fontsize=8)
     fig.subplots_adjust(left=0.06, right=0.97, top=0.84, bottom=0.12, wspace=0.18)
     return fig, data

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ._common import (ELL_COLOR, HYP_COLOR, FigureError, hemisphere, load, need, new_figure,
-                      pi_label, plot3, setup_3d)
+                      paper_fig, pi_label, plot3, setup_3d)
 
 PI = math.pi
 FIGSIZE_KAM = (10.0, 4.6)
@@ -178,7 +178,7 @@ def kam_tubes(archive=None, *, elev=12, azim=45):
     ax2.set_ylabel(r"total island area / $2\pi\bar R^2$")
     ax2.legend(fontsize=7)
     src = "computed here (default study)" if computed else "from the archive"
-    fig.suptitle(rf"Fig. kam_tubes: $\theta_z={pi_label(tz)}$, $\theta_x={pi_label(tx)}$, "
+    fig.suptitle(paper_fig("kam_tubes") + rf": $\theta_z={pi_label(tz)}$, $\theta_x={pi_label(tx)}$, "
                  rf"$\epsilon={eps:g}$; islands {src}", fontsize=9)
     fig.subplots_adjust(left=0.02, right=0.97, top=0.88, bottom=0.12, wspace=0.15)
     return fig, data
@@ -220,9 +220,10 @@ def spexplain(archive=None, *, n=61, elev=20, azim=-55):
                     plot3(ax, pts, color=ELL_COLOR if typ == "elliptic" else HYP_COLOR, lw=2)
             ax.set_title(rf"({'ab'[row]}) $\theta_z={pi_label(tz)}$, $\epsilon_z={ez:g}$, "
                          rf"$\theta_x={pi_label(tx)}$, $\epsilon_x={ex:g}$: " + lab, fontsize=7)
-    fig.suptitle("Fig. spexplain: surfaces of period-one points of P_z (dark) and P_x (light); "
+    fig.suptitle(paper_fig("spexplain") + r": surfaces of period-one points of $P_z$ (dark) and "
+                 r"$P_x$ (light); "
                  "blue/green: their intersections (elliptic/hyperbolic)", fontsize=9)
-    fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, hspace=0.12, wspace=0.05)
+    fig.subplots_adjust(left=0.02, right=0.96, top=0.92, bottom=0.03, hspace=0.12, wspace=0.05)
     return fig, data
 
 

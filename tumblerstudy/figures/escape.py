@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import load, need, new_figure, pi_label, protocol_of
+from ._common import load, need, new_figure, paper_fig, pi_label, protocol_of
 from .sections import _squeeze_point, _tracer_colors
 
 FIGSIZE = (11.0, 4.0)
@@ -87,7 +87,7 @@ def escape_rates(archive=None, *, periods=None, tracers=None):
     ez, _, tz, tx = protocol_of(pt0)
     rb = float(pt0.rbar)
     extra = " - computed here (default)" if computed else ""
-    fig.suptitle(rf"Fig. escape_rates: $\bar R={rb:g}$, $\epsilon_z={ez:g}$, "
+    fig.suptitle(paper_fig("escape_rates") + rf": $\bar R={rb:g}$, $\epsilon_z={ez:g}$, "
                  rf"$\theta_z=\theta_x={pi_label(tz)}$, {ds.sizes['tracer']} tracers on z = -x"
                  + extra + r"; dashed: $r_{min}=\max(\epsilon_x,\epsilon_z)$", fontsize=9)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.80, bottom=0.13, wspace=0.08)

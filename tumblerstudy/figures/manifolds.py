@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ._common import hemisphere, new_figure, plot3, scatter3, setup_3d
+from ._common import hemisphere, new_figure, paper_fig, plot3, scatter3, setup_3d
 
 PI = math.pi
 EPS = 0.15
@@ -81,7 +81,7 @@ def manifolds(archive=None, **options):
             entry[f"{kind}_invariance_error"] = float(ds.invariance_error.max())
         scatter3(ax, X[None], marker="x", color="tab:green", s=40)
         data[f"{reg}_{'forward' if key[1] == 0 else 'rear'}"] = entry
-    fig.suptitle(rf"W^s (black), W^u (red), $\bar R$ = {o['rbar']}, $\theta$ = $\pi$, "
+    fig.suptitle(paper_fig("3d_manifolds") + rf": $W^s$ (black), $W^u$ (red), $\bar R$ = {o['rbar']}, $\theta$ = $\pi$, "
                  rf"$\epsilon$ = {EPS}", fontsize=10)
     return fig, data
 
@@ -158,7 +158,7 @@ def barriers(archive=None, **options):
                   title_fontsize=6)
         data["theta_x=%.6f" % tx] = rows
         data["labels theta_x=%.6f" % tx] = labels
-    fig.suptitle(r"W^s of the bulk hyperbolic points ($\epsilon$ = " + f"{EPS}" +
+    fig.suptitle(paper_fig("barriers") + r": $W^s$ of the bulk hyperbolic points ($\epsilon$ = " + f"{EPS}" +
                  "); thick: reaches a hyperbolic point; legend: the bulk connection's status",
                  fontsize=9)
     return fig, data
@@ -218,7 +218,7 @@ def fibres(archive=None, **options):
                            offset=o["section_y"], arc_length=o["arc_length"], periods=300,
                            alpha=o["alpha"], max_shift=0.05)
         Q = tr.position.values
-        ax2.plot(Q[:, 0], Q[:, 2], ".", color=color, ms=3, label=f"W^{kind[0]} crossings")
+        ax2.plot(Q[:, 0], Q[:, 2], ".", color=color, ms=3, label=f"$W^{kind[0]}$ crossings")
         data[f"section_{kind}"] = Q
         data[f"section_{kind}_invariance_error"] = float(np.nanmax(tr.invariance_error))
     k = np.flatnonzero(np.diff(np.sign(curve[:, 1] - o["section_y"])))

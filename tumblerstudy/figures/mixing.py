@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import FigureError, load, need, new_figure, use_agg
+from ._common import FigureError, load, need, new_figure, plain_log_ticks, use_agg
 
 PI = np.pi
 
@@ -81,6 +81,7 @@ def tau_bias(archive=None, color="rbar", **options):
     fl = np.nanmedian(ds["segregation_floor"].values)
     ax.axhline(fl, color="k", ls=":", lw=1, label=f"median sampling floor {fl:.3f}")
     ax.set_xscale("log")
+    plain_log_ticks(ax.xaxis)
     ax.set_xlabel(r"$\tau$ (periods)")
     ax.set_ylabel("bias")
     ax.legend(loc="upper left", fontsize=8)
@@ -137,7 +138,9 @@ def mixing_map(archive=None, variable="tau", eps=None, rbar=None, **options):
         if good.size:
             norm = LogNorm(vmin=good.min(), vmax=good.max())
     im = ax.pcolormesh(tx / PI, tz / PI, vals, shading="nearest", cmap="magma_r", norm=norm)
-    fig.colorbar(im, ax=ax, label=variable)
+    cb = fig.colorbar(im, ax=ax, label=variable)
+    if norm is not None:
+        plain_log_ticks(cb.ax.yaxis)
     nofit = ~np.isfinite(vals)
     if nofit.any():
         TZ, TX = np.meshgrid(tz, tx, indexing="ij")
@@ -162,7 +165,7 @@ def mixing_map(archive=None, variable="tau", eps=None, rbar=None, **options):
     ax.plot([], [], color="tab:green", ls="--", label=r"§4.5 optimum $\theta = \epsilon\pi$ (+2$\pi$)")
     ax.set_xlabel(r"$\theta_x / \pi$")
     ax.set_ylabel(r"$\theta_z / \pi$")
-    ax.set_title(f"{variable}, eps = {e:g}, rbar = {rb:g}")
+    ax.set_title(rf"{variable} over the two rotation angles, $\epsilon = {e:g}$, $\bar R = {rb:g}$")
     ax.legend(loc="lower right", fontsize=7)
     return fig, {"theta_z": tz, "theta_x": tx, variable: vals, "eps": e, "rbar": rb,
                  "fixed_point_region": region, "status": st.transpose("theta_z", "theta_x").values}

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import (ELL_COLOR, HYP_COLOR, hemisphere, load, need, new_figure, pi_label, plot3,
-                      protocol_of, setup_3d)
+from ._common import (ELL_COLOR, HYP_COLOR, hemisphere, load, need, new_figure, paper_fig,
+                      pi_label, plot3, protocol_of, setup_3d)
 
 FIGSIZE = (9.0, 7.5)
 
@@ -103,7 +103,8 @@ def period_one_curves(archive=None, *, max_panels=3, elev=22, azim=-55):
                 "mixed bowl/cap intersection (not in the paper)"],
                loc="lower right", fontsize=8, bbox_to_anchor=(0.95, 0.12))
     src = "computed here (default study)" if computed else "from the archive"
-    fig.suptitle("Fig. p1_curv_exmpl: period-one curves $\\Upsilon$ (bowls $\\Sigma_1\\cap\\Sigma_2$, "
+    fig.suptitle(paper_fig("p1_curv_exmpl") + ": period-one curves $\\Upsilon$ "
+                 "(bowls $\\Sigma_1\\cap\\Sigma_2$, "
                  "caps $\\hat\\Sigma_1\\cap\\hat\\Sigma_2$), " + src, fontsize=10)
     fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, wspace=0.05, hspace=0.1)
     return fig, data

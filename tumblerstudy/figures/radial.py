@@ -15,7 +15,8 @@ import math
 
 import numpy as np
 
-from ._common import FigureError, hemisphere, new_figure, pi_label, plot3, scatter3, setup_3d
+from ._common import (FigureError, hemisphere, new_figure, paper_fig, pi_label, plot3, scatter3,
+                      setup_3d)
 
 POINT = (-0.25, -0.5, -0.1)
 THETA = 5 * math.pi / 12
@@ -78,7 +79,7 @@ def radial_change(archive=None, *, point=POINT, theta=THETA, eps_z=0.15, eps_x=(
         dr = tr.radius.values[-1] - r0
         ax2.set_title(f"r after {n_periods} period(s): {tr.radius.values[-1]:.4f} (change {dr:+.4f});"
                       " shaded: flowing layer", fontsize=8)
-    fig.suptitle(rf"Fig. radial_change: tracer $({point[0]:g}, {point[1]:g}, {point[2]:g})$, "
+    fig.suptitle(paper_fig("radial_change") + rf": tracer $({point[0]:g}, {point[1]:g}, {point[2]:g})$, "
                  rf"$\theta_z=\theta_x={pi_label(theta)}$" + "\n"
                  r"(layer depths not given in the paper's caption; $\epsilon$ values ours)",
                  fontsize=10)

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from ._common import (ELL_COLOR, HYP_COLOR, FigureError, hemisphere, load, need, new_figure,
-                      pi_label, plot3, protocol_of, scatter3, setup_3d)
+                      paper_fig, pi_label, plot3, protocol_of, scatter3, setup_3d)
 
 FIGSIZE_WNS = (10.0, 10.0)
 FIGSIZE_DSNBF = (11.0, 4.4)
@@ -156,7 +156,7 @@ def poincare_sections(archive=None, *, periods=None, tracers=None, elev=-20, azi
                          rf"$\epsilon_x={ex_:g}$ ({pct:.0f}% of $\epsilon_z$)", fontsize=8)
     pt0 = _squeeze_point(ds, rbar=rbars[0], eps_x=exs[0])
     ez, _, tz, tx = protocol_of(pt0)
-    fig.suptitle(rf"Fig. psecs_wns: Poincare sections, $\epsilon_z={ez:g}$, "
+    fig.suptitle(paper_fig("psecs_wns") + rf": Poincaré sections, $\epsilon_z={ez:g}$, "
                  rf"$\theta_z={pi_label(tz)}$, $\theta_x={pi_label(tx)}$; "
                  + _title_periods(ds, computed) + "\n"
                  "tracers on the transect z = -x of the shell (one colour each); "
@@ -213,10 +213,10 @@ def saddle_node(archive=None, *, periods=None, tracers=None, markersize=0.5):
             head = (rf"({'abcd'[k]}) $\bar R={rb:g}$ ($\bar R-\sqrt{{\mathfrak{{c}}_1}}"
                     rf"={rb - sc:.4f}$)")
         ax.set_title(head, fontsize=9)
-    fig.suptitle(rf"Fig. psecs_dsnbf: sections seen from below, $\epsilon_z=\epsilon_x={ez:g}$, "
+    fig.suptitle(paper_fig("psecs_dsnbf") + rf": sections seen from below, $\epsilon_z=\epsilon_x={ez:g}$, "
                  rf"$\theta_z=\theta_x={pi_label(tz)}$, $\bar R\to\sqrt{{\mathfrak{{c}}_1}}^+={sc:.4f}$; "
                  + _title_periods(ds, computed) + "\n"
                  "green/blue: normally hyperbolic/elliptic period-one curves; "
-                 "circles: analytic shell fixed points (Eq. xyz_soln_case1)", fontsize=9)
+                 "circles: analytic shell fixed points (§4.2, case 1)", fontsize=9)
     fig.subplots_adjust(left=0.0, right=1.0, top=0.84, bottom=0.02, wspace=0.0)
     return fig, data
