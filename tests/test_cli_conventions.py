@@ -337,3 +337,31 @@ def test_escape_rates_figure_accepts_an_escape_rate_only_archive(tmp_path):
     assert fig.axes[0].get_title().startswith("Escape rate against")
     assert set(data) >= {"eps_x", "rbar", "escape_rate/0.6", "escape_rate/0.9"}
     assert "poincare" in " ".join(t.get_text() for t in fig.texts)
+
+
+@pytest.mark.timeout(300)
+def test_a_wheel_built_from_a_checkout_records_its_version_and_commit(tmp_path):
+    """``pip install .`` (non-editable) from a git checkout: the wheel's ``_version.py``
+    holds the checkout's commit and the version of its metadata, which is what
+    ``tumblerstudy.__commit__`` and the archive's provenance then read."""
+    import zipfile
+
+    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True).returncode:
+        pytest.skip("not a git checkout")
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", ROOT, str(clone)], check=True)
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=clone, capture_output=True,
+                          text=True, check=True).stdout.strip()
+    # pip's build isolation installs pyproject.toml's build requirements (setuptools-scm)
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                        "-w", str(tmp_path / "dist"), str(clone)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (whl,) = (tmp_path / "dist").glob("tumblerstudy-*.whl")
+    with zipfile.ZipFile(whl) as z:
+        ns = {}
+        exec(z.read("tumblerstudy/_version.py").decode(), ns)
+        meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+        version = next(line.split(":", 1)[1].strip() for line in z.read(meta).decode().splitlines()
+                       if line.startswith("Version:"))
+    assert ns["node"] == "g" + head and ns["dirty"] is False
+    assert ns["version"] == version and version != "0.1.0"
