@@ -440,7 +440,10 @@ def main(argv=None):
     ap = Parser(prog="tumblerstudy tradeoff",
                                  description="Measure speed against accuracy of the integration "
                                              "methods (exact, exact32, rk4, dopri5).")
-    ap.add_argument("--quick", action="store_true", help="about a minute: fewer tracers, short ladder")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer tracers and a short ladder of settings: about 3 minutes of CPU time "
+                         "(170 s measured, numba compilation of every method included; longer "
+                         "in wall time on a loaded machine)")
     ap.add_argument("-o", "--output", default="tradeoff.nc", help="netCDF archive (default tradeoff.nc); "
                     "the Pareto plot goes next to it as .png")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random tracers (default 0)")

@@ -106,5 +106,5 @@ def period_one_curves(archive=None, *, max_panels=3, elev=22, azim=-55):
     fig.suptitle(paper_fig("p1_curv_exmpl") + ": period-one curves $\\Upsilon$ "
                  "(bowls $\\Sigma_1\\cap\\Sigma_2$, "
                  "caps $\\hat\\Sigma_1\\cap\\hat\\Sigma_2$), " + src, fontsize=10)
-    fig.subplots_adjust(left=0.02, right=0.98, top=0.92, bottom=0.03, wspace=0.05, hspace=0.1)
+    fig.subplots_adjust(left=0.02, right=0.95, top=0.92, bottom=0.03, wspace=0.05, hspace=0.1)
     return fig, data
