@@ -57,7 +57,6 @@ def test_version_prints_the_version_and_the_commit(capsys):
 def _parsers():
     """Every subcommand's argparse parser, captured as it parses ``--help``."""
     seen = {}
-    real = argparse.ArgumentParser.parse_args
 
     def grab(self, args=None, namespace=None):
         seen[self.prog] = self
@@ -69,7 +68,6 @@ def _parsers():
         for name in cli.EXTERNAL_COMMANDS:
             with pytest.raises(SystemExit):
                 cli.main([name, "--help"])
-    argparse.ArgumentParser.parse_args = real
     top = cli.build_parser()
     sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
     for name in ("run", "plan", "info"):
