@@ -28,6 +28,8 @@ import signal
 import sys
 import warnings
 
+from .study.errors import clip
+
 #: Subcommands implemented elsewhere: name -> ("module:function", help).
 EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
     "tradeoff": ("tumblerstudy.tradeoff:main", "measure speed against accuracy of the integrators "
