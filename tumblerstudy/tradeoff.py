@@ -45,13 +45,15 @@ tracers; the full run uses 10^4 tracers (about 20 minutes on one core).
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
 import time
 
 import numpy as np
+
+from .cli_parser import Parser
+
 
 PI = math.pi
 
@@ -365,12 +367,10 @@ def measure(quick=True, seed=0, log=print, escape_cases=None, fp_cases=None, siz
 
 def pareto_plot(ds, path):
     """Log-log error against (thread CPU) time per tracer-period, one marker per setting."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig = Figure(figsize=(11, 4.5))
+    axes = fig.subplots(1, 2)
     marks = dict(zip(ds.method.values, "ovs^D*x"))
     panels = [("err1_median", "nonsymmetric", "median position error after 1 period"),
               ("drift_median", None, "median bulk-radius drift per period (symmetric)")]
@@ -412,7 +412,6 @@ def pareto_plot(ds, path):
                  f"{ds.attrs.get('tracers')} tracers)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def table(ds):
@@ -438,17 +437,20 @@ def table(ds):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="tumblerstudy tradeoff",
+    ap = Parser(prog="tumblerstudy tradeoff",
                                  description="Measure speed against accuracy of the integration "
                                              "methods (exact, exact32, rk4, dopri5).")
-    ap.add_argument("--quick", action="store_true", help="about a minute: fewer tracers, short ladder")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer tracers and a short ladder of settings: about 3 minutes of CPU time "
+                         "(170 s measured, numba compilation of every method included; longer "
+                         "in wall time on a loaded machine)")
     ap.add_argument("-o", "--output", default="tradeoff.nc", help="netCDF archive (default tradeoff.nc); "
                     "the Pareto plot goes next to it as .png")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random tracers (default 0)")
     ap.add_argument("--study", default=None,
                     help="a study file whose [[cases]] give the escape_rate / fixed_points points "
                          "(e.g. studies/speed_vs_accuracy.toml); default: the built-in ones")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines, no summary")
     a = ap.parse_args(argv)
     esc, fpc = None, None
     if a.study:

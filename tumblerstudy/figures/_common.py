@@ -21,8 +21,16 @@ class FigureError(ValueError):
 
 
 def use_agg():
+    """Agg for pyplot in a command-line process; never in IPython or Jupyter, where the
+    user's backend (inline, widget, ...) stays as it is.  The package's own figures need
+    no backend at all (:func:`new_figure`)."""
+    import sys
+
     import matplotlib
 
+    ip = sys.modules.get("IPython")
+    if ip is not None and getattr(ip, "get_ipython", lambda: None)() is not None:
+        return
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
         try:
             matplotlib.use("Agg", force=False)
@@ -30,11 +38,59 @@ def use_agg():
             pass
 
 
-def new_figure(figsize):
-    """A figure not registered with pyplot (no GUI, garbage collected with its last reference)."""
-    from matplotlib.figure import Figure
+#: The paper's figure numbers, by LaTeX label, in the order of its figure environments
+#: (LaTeX numbers figures in that order; the paper has 15): titles say "Fig. 5 of the
+#: paper", never the label.
+PAPER_FIGURES = {"biaxsphere": 1, "sym_nonsymm": 2, "radial_change": 3, "spexplain": 4,
+                 "p1_curv_exmpl": 5, "psecs_wns": 6, "escape_rates": 7, "kam_tubes": 8,
+                 "psecs_dsnbf": 9, "bowl_depths": 10, "sepr_perturb": 11, "lobe_dynamics": 12,
+                 "3d_manifolds": 13, "barriers": 14, "circ_tumb": 15}
 
-    return Figure(figsize=figsize, dpi=DPI)
+
+def paper_fig(label) -> str:
+    """``"Fig. 5 of the paper"`` for the paper's LaTeX label ``p1_curv_exmpl``."""
+    return f"Fig. {PAPER_FIGURES[label]} of the paper"
+
+
+def plain_log_ticks(axis):
+    """Label a log ``axis`` at 1, 2, 5 times the powers of ten as plain numbers (``2``,
+    ``50``, ``0.1``) instead of crowded ``2x10^0`` minor labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(plain)
+    axis.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10))))
+    axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+
+
+def new_figure(figsize):
+    """A figure not registered with pyplot (no GUI, garbage collected with its last
+    reference) that Jupyter shows as an image (:class:`ShownFigure`)."""
+    return _figure_class()(figsize=figsize, dpi=DPI)
+
+
+_SHOWN = None
+
+
+def _figure_class():
+    """:class:`matplotlib.figure.Figure` with ``_repr_png_``: IPython displays a figure that
+    pyplot never saw (so no inline backend registered a formatter for it) as its PNG,
+    not as the text ``<Figure size 540x405 with 2 Axes>``."""
+    global _SHOWN
+    if _SHOWN is None:
+        from matplotlib.figure import Figure
+
+        class ShownFigure(Figure):
+            def _repr_png_(self):
+                import io
+
+                buf = io.BytesIO()
+                self.savefig(buf, format="png", dpi=self.dpi)
+                return buf.getvalue()
+
+        _SHOWN = ShownFigure
+    return _SHOWN
 
 
 def load(archive, default_study: str, name: str):

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ._common import hemisphere, new_figure, plot3, scatter3, setup_3d
+from ._common import hemisphere, new_figure, paper_fig, plot3, scatter3, setup_3d
 
 PI = math.pi
 EPS = 0.15
@@ -163,8 +163,9 @@ def manifolds(archive=None, **options):
                     ax.text2D(0.0, 0.9, f"blue: $W^s$(forward) = $W^u$(rear) over arc length "
                               f"{length:.2f},\nwithin {dmax:.0e}", transform=ax.transAxes,
                               fontsize=7, color="tab:blue")
-    fig.suptitle(rf"W^s (black), W^u (red), blue: W^s(forward) on W^u(rear); $\bar R$ = "
-                 rf"{o['rbar']}, $\theta$ = $\pi$, $\epsilon$ = {EPS}", fontsize=10)
+    fig.suptitle(paper_fig("3d_manifolds") + rf": $W^s$ (black), $W^u$ (red), blue: $W^s$(forward) "
+                 rf"on $W^u$(rear); $\bar R$ = {o['rbar']}, $\theta$ = $\pi$, $\epsilon$ = {EPS}",
+                 fontsize=10)
     return fig, data
 
 
@@ -240,7 +241,7 @@ def barriers(archive=None, **options):
                   title_fontsize=6)
         data["theta_x=%.6f" % tx] = rows
         data["labels theta_x=%.6f" % tx] = labels
-    fig.suptitle(r"W^s of the bulk hyperbolic points ($\epsilon$ = " + f"{EPS}" +
+    fig.suptitle(paper_fig("barriers") + r": $W^s$ of the bulk hyperbolic points ($\epsilon$ = " + f"{EPS}" +
                  "); thick: reaches a hyperbolic point; legend: the bulk connection's status",
                  fontsize=9)
     return fig, data
@@ -300,7 +301,7 @@ def fibres(archive=None, **options):
                            offset=o["section_y"], arc_length=o["arc_length"], periods=300,
                            alpha=o["alpha"], max_shift=0.05)
         Q = tr.position.values
-        ax2.plot(Q[:, 0], Q[:, 2], ".", color=color, ms=3, label=f"W^{kind[0]} crossings")
+        ax2.plot(Q[:, 0], Q[:, 2], ".", color=color, ms=3, label=f"$W^{kind[0]}$ crossings")
         data[f"section_{kind}"] = Q
         data[f"section_{kind}_invariance_error"] = float(np.nanmax(tr.invariance_error))
     k = np.flatnonzero(np.diff(np.sign(curve[:, 1] - o["section_y"])))

@@ -4,6 +4,8 @@ valid but suspicious input.  A module of its own so that every layer of the engi
 
 from __future__ import annotations
 
+from ..validate import did_you_mean  # noqa: F401 - re-exported for the engine
+
 
 class StudyWarning(UserWarning):
     """Valid but suspicious study input (e.g. an angle that looks like degrees)."""
@@ -23,3 +25,16 @@ def short(v, n=60) -> str:
     """``repr(v)`` cut to ``n`` characters (for the offending value in a message)."""
     r = repr(v)
     return r if len(r) <= n else r[:n] + "..."
+
+
+def clip(text, n=200) -> str:
+    """``text`` on one line, cut to at most ``n`` characters at a word boundary (``...``
+    marks the cut); a message is never cut mid-word."""
+    one = " ".join(str(text).split())
+    if len(one) <= n:
+        return one
+    cut = one[:n - 3]
+    if " " in cut and not one[n - 3].isspace():
+        cut = cut.rsplit(" ", 1)[0]
+    return cut.rstrip(" ,;:") + "..."
+
