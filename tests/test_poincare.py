@@ -36,9 +36,9 @@ def test_dims_and_stored_periods(archive):
     assert v.dims[-3:] == ("tracer", "period", "coord")
     assert list(archive.period.values) == [0, 10, 20, 30, 40, 50, 60]
     assert archive.sizes["tracer"] == 6
-    assert list(archive.coord.values) == [0, 1, 2]
-    assert archive.coord.attrs["flag_meanings"] == "x y z"
-    assert v.attrs["units"] == "1" and "long_name" in v.attrs
+    assert list(archive.coord.values) == ["x", "y", "z"]      # the same labels in every output
+    assert v.sel(coord="x").dims == v.dims[:-1]
+    assert "units" not in v.attrs and "long_name" in v.attrs     # dimensionless (CF 3.1)
 
 
 def test_positions_equal_orbit_of_the_paper_seeds(archive):

@@ -97,7 +97,8 @@ def test_archive_round_trip(tmp_path, forbid_dask):
         assert dict(back.sizes) == {"eps_z": 1, "eps_x": 2, "theta_z": 1, "theta_x": 1, "rbar": 2,
                                     "tracer": 4, "lag": 50, "term": 3}
         for p in ("eps_z", "eps_x", "rbar"):
-            assert back[p].attrs["units"] == "1" and back[p].attrs["long_name"]
+            # dimensionless: no units attribute (CF 3.1; xarray labels without "[1]")
+            assert "units" not in back[p].attrs and back[p].attrs["long_name"]
         for p in ("theta_z", "theta_x"):
             assert back[p].attrs["units"] == "radian"
         assert back["theta_x"].values[0] == math.pi
@@ -108,7 +109,9 @@ def test_archive_round_trip(tmp_path, forbid_dask):
         assert back["test_layer_sq"].dims == ("eps_z", "theta_z", "term")
         assert back["test_only_eps"].dims == ("eps_z",)
         for v in back.data_vars.values():
-            assert {"long_name", "units", "description"} <= set(v.attrs), v.name
+            assert {"long_name", "description"} <= set(v.attrs), v.name
+            # units only for dimensional values (radian); dimensionless ones have none
+            assert v.attrs.get("units", "radian") == "radian", v.name
         assert json.loads(back["escape_rate"].attrs["output_knobs"])["tracers"] == 4
         assert back["test_layer_time"].values.ravel()[0] == pytest.approx(0.15)
         st = back["escape_rate_status"]

@@ -59,23 +59,23 @@ THETA_MAX = 1e6
 
 PARAMETERS = {p.name: p for p in (
     Param("eps_z", "protocol", 0.0, 1.0, True, True, {
-        "long_name": "maximal flowing-layer depth of the rotation about z", "units": "1",
-        "description": "epsilon_z: layer depth at the centre over the sphere radius (Eq. delta_z)"}),
+        "long_name": "z-layer depth eps_z", "units": "1",
+        "description": "epsilon_z: maximal flowing-layer depth of the rotation about z, layer depth at the centre over the sphere radius (Eq. delta_z)"}),
     Param("eps_x", "protocol", 0.0, 1.0, True, True, {
-        "long_name": "maximal flowing-layer depth of the rotation about x", "units": "1",
-        "description": "epsilon_x: layer depth at the centre over the sphere radius (Eq. delta_x)"}),
+        "long_name": "x-layer depth eps_x", "units": "1",
+        "description": "epsilon_x: maximal flowing-layer depth of the rotation about x, layer depth at the centre over the sphere radius (Eq. delta_x)"}),
     Param("theta_z", "protocol", 0.0, THETA_MAX, False, False, {
-        "long_name": "rotation angle about z per period", "units": "radian",
-        "description": "theta_z: angle of the first rotation of the protocol"}),
+        "long_name": "z rotation angle theta_z", "units": "radian",
+        "description": "theta_z: angle of the first rotation of the protocol (about z), per period"}),
     Param("theta_x", "protocol", 0.0, THETA_MAX, False, False, {
-        "long_name": "rotation angle about x per period", "units": "radian",
-        "description": "theta_x: angle of the second rotation of the protocol"}),
+        "long_name": "x rotation angle theta_x", "units": "radian",
+        "description": "theta_x: angle of the second rotation of the protocol (about x), per period"}),
     Param("fill", "protocol", 0.0, 1.0, True, True, {
-        "long_name": "fill fraction of the tumbler", "units": "1",
+        "long_name": "fill fraction", "units": "1",
         "description": "f: volume share of the ball filled with granular material "
                        "(1/2: half full, the paper's case; docs/fill_fraction.md)"}),
     Param("rbar", "shell", 0.0, 1.0, False, False, {
-        "long_name": "radius of the bulk shell", "units": "1",
+        "long_name": "shell radius rbar", "units": "1",
         "description": "R-bar: radius in the bulk of the shell the output is evaluated on"}),
 )}
 #: The parameter names in the canonical dimension order of the archive.

@@ -127,7 +127,7 @@ def surface_outputs(params, knobs, meth):
     return out
 
 
-def surface_variables(Variable, kind_doc):
+def surface_variables(Variable, kind_doc, kind_flags=None):
     V = Variable
     sp = ("surface_fixed_point",)
     se = ("surface_fixed_point", "eigenvalue")
@@ -148,12 +148,15 @@ def surface_variables(Variable, kind_doc):
                     "sorted by region (bulk first), then x, then z; NaN padded", dims=sp))
     vs += [
         V("surface_fixed_point_region", "region of the point", "1",
-          "-1 no point, 0 bulk shell, 1 layer cap", dims=sp, dtype="i1"),
+          "-1 no point, 0 bulk shell, 1 layer cap", dims=sp, dtype="i1",
+          flags={-1: "no_point", 0: "bulk_shell", 1: "layer_cap"}),
         V("surface_fixed_point_origin", "how the point was found", "1",
           "-1 no point, 0 fixed by both rotations (T_z = theta_z, T_x = theta_x), "
-          "1 resonant (T = theta/k, (k, m) != (1, 1)), 2 fixed by Phi only", dims=sp, dtype="i1"),
+          "1 resonant (T = theta/k, (k, m) != (1, 1)), 2 fixed by Phi only", dims=sp, dtype="i1",
+          flags={-1: "no_point", 0: "fixed_by_both_rotations", 1: "resonant",
+                 2: "fixed_by_phi_only"}),
         V("surface_fixed_point_kind", "stability type of the surface point", "1", kind_doc,
-          dims=sp, dtype="i1"),
+          dims=sp, dtype="i1", flags=kind_flags),
         V("surface_fixed_point_residual", "|Phi X - X| at the surface point", "1",
           "max norm, exact map", dims=sp),
         V("surface_fixed_point_eigenvalue_re", "real part of the eigenvalues of D Phi", "1",

@@ -257,7 +257,10 @@ class Variable:
     ``dims`` are the extra (non-parameter) dimensions, in order; ``depends_on``
     (default: the output's) the parameter dimensions.  ``dtype`` is a numpy dtype
     string; floating variables are NaN where a point failed, integer ones get
-    ``fill_value``.
+    ``fill_value``.  ``flags`` (``{value: meaning}``) declares a category code: every
+    int8 (and bool) variable must give it; the archive writes CF ``flag_values`` and
+    ``flag_meanings`` (:mod:`tumblerstudy.study.archive.encoding`, the one encoding
+    policy).  ``units = "1"`` (dimensionless) is stored as no ``units`` attribute.
     """
 
     name: str
@@ -268,6 +271,12 @@ class Variable:
     depends_on: tuple[str, ...] | None = None
     dtype: str = "f8"
     fill_value: Any = None
+    flags: Any = None
+
+    def __post_init__(self):
+        if self.flags is not None:          # a tuple of (value, meaning): hashable, ordered
+            pairs = self.flags.items() if isinstance(self.flags, Mapping) else self.flags
+            object.__setattr__(self, "flags", tuple((int(k), str(m)) for k, m in pairs))
 
     def attrs(self) -> dict:
         return {"long_name": self.long_name, "units": self.units, "description": self.description}

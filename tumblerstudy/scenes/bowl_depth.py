@@ -197,7 +197,7 @@ def _vars():
                      depends_on=deps),
             Variable(f"bowl_{ax}_analytic_valid", f"1 where the {ax} bowl formula is valid", "1",
                      f"{e}*pi <= {t} <= (1+{e})*pi (tumblerstudy.analytic.bowl_valid)",
-                     depends_on=deps, dtype="i1"),
+                     depends_on=deps, dtype="i1", flags={0: "not_valid", 1: "valid"}),
         ]
     return tuple(vs)
 

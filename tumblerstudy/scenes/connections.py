@@ -171,7 +171,8 @@ def _variables():
           "each other in the grown lengths, -2 no such point or not computed (non-symmetric), "
           "-3 they approach within capture but no fundamental domain fits on the grown part "
           "of W^u (no verdict; grow longer)",
-          dims=d, dtype="i1", fill_value=-2),
+          dims=d, dtype="i1", fill_value=-2,
+          flags={-3: "no_verdict", -2: "no_point", -1: "no_approach", 0: "broken", 1: "intact"}),
         V("connection_approach", "least distance of W^u from W^s away from the points", "1",
           "over the vertices of W^u outside the exclude balls around source and target", dims=d),
         V("connection_split_min", "least distance of W^u from W^s over a fundamental domain", "1",

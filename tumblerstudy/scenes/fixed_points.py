@@ -197,7 +197,7 @@ def stored_variables(V, prefix, count, knob):
           f"min({count}, {knob}); the slots past this are padding; NaN where not searched"),
         V(f"{prefix}_truncated", f"1 where {count} exceeds {knob}", "1",
           f"some points found were not stored (the first {knob} in slot order were kept); "
-          f"raise {knob} to keep them all", dtype="i1"),
+          f"raise {knob} to keep them all", dtype="i1", flags={0: "complete", 1: "truncated"}),
     ]
 
 
@@ -310,6 +310,8 @@ def _compute(params, knobs, method):
     return out
 
 
+#: the category codes of every ``*_kind`` variable (CF flag_values / flag_meanings)
+KIND_FLAGS = {0: "no_point", 1: "hyperbolic", 2: "elliptic", 3: "parabolic", 4: "unresolved"}
 _KIND_DOC = ("0 no point, 1 hyperbolic, 2 elliptic, 3 parabolic, 4 unresolved (the FD Jacobian "
              "fails the volume check |det - 1| <= 1e-6)")
 
@@ -329,7 +331,7 @@ def _variables():
           "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
         V("fixed_points_analytic_proven", "1 where the paper's shell results apply", "1",
           "symmetric case eps_z = eps_x and both bowls valid (eps*pi <= theta <= (1+eps)*pi)",
-          dtype="i1"),
+          dtype="i1", flags={0: "not_proven", 1: "proven"}),
         V("n_fixed_points_hyperbolic", "number of hyperbolic constructed-type points", "1",
           "FD-Jacobian classification (Appendix C): |lambda_2 + lambda_3| > 2 + parabolic_tol"),
         V("n_fixed_points_elliptic", "number of elliptic constructed-type points", "1",
@@ -358,7 +360,7 @@ def _variables():
                     "sorted by (x, z); NaN padded", dims=fp))
     vs += [
         V("fixed_point_kind", "stability type of the numeric points", "1", _KIND_DOC, dims=fp,
-          dtype="i1"),
+          dtype="i1", flags=KIND_FLAGS),
         V("fixed_point_trace", "lambda_2 + lambda_3 of the FD Jacobian", "1",
           "sum of the two eigenvalues other than the one closest to 1", dims=fp),
         V("fixed_point_det_error", "det(D Phi) - 1 of the FD Jacobian", "1",
@@ -380,15 +382,15 @@ def _variables():
                     "Eqs. xyz_soln_case1/2, existing points in the paper's slot order; NaN padded",
                     dims=ap))
     vs.append(V("fixed_point_kind_analytic", "analytic stability type", "1", _KIND_DOC, dims=ap,
-                dtype="i1"))
+                dtype="i1", flags=KIND_FLAGS))
     for c in "xyz":
         vs.append(V(f"other_fixed_point_{c}", f"{c} of the other period-one points", "1",
                     "sorted by (x, z); NaN padded", dims=op))
     vs.append(V("other_fixed_point_kind", "stability type of the other points", "1", _KIND_DOC,
-                dims=op, dtype="i1"))
+                dims=op, dtype="i1", flags=KIND_FLAGS))
     vs += stored_variables(V, "fixed_points", "n_fixed_points", "max_fixed_points")
     vs += stored_variables(V, "other_fixed_points", "n_fixed_points_other", "max_fixed_points")
-    vs += surface_variables(V, _KIND_DOC)
+    vs += surface_variables(V, _KIND_DOC, KIND_FLAGS)
     vs += stored_variables(V, "surface_fixed_points", "n_surface_fixed_points",
                            "max_surface_fixed_points")
     return tuple(vs)

@@ -476,7 +476,7 @@ def _make_curve(xz, fa, region, p, tol, hj, pts=None):
 
 # --------------------------------------------------------------------------- output
 from .base import Knob, Output, Variable, all_methods, register_output  # noqa: E402
-from .poincare import COORD_ATTRS  # noqa: E402  (the same coord dimension)
+from .poincare import COORD_ATTRS, COORD_LABELS  # noqa: E402  (the same coord dimension)
 
 
 def _compute(params, knobs, method):
@@ -506,6 +506,7 @@ def _compute(params, knobs, method):
             "n_p1_curves": np.array(len(curves), dtype=np.int32)}
 
 
+_TYPE_FLAGS = {0: "undetermined", 1: "normally_hyperbolic", 2: "normally_elliptic", 3: "parabolic"}
 _TYPE_DOC = "0 none/undetermined, 1 normally hyperbolic, 2 normally elliptic, 3 parabolic"
 _REGION_DOC = ("0 unused slot, 1 bulk (Sigma_1 ∩ Sigma_2), 2 layer (cap ∩ cap), 3 bulk of z and "
                "layer of x (Sigma_1 ∩ cap_2), 4 layer of z and bulk of x (cap_1 ∩ Sigma_2)")
@@ -535,11 +536,12 @@ PERIOD_ONE_CURVES = register_output(Output(
                  "sum of the eigenvalues other than the one closest to 1 (Appendix C, h = 1e-6); "
                  "NaN where the stencil would cross an interface", dims=("curve", "vertex")),
         Variable("p1_curve_region", "which surfaces intersect", "1", _REGION_DOC, dims=("curve",),
-                 dtype="i1"),
+                 dtype="i1", flags={0: "unused", 1: "bulk", 2: "layer", 3: "bulk_z_layer_x",
+                                    4: "layer_z_bulk_x"}),
         Variable("p1_curve_type", "type by the xz sign rule of §4.1", "1", _TYPE_DOC,
-                 dims=("curve",), dtype="i1"),
+                 dims=("curve",), dtype="i1", flags=_TYPE_FLAGS),
         Variable("p1_curve_type_jacobian", "type from the Jacobian eigenvalues", "1", _TYPE_DOC,
-                 dims=("curve",), dtype="i1"),
+                 dims=("curve",), dtype="i1", flags=_TYPE_FLAGS),
         Variable("p1_curve_residual", "max |Phi X - X| on the polyline", "1",
                  "check of the analytic curves against the exact map", dims=("curve",)),
         Variable("n_p1_curves", "number of polylines", "1", "curves are split at xz = 0",
@@ -551,7 +553,7 @@ PERIOD_ONE_CURVES = register_output(Output(
         "curve": (np.arange(knobs["max_curves"]), {"long_name": "polyline slot", "units": "1"}),
         "vertex": (np.arange(knobs["vertices"]), {"long_name": "vertex index along the polyline",
                                                   "units": "1"}),
-        "coord": (np.arange(3), COORD_ATTRS)},
+        "coord": (np.array(COORD_LABELS), COORD_ATTRS)},
     # the grid scan (4 res^2) and resampling, plus the continuation along the curves, which
     # dominates and hardly depends on the knobs (bench_plan: 0.4-0.65 s per point at res
     # 101..401, eps 0.15-0.2, theta 0.8-1.1 pi; ~2.5e6 evaluations at 2e-7 s)

@@ -63,10 +63,10 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 #: the per-period accumulator functions are inlined into the driver's loop (no call per period)
 _INLINE = dict(_JIT, inline="always")
 SEEDINGS = ("transect", "uniform", "points")
-#: The ``coord`` dimension is numbered (0 x, 1 y, 2 z): string coordinates are awkward in
-#: netCDF and in the engine's summaries (``tumblerstudy info``).
-COORD_ATTRS = {"long_name": "Cartesian coordinate index", "units": "1",
-               "flag_values": np.array([0, 1, 2], dtype=np.int64), "flag_meanings": "x y z"}
+#: The ``coord`` dimension holds the labels ``x y z`` in every output's archive (the
+#: archive's encoding policy, :mod:`tumblerstudy.study.archive.encoding`).
+COORD_LABELS = ("x", "y", "z")
+COORD_ATTRS = {"long_name": "Cartesian component"}
 
 
 class PointsKnob(Knob):
@@ -317,7 +317,7 @@ def _extra_coords(knobs):
         "tracer": (np.arange(n_tracers(knobs)), {"long_name": "tracer index", "units": "1"}),
         "period": (stored_periods(knobs), {"long_name": "number of flow periods applied",
                                            "units": "1"}),
-        "coord": (np.arange(3), COORD_ATTRS),
+        "coord": (np.array(COORD_LABELS), COORD_ATTRS),
     }
 
 

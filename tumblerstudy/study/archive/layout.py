@@ -4,6 +4,7 @@ The layout rules are in the package docstring (:mod:`tumblerstudy.study.archive`
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -13,28 +14,23 @@ from ...scenes.base import PARAM_ATTRS, PARAMS
 from ..fingerprint import layout_fingerprint
 from ..spec.grid import tied_dims
 from ..spec.values import canonical
+from .encoding import ENCODING_VERSION, cf_attr, coordinate, declare  # noqa: F401 (cf_attr re-exported)
 
 STATUS_FLAGS = np.array([-1, 0, 1], dtype=np.int8)
 STATUS_MEANINGS = "not_computed done failed"
 CHUNK_BYTES = 1 << 20
 #: Variables with at least this many values per grid point are zlib-compressed.
 ZLIB_MIN_RECORD = 16
-#: cf_xarray ``custom_criteria`` that find the parameter coordinates (CF has no
-#: standard names for them): ``with cf_xarray.set_options(custom_criteria=CF_CRITERIA):
-#: ds.cf["eps_z"]``.
-CF_CRITERIA = {p: {"long_name": "^" + PARAM_ATTRS[p]["long_name"].replace("(", r"\(")
-                   .replace(")", r"\)") + "$"} for p in PARAMS}
-
-
-def cf_attr(v):
-    """Attribute values as CF likes them: no int64, no bool, arrays as small ints."""
-    if isinstance(v, (bool, np.bool_)):
-        return np.int8(v)
-    if isinstance(v, (int, np.integer)):
-        return np.int32(v) if -2**31 <= int(v) < 2**31 else np.float64(v)
-    if isinstance(v, np.ndarray) and v.dtype.kind in "iu" and v.dtype.itemsize > 4:
-        return v.astype(np.int32)
-    return v
+#: Coordinates that count flow periods (discrete time n of the map): the time axis ``T``.
+#: CF-1.8 wants a time coordinate in units of time since a reference (there is none: time is
+#: counted in protocol periods), so the file carries no ``axis`` attribute and cf_xarray
+#: finds them through :data:`CF_CRITERIA` instead.
+PERIOD_COORDS = ("period", "lag", "lyapunov_checkpoint", "transport_period", "transport_stay")
+#: cf_xarray ``custom_criteria`` (docs/archive.md, "cf_xarray"): the parameter coordinates by
+#: name (CF has no standard names for them) and the period counts as the ``T`` axis:
+#: ``with cf_xarray.set_options(custom_criteria=CF_CRITERIA): ds.cf["eps_z"], ds.cf.axes``.
+CF_CRITERIA = {**{p: {"name": f"^{p}$"} for p in PARAMS},
+               "T": {"name": "^(" + "|".join(PERIOD_COORDS) + ")$"}}
 
 
 def chunk_shape(shape, itemsize, n_lead, split=None):
@@ -100,27 +96,29 @@ class Layout:
         if spec.is_product:
             for p in spec.axes:
                 self.dims[p] = len(spec.axes[p])
-                self.coords[p] = ((p,), np.asarray(spec.axes[p], dtype=np.float64), dict(PARAM_ATTRS[p]))
+                self.coords[p] = ((p,), *coordinate(p, np.asarray(spec.axes[p], dtype=np.float64),
+                                                    PARAM_ATTRS[p]))
             for f, lead in self.ties.items():
-                self.coords[f] = ((lead,), np.asarray(spec.axes[lead], dtype=np.float64),
-                                  {**PARAM_ATTRS[f], "comment": f"tied: {f} = {lead} at every grid point"})
+                self.coords[f] = ((lead,), *coordinate(
+                    f, np.asarray(spec.axes[lead], dtype=np.float64),
+                    {**PARAM_ATTRS[f], "comment": f"tied: {f} = {lead} at every grid point"}))
             return
         self.dims["case"] = spec.n_points
-        self.coords["case"] = (("case",), np.arange(spec.n_points, dtype=np.int32),
-                               {"long_name": "case index", "units": "1"})
+        self.coords["case"] = (("case",), *coordinate("case", np.arange(spec.n_points),
+                                                      {"long_name": "case index"}))
         for p in spec.params:
-            self.coords[p] = (("case",), np.asarray(spec.points[p], dtype=np.float64),
-                              dict(PARAM_ATTRS[p]))
+            self.coords[p] = (("case",), *coordinate(p, np.asarray(spec.points[p], dtype=np.float64),
+                                                     PARAM_ATTRS[p]))
 
     def _sweeps(self, op):
         """The sweep dimensions of ``op`` (swept knobs and ``[method]`` settings)."""
         for dim, (where, vals) in op.sweeps.items():
             arr = np.asarray(vals)
-            arr = arr.astype(np.int32) if arr.dtype.kind in "iub" else arr.astype(np.float64)
+            arr = arr if arr.dtype.kind in "iub" else arr.astype(np.float64)
             what = f"output {op.output.name} knob" if where == "knob" else "[method] setting"
-            self._dim(dim, len(arr), (dim,), arr,
-                      {"long_name": f"swept {what} {dim}", "units": "1",
-                       "description": f"values of the {what} {dim} the study sweeps"})
+            self._dim(dim, len(arr), (dim,), *coordinate(
+                dim, arr, {"long_name": f"{dim} (swept)",
+                           "description": f"values of the {what} {dim} the study sweeps"}))
 
     def _extra_dims(self, op) -> dict:
         """The output's extra dimensions (``tracer`` ...), with coordinates where it gives them."""
@@ -130,10 +128,9 @@ class Layout:
         for dim, size in extra.items():
             if dim in ecoords:
                 vals, cattrs = ecoords[dim]
-                arr = np.asarray(vals)
-                if arr.dtype.kind in "iu":
-                    arr = arr.astype(np.int32)
-                self._dim(dim, size, (dim,), arr, {k: cf_attr(v) for k, v in dict(cattrs).items()})
+                self._dim(dim, size, (dim,), *coordinate(dim, vals, cattrs))
+            elif dim == "coord":               # the same labelled coord in every output
+                self._dim(dim, size, (dim,), *coordinate(dim, range(size), {}))
             else:
                 self.dims.setdefault(dim, size)
         return extra
@@ -151,8 +148,8 @@ class Layout:
             attrs["coordinates"] = self.aux
         elif any(lead in pd for lead in ties.values()):
             attrs["coordinates"] = " ".join(f for f, lead in ties.items() if lead in pd)
-        dt = np.dtype(v.dtype)
-        fill = np.nan if dt.kind == "f" else (v.fill_value if v.fill_value is not None else None)
+        dt, attrs, fill = declare(v.name, v.dtype, attrs, flags=dict(v.flags or ()),
+                                  fill=v.fill_value)
         per_point = math.prod(extra[d] for d in v.dims)
         # zlib level 1 + shuffle writes ~50 MiB/s in the client against ~650 MiB/s
         # uncompressed, for 0.87x the size of Poincare positions (full-entropy floats):
@@ -172,35 +169,38 @@ class Layout:
         if op.split:
             pdim = f"{out.name}_part"
             starts = np.arange(0, op.split_size, op.part_len, dtype=np.int32)
-            self._dim(pdim, op.parts, (pdim,), starts,
-                      {"long_name": f"first {out.split_dim} index of each part of output "
-                                    f"{out.name}", "units": "1"})
-            self.vars[f"{out.name}_part_status"] = dict(
-                dims=gdims + (pdim,), dtype=np.dtype("i1"), fill=None, output=out.name,
-                zlib=zlib, init=-1,
-                attrs={"long_name": f"computation status of each part of output {out.name}",
-                       "units": "1", "flag_values": STATUS_FLAGS,
-                       "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
-                       "part_length": np.int32(op.part_len),
-                       "description": f"each grid point is computed in parts of "
-                                      f"{op.part_len} {out.split_dim}s (from index "
-                                      f"{pdim}); a part's status is written after its "
-                                      f"data, the point's status once every part has one",
-                       **coords})
-        self.vars[f"{out.name}_status"] = dict(
-            dims=gdims, dtype=np.dtype("i1"), fill=None, output=out.name, zlib=zlib, init=-1,
-            attrs={"long_name": f"computation status of output {out.name}", "units": "1",
-                   "flag_values": STATUS_FLAGS, "flag_meanings": STATUS_MEANINGS,
-                   "description": "-1: not computed yet (only in an unfinished work file); "
-                                  "0: done; 1: failed (see the error code)",
-                   "output_fingerprint": op.fingerprint, **coords})
-        self.vars[f"{out.name}_error"] = dict(
-            dims=gdims, dtype=np.dtype("i4"), fill=None, output=out.name, zlib=zlib, init=0,
-            attrs={"long_name": f"error code of output {out.name}", "units": "1",
-                   "description": "0: no error; else a code of the error text (a hash of it, "
-                                  "the same in every archive): the attribute error_table "
-                                  "maps codes to texts 'output: ExceptionType: message'",
-                   **coords})
+            self._dim(pdim, op.parts, (pdim,), *coordinate(
+                pdim, starts, {"long_name": f"first {out.split_dim} of each part",
+                               "description": f"first {out.split_dim} index of each part of "
+                                              f"output {out.name}"}))
+            self._book(f"{out.name}_part_status", "i1", gdims + (pdim,), out.name, zlib, -1, {
+                "long_name": f"{out.name} part status", "flag_values": STATUS_FLAGS,
+                "flag_meanings": STATUS_MEANINGS, "split_dim": out.split_dim,
+                "part_length": np.int32(op.part_len),
+                "description": f"computation status of each part of output {out.name}: each "
+                               f"grid point is computed in parts of {op.part_len} "
+                               f"{out.split_dim}s (from index {pdim}); a part's status is "
+                               f"written after its data, the point's status once every part "
+                               f"has one", **coords})
+        self._book(f"{out.name}_status", "i1", gdims, out.name, zlib, -1, {
+            "long_name": f"{out.name} status", "flag_values": STATUS_FLAGS,
+            "flag_meanings": STATUS_MEANINGS,
+            "description": f"computation status of output {out.name}: -1 not computed yet "
+                           "(only in an unfinished work file); 0 done; 1 failed (see the "
+                           "error code)",
+            "output_fingerprint": op.fingerprint, **coords})
+        self._book(f"{out.name}_error", "i4", gdims, out.name, zlib, 0, {
+            "long_name": f"{out.name} error code",
+            "description": f"error code of output {out.name}: 0 no error; else a code of the "
+                           "error text (a hash of it, the same in every archive): the "
+                           "attribute error_table maps codes to texts 'output: "
+                           "ExceptionType: message'", **coords})
+
+    def _book(self, name, dtype, dims, out, zlib, init, attrs):
+        """A bookkeeping variable (status, part status, error code) through the policy."""
+        dt, attrs, _ = declare(name, dtype, attrs)
+        self.vars[name] = dict(dims=dims, dtype=dt, fill=None, output=out, zlib=zlib, init=init,
+                               attrs=attrs)
 
     def _dim(self, name, size, dims, values, attrs):
         if name in self.coords:
@@ -213,7 +213,8 @@ class Layout:
 
     def fingerprint(self) -> str:
         """The ``tumblerstudy_layout`` attribute (:func:`~..fingerprint.layout_fingerprint`)."""
-        return layout_fingerprint(self.dims, self.coords, self.vars, self.output_fps)
+        fp = layout_fingerprint(self.dims, self.coords, self.vars, self.output_fps)
+        return hashlib.sha256(f"{fp}:{ENCODING_VERSION}".encode()).hexdigest()
 
 
 def same_layout(path, layout: Layout) -> bool:

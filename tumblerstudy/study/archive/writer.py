@@ -14,7 +14,8 @@ import numpy as np
 from ..fingerprint import ARCHIVE_FORMAT
 from ..spec.grid import tied_dims
 from ..store import fsync_path
-from .layout import Layout, cf_attr, chunk_shape
+from .encoding import ALLOWED, EncodingError, cf_attr, create_coordinate, encode
+from .layout import Layout, chunk_shape
 from .regions import chunk_cache, fill_var, runs, slabs
 from .resume import ResumeMixin
 
@@ -78,10 +79,7 @@ class ArchiveWriter(ResumeMixin):
             for d, n in layout.dims.items():
                 nc.createDimension(d, n)
             for name, (dims, vals, attrs) in layout.coords.items():
-                var = nc.createVariable(name, vals.dtype, dims, fletcher32=True,
-                                        chunksizes=(max(1, len(vals)),))
-                var.setncatts({k: cf_attr(v) for k, v in attrs.items()})
-                var[:] = vals
+                create_coordinate(nc, name, dims, vals, attrs)
             for name, v in layout.vars.items():
                 shape = tuple(layout.dims[d] for d in v["dims"])
                 chunks = chunk_shape(shape, v["dtype"].itemsize, 0, v.get("split"))
@@ -91,6 +89,8 @@ class ArchiveWriter(ResumeMixin):
                 else:
                     kw = {}
                 fill = v["fill"]
+                if v["dtype"].str[1:] not in ALLOWED:    # the policy decided every type
+                    raise EncodingError(f"archive variable {name}: type {v['dtype']} is not CF-1.8")
                 var = nc.createVariable(name, v["dtype"], v["dims"],
                                         fill_value=(fill if fill is not None else None), **kw)
                 var.setncatts({k: cf_attr(a) for k, a in v["attrs"].items()})
@@ -235,6 +235,7 @@ class ArchiveWriter(ResumeMixin):
 
     def _write(self, op, name, idx, data, var_decl, tail=()):
         var = self.nc[name]
+        data = encode(name, data, var.dtype)       # the policy: every value written goes here
         spec = self.plan.spec
         nsw = len(op.sweep_shape)
         for a, b, off in runs(idx):
