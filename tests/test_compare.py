@@ -68,8 +68,10 @@ def test_archive_dims_and_attributes(archive):
         for name, v in ds.data_vars.items():
             if name in ("status", "error"):
                 continue
-            for a in ("long_name", "units", "description"):
+            for a in ("long_name", "description"):
                 assert v.attrs.get(a), (name, a)
+            # units only where dimensional (radian); dimensionless values carry none (CF 3.1)
+            assert v.attrs.get("units", "radian") == "radian", name
         assert ds["fixed_point_kind"].dtype == np.int8
         assert int(combined_status(ds).max()) == 0
         sym = ds.sel(eps_x=0.15, theta_z=PI, rbar=0.6).squeeze()

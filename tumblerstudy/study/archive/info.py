@@ -2,9 +2,11 @@
 
 Importing xarray, pandas and dask costs about 0.55 s of CPU, more than the rest of ``info``.
 An archive written by tumblerstudy uses no CF encoding that xarray would decode (no scale
-factors, no time units, no character arrays, no ``coordinates`` attribute); its one encoding is ``_FillValue``,
-applied here as xarray does (NaN; integers with a fill value become float32 up to two
-bytes, else float64), so the values are the ones xarray would show.
+factors, no time units, no ``coordinates`` attribute) but two: ``_FillValue``, applied
+here as xarray does (NaN; integers with a fill value become float32 up to two bytes, else
+float64), and the char-array label coordinates (``coord = x y z``: ``_Encoding`` utf-8,
+read here as strings along the coordinate's own dimension), so the values are the ones
+xarray would show.
 :func:`plain_view` reads such an archive as xarray would see it; for anything else (an
 archive edited by another tool) it returns ``None`` and :func:`describe_archive` falls
 back to xarray, so the printed text is the same either way.
@@ -30,8 +32,9 @@ RANGE_ELEMENTS = 10_000_000
 class _Var:
     """What the summary needs of one variable: dims, dtype, size, attrs, values on demand."""
 
-    def __init__(self, dims, dtype, size, attrs, read):
+    def __init__(self, dims, dtype, size, attrs, read, shape=None):
         self.dims, self.dtype, self.size, self.attrs, self._read = dims, dtype, size, attrs, read
+        self.shape = tuple(shape) if shape is not None else (size,) * len(dims)
 
     @property
     def values(self):
@@ -49,10 +52,30 @@ class View:
         return self.coords[name] if name in self.coords else self.data_vars[name]
 
 
+def _label_var(v, attrs):
+    """``_Var`` of a char-array label coordinate (``NAME(NAME, NAME_strlen)``, utf-8)."""
+    import netCDF4
+
+    enc = attrs.pop("_Encoding")
+    if len(v.dimensions) != 2 or v.dimensions[1] != f"{v.name}_strlen" or \
+            any(k in attrs for k in _DECODED_ATTRS):
+        return None
+
+    def read(v=v):
+        v.set_auto_chartostring(False)
+        raw = netCDF4.chartostring(np.asarray(v[...]), encoding=enc)
+        return np.array([str(s) for s in raw], dtype=object)
+
+    return _Var((v.dimensions[0],), np.dtype(object), int(v.shape[0]), attrs, read,
+                (int(v.shape[0]),))
+
+
 def _plain_var(v):
     """``_Var`` of the netCDF4 variable ``v``, or ``None`` if xarray would decode it."""
     attrs = {k: v.getncattr(k) for k in v.ncattrs()}
     dt = v.dtype
+    if isinstance(dt, np.dtype) and dt == np.dtype("S1") and attrs.get("_Encoding") == "utf-8":
+        return _label_var(v, attrs)
     if not isinstance(dt, np.dtype) or dt.kind not in "iuf" or any(k in attrs for k in _DECODED_ATTRS):
         return None
     units = attrs.get("units")
@@ -74,7 +97,7 @@ def _plain_var(v):
     size = 1
     for n in v.shape:
         size *= int(n)
-    return _Var(tuple(v.dimensions), dt, size, attrs, read)
+    return _Var(tuple(v.dimensions), dt, size, attrs, read, tuple(int(n) for n in v.shape))
 
 
 def plain_view(nc):
@@ -84,17 +107,19 @@ def plain_view(nc):
         return None
     nc.set_auto_maskandscale(False)
     names = set(nc.dimensions)
-    coords, data_vars, sizes = {}, {}, {}
+    coords, data_vars = {}, {}
     for name, v in nc.variables.items():
         pv = _plain_var(v)
         if pv is None:
             return None
-        for d, n in zip(v.dimensions, v.shape):
-            sizes.setdefault(d, int(n))
-        if name in names and v.dimensions != (name,):
+        if name in names and pv.dims != (name,):
             return None                       # xarray would refuse or rename it
         (coords if name in names else data_vars)[name] = pv
     attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+    sizes = {}                  # xarray's order: first use by a data variable, then coords
+    for pv in list(data_vars.values()) + list(coords.values()):
+        for d, n in zip(pv.dims, pv.shape):
+            sizes.setdefault(d, n)
     return View(attrs, sizes, coords, data_vars)
 
 
