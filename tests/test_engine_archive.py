@@ -83,6 +83,7 @@ def test_cf_details_at_the_netcdf_level(tmp_path):
     assert all("StiffnessError" in m for m in np.asarray(msgs)[1].ravel())
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def test_compliance_checker_if_installed(tmp_path):
     cc = pytest.importorskip("compliance_checker.runner")
     _, path = run(tmp_path, BASE.format(eps_x="[0.15, 0.165]"), "cc")
@@ -109,9 +110,43 @@ def test_two_archives_of_one_family_combine_with_provenance(tmp_path):
     assert len(texts) == 2 and "0.15, 0.155" in texts[0] and "0.16, 0.165" in texts[1]
     assert ds.attrs["title"] == "family" and ds.attrs["combined_archives"] == 2
     assert len(ds.attrs["history"].splitlines()) == 2
-    # plain xarray works too (and archives of different outputs merge: distinct names)
+    # the run counts are the family's: 4 + 4 points (not the 4 both archives share)
+    assert ds.attrs["points_total"] == 8 == ds.attrs["points_computed"]
+    assert ds.attrs["points_failed"] == 0 and ds.attrs["tasks"] >= 2
+    assert "study_text" in ds.attrs["combined_lists"].split()
+    # exported at the top level, with chunks= for dask
+    assert tumblerstudy.open_family is open_family
+    with tumblerstudy.open_family([a, b], chunks={}) as dk:      # the files' own chunks
+        assert dk["escape_rate"].chunks[1] == (2, 2)             # eps_x: one chunk per file
+        np.testing.assert_array_equal(dk["escape_rate"].values, whole["escape_rate"].values)
+    with tumblerstudy.open_archive(a, chunks={}) as one:
+        assert hasattr(one["escape_rate"].data, "dask")
+    # plain xarray works too (and archives of different outputs merge: distinct names):
+    # combine_by_coords' default combine_attrs ("no_conflicts") refuses the differing
+    # provenance, so the docs name "drop_conflicts" (or open_family); open_mfdataset's
+    # default ("override") keeps the first archive's attributes
     c = xr.combine_by_coords([xr.open_dataset(a), xr.open_dataset(b)], combine_attrs="drop_conflicts")
     np.testing.assert_array_equal(c["escape_rate"].values, whole["escape_rate"].values)
+    with xr.open_mfdataset([a, b]) as m:
+        np.testing.assert_array_equal(m["escape_rate"].values, whole["escape_rate"].values)
+
+
+def test_combined_provenance_nests(tmp_path):
+    """xarray may combine in steps; a combined input counts as its archives."""
+    from tumblerstudy.study.archive import combine_attrs
+
+    def one(i):
+        return {"study_fingerprint": f"f{i}", "title": "t", "points_total": np.int32(3),
+                "study_text": f"text {i}", "history": f"run {i}"}
+    ab = combine_attrs([one(0), one(1)])
+    cd = combine_attrs([one(2), one(3)])
+    nested = combine_attrs([ab, cd])
+    flat = combine_attrs([one(i) for i in range(4)])
+    assert nested["points_total"] == 12 == flat["points_total"]
+    assert nested["combined_archives"] == 4 == flat["combined_archives"]
+    assert json.loads(nested["study_text"]) == [f"text {i}" for i in range(4)]
+    assert nested["study_text"] == flat["study_text"] and nested["title"] == "t"
+    assert nested["history"].splitlines() == [f"run {i}" for i in range(4)]
 
 
 def test_knob_and_method_sweeps_are_coordinates(tmp_path):

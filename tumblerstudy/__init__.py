@@ -9,7 +9,7 @@ __version__ = "0.1.0"
 
 __all__ = ["Protocol", "PhysicalLimitWarning", "DomainError", "iterate", "orbit", "rotate",
            "bulk_radius", "in_layer", "layer_entry_point", "streamline_period", "trajectory", "analytic",
-           "__version__", "run_study", "open_archive", "period_one_curves", "lyapunov", "kam_tube",
+           "__version__", "run_study", "open_archive", "open_family", "period_one_curves", "lyapunov", "kam_tube",
            "manifold", "island_intervals", "Study", "StudyError"]
 
 
@@ -47,6 +47,7 @@ _LAZY = {
     "trajectory": (".model.trajectory", "trajectory"), "analytic": (".analytic", None),
     "Study": (".study.spec", "Study"), "StudyError": (".study.spec", "StudyError"),
     "run_study": (".study", "run_study"), "open_archive": (".study", "open_archive"),
+    "open_family": (".study.archive", "open_family"),
     "period_one_curves": (".scenes.period_one_curves", "period_one_curves"),
     "lyapunov": (".dynamics.lyapunov", "lyapunov"), "kam_tube": (".dynamics.islands", "kam_tube"),
     "manifold": (".dynamics.manifolds", "manifold"),

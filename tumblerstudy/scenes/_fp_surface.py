@@ -132,7 +132,7 @@ def surface_variables(Variable, kind_doc, kind_flags=None):
     sp = ("surface_fixed_point",)
     se = ("surface_fixed_point", "eigenvalue")
     vs = [
-        V("n_surface_fixed_points", "period-one points found on the whole invariant surface", "1",
+        V("n_surface_fixed_points", "period-one points on the surface", "1",
           "bulk shell and layer cap of the surface rbar (symmetric case eps_z = eps_x; NaN "
           "otherwise or where the fixed set is a continuum): the period-equation points (any "
           "k, m <= kmax) and the other points of the Phi search (a lower bound)"),

@@ -179,7 +179,7 @@ def _vars():
                      "1", f"bowl_depth_{ax} - {e} (the layer's deepest point is (0, -{e}, 0))",
                      depends_on=deps),
             Variable(f"bowl_depth_{ax}_below_layer_analytic",
-                     f"analytic depth sqrt(c) - eps of the {ax} bowl below the layer", "1",
+                     f"analytic {ax} bowl depth below the layer", "1",
                      "Fig. bowl_depths(b)", depends_on=deps),
             Variable(f"bowl_depth_{ax}_resonant", f"numeric depths of the resonant {ax} bowls", "1",
                      f"depth on x = z = 0 of the bulk point whose {ax}-streamline period is {t}/k "

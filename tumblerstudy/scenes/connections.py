@@ -165,7 +165,7 @@ def _variables():
     V = Variable
     d = DIMS
     vs = [
-        V("connection_status", "state of the connection W^u(source) -> W^s(target)", "1",
+        V("connection_status", "connection W^u(source) -> W^s(target)", "1",
           "1 intact (coincide to the manifolds' accuracy over a fundamental domain), 0 broken "
           "(split: transverse tangle or miss), -1 the branches do not come within capture of "
           "each other in the grown lengths, -2 no such point or not computed (non-symmetric), "
@@ -173,14 +173,14 @@ def _variables():
           "of W^u (no verdict; grow longer)",
           dims=d, dtype="i1", fill_value=-2,
           flags={-3: "no_verdict", -2: "no_point", -1: "no_approach", 0: "broken", 1: "intact"}),
-        V("connection_approach", "least distance of W^u from W^s away from the points", "1",
+        V("connection_approach", "least W^u-W^s distance", "1",
           "over the vertices of W^u outside the exclude balls around source and target", dims=d),
-        V("connection_split_min", "least distance of W^u from W^s over a fundamental domain", "1",
+        V("connection_split_min", "least W^u-W^s distance on the domain", "1",
           "domain [q0, Phi(q0)) of W^u from its first vertex within capture of W^s", dims=d),
-        V("connection_split_max", "splitting distance: largest distance over the domain", "1",
+        V("connection_split_max", "splitting distance (largest)", "1",
           "~ the manifolds' accuracy where the connection is intact; the lobe height where "
           "broken", dims=d),
-        V("connection_accuracy", "local accuracy of the two manifolds on the domain", "1",
+        V("connection_accuracy", "manifold accuracy on the domain", "1",
           "largest distance of Phi (Phi^-1) of the domain's segment midpoints from W^u (W^s)",
           dims=d),
         V("connection_angle", "angle of the first transverse intersection", "radian",
@@ -195,7 +195,7 @@ def _variables():
           "forward = larger x + z; NaN where absent", dims=("region", "role", "coord")),
         V("connection_lambda_u", "unstable eigenvalue of the point", "1",
           "Appendix-C FD Jacobian", dims=("region", "role")),
-        V("connection_invariance_error", "largest invariance error of the point's manifolds",
+        V("connection_invariance_error", "manifold invariance error",
           "1", "max over W^u, W^s and branches of the distance of Phi(W) from W (chord "
           "midpoints of the polyline W mapped once)",
           dims=("region", "role")),

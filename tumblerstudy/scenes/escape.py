@@ -517,13 +517,13 @@ ESCAPE_RATE = register_output(Output(
         Variable("escape_window_rate_stderr", "standard error of escape_window_rate", "1",
                  "half the spread of the window changes / w at ranks N/2 -+ sqrt(N)/2 of the N "
                  "windows (distribution-free standard error of a median)"),
-        Variable("escape_slope_rate", "median least-squares escape rate of the bulk radius", "1",
+        Variable("escape_slope_rate", "median least-squares escape rate", "1",
                  "median over tracers of |d r / d n|, the least-squares slope of the bulk-radius "
                  "action against the period count n = 0..periods (output version 1's escape_rate)"),
         Variable("escape_slope_rate_stderr", "standard error of escape_slope_rate", "1",
                  "distribution-free standard error of the median over tracers combined in "
                  "quadrature with the median per-tracer regression standard error"),
-        Variable("escape_rate_max", "largest least-squares escape rate of the bulk radius", "1",
+        Variable("escape_rate_max", "largest least-squares escape rate", "1",
                  "max over tracers of |d r / d n| (least-squares slope, radius per flow period)"),
         Variable("escape_fraction", "fraction of tracers that left the shell", "1",
                  "share of tracers whose bulk radius moved by more than the tolerance knob "
@@ -536,7 +536,7 @@ ESCAPE_RATE = register_output(Output(
                  "MSD(n) the mean over tracers of (r_n - r_0)^2 (radius^2 per flow period)"),
         Variable("escape_diffusion_r2", "fit quality of escape_diffusion", "1",
                  "coefficient of determination R^2 of the linear fit of MSD(n)"),
-        Variable("escape_msd_exponent", "growth exponent of the mean squared radius change", "1",
+        Variable("escape_msd_exponent", "mean squared displacement exponent", "1",
                  "least-squares slope of log MSD(n) against log n over dispersion_periods/5 <= n <= "
                  "dispersion_periods "
                  "(1: diffusive spreading, 2: ballistic drift)"),

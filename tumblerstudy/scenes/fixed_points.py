@@ -193,9 +193,9 @@ def _stored(prefix, found, cap):
 def stored_variables(V, prefix, count, knob):
     """The two variables :func:`_stored` fills, described once for every capped list."""
     return [
-        V(f"n_{prefix}_stored", f"number of the {count} points stored in their slots", "1",
+        V(f"n_{prefix}_stored", f"stored points of {count}", "1",
           f"min({count}, {knob}); the slots past this are padding; NaN where not searched"),
-        V(f"{prefix}_truncated", f"1 where {count} exceeds {knob}", "1",
+        V(f"{prefix}_truncated", f"{count} truncated", "1",
           f"some points found were not stored (the first {knob} in slot order were kept); "
           f"raise {knob} to keep them all", dtype="i1", flags={0: "complete", 1: "truncated"}),
     ]
@@ -322,11 +322,11 @@ def _variables():
     ap = ("analytic_fixed_point",)
     op = ("other_fixed_point",)
     vs = [
-        V("n_fixed_points", "number of constructed-type period-one points on the bulk shell", "1",
+        V("n_fixed_points", "constructed-type points on the shell", "1",
           "numeric count of bulk points of the shell |X| = rbar with T_z = theta_z and "
           "T_x = theta_x (fixed by both rotations, paper section 4.1); float, NaN where the "
           "fixed set is a continuum (a zero angle; theta = (1+eps) pi on the wall rbar = 1)"),
-        V("n_fixed_points_analytic", "analytic number of period-one points on the bulk shell", "1",
+        V("n_fixed_points_analytic", "analytic number of shell points", "1",
           "from Eqs. case1_rb2_ineq / case2_inequality_final (tumblerstudy.analytic."
           "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
         V("fixed_points_analytic_proven", "1 where the paper's shell results apply", "1",
@@ -338,16 +338,16 @@ def _variables():
           "|lambda_2 + lambda_3| < 2 - parabolic_tol"),
         V("n_fixed_points_parabolic", "number of parabolic constructed-type points", "1",
           "||lambda_2 + lambda_3| - 2| <= parabolic_tol"),
-        V("n_fixed_points_unresolved", "number of constructed-type points left unclassified", "1",
+        V("n_fixed_points_unresolved", "unclassified constructed-type points", "1",
           "the FD Jacobian fails Appendix C's volume check |det - 1| <= 1e-6 even with the step "
           "reduced for the distance to the layer interface (the map is not differentiable there)"),
         V("n_fixed_points_resonant", "number of resonant points fixed by both rotations", "1",
           "bulk shell points with T_z = theta_z/k, T_x = theta_x/m, (k, m) != (1, 1), "
           "k, m <= kmax: also fixed by Phi, not constructed in the paper"),
-        V("n_fixed_points_other", "period-one points of Phi not fixed by the rotations (lower bound)",
+        V("n_fixed_points_other", "other period-one points (lower bound)",
           "1", "multi-start Gauss-Newton on Phi(X) - X over the bulk shell; a lower bound; "
           "symmetric case only (NaN otherwise)"),
-        V("n_fixed_points_rediscovered", "constructed-type points found again by the Phi search",
+        V("n_fixed_points_rediscovered", "points rediscovered by the Phi search",
           "1", "consistency check of the two searches (any k, m); NaN where not searched"),
         V("fixed_points_max_residual", "largest |Phi X - X| of the numeric points", "1",
           "max norm over all constructed-type points incl. resonant (error estimate)"),

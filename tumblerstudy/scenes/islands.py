@@ -234,22 +234,18 @@ ISLANDS = register_output(Output(
                  "max(birkhoff_periods, birkhoff_turns / rotation number), at most 20000; "
                  "-1 where there is no island", dims=("island",), dtype="i8"),
         # version 2: the whole invariant surface (bulk shell + layer cap)
-        Variable("island_region_count", "KAM islands on the whole surface by region of the "
-                 "elliptic point (divergence criterion)", "1",
+        Variable("island_region_count", "KAM islands by region (divergence)", "1",
                  "islands of positive area around the elliptic points fixed by both rotations in "
                  "the bulk (island_region 0) and in the flowing-layer cap (1); bulk islands "
                  "followed across the interface on surface geodesics", dims=("island_region",),
                  dtype="i8"),
-        Variable("island_region_count_birkhoff", "KAM islands on the whole surface by region "
-                 "(Birkhoff criterion)", "1", "as island_region_count, Birkhoff criterion",
+        Variable("island_region_count_birkhoff", "KAM islands by region (Birkhoff)", "1", "as island_region_count, Birkhoff criterion",
                  dims=("island_region",), dtype="i8"),
-        Variable("island_region_area", "total KAM island area on the whole surface by region "
-                 "(divergence criterion)", "1",
+        Variable("island_region_area", "island area by region (divergence)", "1",
                  "sum of the island areas around the elliptic points of the region over the area "
                  "of the whole invariant surface (island_surface_area); bulk islands not cut at "
                  "the layer", dims=("island_region",)),
-        Variable("island_region_area_birkhoff", "total KAM island area on the whole surface by "
-                 "region (Birkhoff criterion)", "1", "as island_region_area, Birkhoff criterion",
+        Variable("island_region_area_birkhoff", "island area by region (Birkhoff)", "1", "as island_region_area, Birkhoff criterion",
                  dims=("island_region",)),
         Variable("island_region_area_in_layer", "part of island_region_area in the flowing layer",
                  "1", "area of the islands' seeds cells with y > -eps sqrt(1 - x^2 - z^2), over "
@@ -295,8 +291,7 @@ ISLANDS = register_output(Output(
                  "region) with exponent <= grid_threshold after grid_periods periods, 4-connected "
                  "to a cell of an elliptic point, over island_surface_area",
                  dims=("island_region",)),
-        Variable("island_region_area_lyapunov_outer", "regular area by region, Lyapunov grid, "
-                 "with its boundary cells", "1",
+        Variable("island_region_area_lyapunov_outer", "regular area by region, with boundary", "1",
                  "island_region_area_lyapunov plus the chaotic cells 8-adjacent to the region",
                  dims=("island_region",)),
         Variable("island_region_count_connected", "connected regular regions by region", "1",

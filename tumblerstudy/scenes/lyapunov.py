@@ -147,7 +147,7 @@ LYAPUNOV = register_output(Output(
     methods=all_methods("lyapunov"),
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
-        Variable("chaotic_fraction", "fraction of seeds with a positive finite-time exponent", "1",
+        Variable("chaotic_fraction", "chaotic fraction of the seeds", "1",
                  "share of the seeds on the bulk shell whose largest finite-time Lyapunov exponent "
                  "after `periods` periods exceeds `threshold` (knobs in output_knobs); in the "
                  "non-symmetric case the seeds start on the shell and may leave it"),
@@ -160,7 +160,7 @@ LYAPUNOV = register_output(Output(
                  "median over the seeds chaotic at the end of lambda_n at the checkpoint "
                  "n (coordinate lyapunov_checkpoint): flat where the exponent has converged",
                  dims=("lyapunov_checkpoint",)),
-        Variable("lyapunov_exponent", "finite-time largest Lyapunov exponent of each seed", "1",
+        Variable("lyapunov_exponent", "finite-time Lyapunov exponent", "1",
                  "per tracer after `periods` periods (per period); size-1 NaN placeholder "
                  "unless store_tracers = true", dims=("lyapunov_tracer",)),
     ),

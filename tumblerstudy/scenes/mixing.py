@@ -137,7 +137,8 @@ MIXING = register_output(Output(
         Variable("mixing_fit_status", "status of the mixing fit", "1",
                  f"{_STATUS_DOC}: no_decay = I drops by less than max(0.02, 3 rms residual); "
                  "fast = tau < 0.5 period (unresolved); slow = tau > window/3 (bias "
-                 "extrapolated)", dtype="i1", fill_value=-1, flags=mx.STATUS),
+                 "extrapolated)", dtype="i1", fill_value=-1,
+                 flags={-1: "not_computed", **mx.STATUS}),
         Variable("mixing_counted", "tracers binned at the last period", "1",
                  "surface domain: tracers on the bowl (those in the flowing layer are in "
                  "transit and not counted); volume: all", dtype="i8", fill_value=-1),

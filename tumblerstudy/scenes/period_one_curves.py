@@ -532,7 +532,7 @@ PERIOD_ONE_CURVES = register_output(Output(
         Variable("p1_curve_position", "vertices of the period-one curves", "1",
                  "ordered (x, y, z) vertices of each polyline; NaN padded",
                  dims=("curve", "vertex", "coord")),
-        Variable("p1_curve_trace", "lambda_2 + lambda_3 of the FD Jacobian at each vertex", "1",
+        Variable("p1_curve_trace", "Jacobian trace lambda_2 + lambda_3", "1",
                  "sum of the eigenvalues other than the one closest to 1 (Appendix C, h = 1e-6); "
                  "NaN where the stencil would cross an interface", dims=("curve", "vertex")),
         Variable("p1_curve_region", "which surfaces intersect", "1", _REGION_DOC, dims=("curve",),

@@ -18,6 +18,11 @@ through :func:`encode`; no output decides its own encoding (docs/archive.md, "En
 * **Categories.**  An int8 variable is a category code and must declare flags
   (``Variable.flags``: value -> meaning); it gets ``flag_values`` (int8) and
   ``flag_meanings`` (words joined by ``_``).
+* **Fill values.**  Floats: ``_FillValue = NaN``.  An integer variable with a declared
+  ``fill_value`` (the code written where its point failed) has it as ``_FillValue`` in
+  its storage type, so xarray reads it as NaN there (the values read back are the ones
+  the archive always gave); integers without one have no ``_FillValue``.  Coordinates
+  never have one.
 * **Units.**  A dimensionless quantity (declared ``units = "1"``) has no ``units``
   attribute (CF 3.1: a variable without units is dimensionless), so xarray labels read
   ``long_name`` alone instead of ``long_name [1]``; other units must be UDUNITS names
@@ -36,6 +41,9 @@ ENCODING_VERSION = "cf-encoding-1"
 COORD_LABELS = ("x", "y", "z")
 COORD_ATTRS = {"long_name": "Cartesian component",
                "description": "component of a position: x, y or z (sphere radius 1)"}
+#: Longest ``long_name`` of a built-in variable (a label for xarray's plots: a few words; the
+#: full sentence is the ``description``); tests/test_cf_compliance.py holds outputs to it.
+LONG_NAME_MAX = 50
 #: storage types CF-1.8 accepts (netCDF classic types without the unsigned and 64-bit ones)
 ALLOWED = ("i1", "i2", "i4", "f4", "f8", "S1")
 _INT32 = (-2**31, 2**31 - 1)
@@ -132,6 +140,8 @@ def declare(name, dtype, attrs, flags=None, fill=None):
         raise EncodingError(f"archive variable {name}: type {src} cannot be a data variable "
                             "(allowed: bool, integers, floats)")
     attrs = {k: v for k, v in dict(attrs).items() if v is not None}
+    if not attrs.get("description") and attrs.get("long_name"):
+        attrs["description"] = attrs["long_name"]      # every variable says what it is
     if src.kind == "b":
         flags = flags or {0: "false", 1: "true"}
         attrs["dtype"] = "bool"                       # xarray decodes it back to bool
