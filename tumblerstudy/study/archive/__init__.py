@@ -9,9 +9,14 @@ Layout (one netCDF4 file per study; details and the reasons in ``docs/archive.md
       Swept knobs and method settings (``periods = [100, 200]``, ``dt = [...]``) are
       dimension coordinates named after the knob.  Extra dimensions (``tracer`` ...)
       carry the output's coordinates, integers as int32.
+    * **Encoding**: one policy for every variable (:mod:`.encoding`): CF-1.8 types only
+      (wide integers as int32, range-checked; bool as int8 flags), string labels as char
+      arrays (``coord`` = ``x y z`` in every output), flags on every category code, no
+      ``units`` for dimensionless values.
     * **Data variables** carry the sweep dimensions, the parameter dimensions they
       depend on (order ``eps_z, eps_x, theta_z, theta_x, rbar``) and their extra
-      dimensions; attributes ``long_name``, ``units``, ``description``, ``output``,
+      dimensions; attributes ``long_name`` (a few words), ``description``, ``units``
+      (where dimensional), ``output``,
       ``output_knobs`` (JSON), ``ancillary_variables`` (the output's status and error
       code).  Floating variables are NaN where their point failed.
     * **Bookkeeping per output** ``NAME``: ``NAME_status`` (int8; CF ``flag_values``
@@ -41,14 +46,16 @@ Writing (:class:`ArchiveWriter`)
     renames the work file over the target when every point has a status.  See
     :mod:`tumblerstudy.study.store` for resume, locking and atomic completion.
 
-Modules: :mod:`.layout` (dimensions, coordinates, variables, chunking), :mod:`.writer`
+Modules: :mod:`.encoding` (the encoding policy), :mod:`.layout` (dimensions,
+coordinates, variables, chunking), :mod:`.writer`
 (the work file), :mod:`.resume` (what a work file or old archive already holds),
 :mod:`.regions` (hyperslabs and bounded block reads), :mod:`.provenance` (the global
 attributes) and :mod:`.reading` (:func:`open_archive`, :func:`open_family`, ``info``).
 """
 
-from .layout import (CF_CRITERIA, CHUNK_BYTES, STATUS_FLAGS, STATUS_MEANINGS, ZLIB_MIN_RECORD,
-                     Layout, cf_attr, chunk_shape, same_layout)
+from .encoding import COORD_LABELS, EncodingError
+from .layout import (CF_CRITERIA, CHUNK_BYTES, PERIOD_COORDS, STATUS_FLAGS, STATUS_MEANINGS,
+                     ZLIB_MIN_RECORD, Layout, cf_attr, chunk_shape, same_layout)
 from .provenance import REFERENCES, global_attrs, package_commit, package_version, versions
 from .reading import (combine_attrs, combined_error, combined_status, describe_archive,
                       error_text, open_archive, open_family, outputs_of)
@@ -60,4 +67,5 @@ __all__ = ["ArchiveWriter", "Layout", "same_layout", "global_attrs", "open_archi
            "describe_archive", "error_code", "package_version", "package_commit", "versions",
            "CF_CRITERIA", "CHUNK_BYTES", "CHUNK_CACHE_BYTES", "READ_BLOCK_BYTES", "STATUS_FLAGS",
            "STATUS_MEANINGS", "ZLIB_MIN_RECORD", "REFERENCES", "MAX_MESSAGES",
-           "MAX_MESSAGE_CHARS", "cf_attr", "chunk_shape", "slabs", "runs"]
+           "MAX_MESSAGE_CHARS", "cf_attr", "chunk_shape", "slabs", "runs", "COORD_LABELS",
+           "EncodingError", "PERIOD_COORDS"]
