@@ -174,3 +174,21 @@ def test_category_codes_must_declare_flags_and_bool_round_trips(tmp_path):
     with xr.open_dataset(path) as ds:
         assert ds["ok"].dtype == bool and list(ds["ok"].values) == [True, False, True]
         assert list(ds["n"].values) == ["a", "bb", "c"] and ds.sel(n="bb")["ok"].item() is False
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+@pytest.mark.parametrize("name", ["fixed_points", "connections"])
+def test_compare_copy_keeps_the_policy(archives, name, tmp_path):
+    """``compare -o`` rewrites an archive through xarray: the same policy applies there."""
+    from tumblerstudy.study.compare import compare
+
+    out = tmp_path / f"c_{name}.nc"
+    compare(archives[name], out=out)
+    checker = _checker()
+    ok, errors = checker.run_checker(str(out), ["cf:1.8"], 0, "lenient",
+                                     output_filename=str(tmp_path / "r.txt"))
+    assert ok and not errors, (tmp_path / "r.txt").read_text()
+    with ts.open_archive(archives[name]) as a, ts.open_archive(out) as b:
+        for v in a.data_vars:
+            assert a[v].dtype == b[v].dtype, v
+            np.testing.assert_array_equal(a[v].values, b[v].values)

@@ -158,6 +158,9 @@ def compare(path, out=None, *, in_place=False, **tols):
             ds = src.load()
         ds = ds.copy()
         rows = compare_dataset(ds, **tols)
+        for c in src.coords:                 # the comparison keeps the coordinates' metadata
+            if c in ds.coords and not ds[c].attrs:
+                ds[c].attrs.update(src[c].attrs)
         if not in_place:
             ds.attrs[COMPARE_OUTPUT_ATTR] = os.path.basename(path)
         write_archive(ds, target, check=check)

@@ -252,7 +252,9 @@ def write_archive(ds, path, check=None):
     ap = os.path.abspath(path)
     tmp = _tmp_name(ap)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4")
+        from .archive.encoding import xarray_encoding     # the archive's one encoding policy
+
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=xarray_encoding(ds))
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         if check is not None:

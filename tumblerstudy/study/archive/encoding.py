@@ -212,3 +212,32 @@ def create_coordinate(nc, name, dims, values, attrs):
     var.setncatts(attrs)
     var[:] = vals
     return var
+
+
+def xarray_encoding(ds) -> dict:
+    """``encoding`` for ``ds.to_netcdf`` by this policy, for an archive rewritten through
+    xarray (``compare -o``): coordinates without ``_FillValue``, strings as char arrays,
+    wide integers as int32 (range-checked), dimensionless ``units`` dropped.  Variables
+    it does not change keep the encoding xarray read (their ``.encoding``)."""
+    keep = ("dtype", "_FillValue", "zlib", "complevel", "shuffle", "fletcher32", "chunksizes",
+            "contiguous", "endian")
+    enc = {}
+    for name, var in ds.variables.items():
+        _units(var.attrs)
+        for k, v in list(var.attrs.items()):
+            var.attrs[k] = cf_attr(v)
+        e = {}
+        if name in ds.coords and var.dtype.kind in "iuf":
+            e["_FillValue"] = None
+        kind = var.dtype.kind
+        if kind in "OUS":
+            e["dtype"] = "S1"
+            e["_FillValue"] = None
+            var.attrs.pop("units", None)
+        elif kind in "iu" and storage_dtype(var.dtype) != var.dtype and "dtype" not in var.encoding:
+            if var.size:
+                encode(name, np.asarray(var.values), storage_dtype(var.dtype))   # range check
+            e["dtype"] = storage_dtype(var.dtype)
+        if e:
+            enc[name] = {**{k: v for k, v in var.encoding.items() if k in keep}, **e}
+    return enc
