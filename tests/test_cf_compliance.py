@@ -192,3 +192,29 @@ def test_compare_copy_keeps_the_policy(archives, name, tmp_path):
         for v in a.data_vars:
             assert a[v].dtype == b[v].dtype, v
             np.testing.assert_array_equal(a[v].values, b[v].values)
+
+
+def _wide(params, knobs, method):
+    eps = np.asarray(params["eps_z"])
+    return {"cf_wide_count": np.where(eps > 0.2, 2**40, 7).astype(np.int64)}
+
+
+def test_a_value_outside_int32_fails_its_point_not_the_run(tmp_path):
+    from tumblerstudy.scenes.base import Output, Variable, register_output, unregister_output
+
+    register_output(Output(name="cf_wide", description="int64 results", depends_on=("eps_z",),
+                           variables=(Variable("cf_wide_count", "a count", "1", "", dtype="i8"),),
+                           compute_chunk=_wide), replace=True)
+    try:
+        p = tmp_path / "w.toml"
+        p.write_text('[study]\nname = "w"\n[grid]\neps_z = [0.1, 0.3]\neps_x = 0.1\n'
+                     'theta_z = "pi"\ntheta_x = "pi"\n[outputs]\ncf_wide = {}\n')
+        ts.run_study(p, tmp_path / "w.nc", executor="inline")
+        with ts.open_archive(tmp_path / "w.nc") as ds:
+            assert ds["cf_wide_count"].dtype == np.int32
+            assert list(ds["cf_wide_status"].values) == [0, 1]
+            assert int(ds["cf_wide_count"].values[0]) == 7
+            from tumblerstudy.study.archive import error_text
+            assert "does not fit int32" in error_text(ds, "cf_wide")[1]
+    finally:
+        unregister_output("cf_wide")

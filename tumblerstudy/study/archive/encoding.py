@@ -115,6 +115,19 @@ def encode(name, data, dtype) -> np.ndarray:
     return a.astype(dt)
 
 
+def out_of_range(data, dtype):
+    """Per leading index (grid point), whether ``data`` holds an integer that does not fit
+    the stored integer type ``dtype``; ``None`` when nothing can overflow."""
+    dt, a = np.dtype(dtype), np.asarray(data)
+    if dt.kind != "i" or a.dtype.kind not in "iuf" or not a.ndim or \
+            (a.dtype.kind in "iu" and np.can_cast(a.dtype, dt)):
+        return None
+    info = np.iinfo(dt)
+    with np.errstate(invalid="ignore"):
+        over = (a < info.min) | (a > info.max)
+    return over.reshape(len(a), -1).any(axis=1)
+
+
 def _meanings(flags, name) -> str:
     words = []
     for m in flags.values():

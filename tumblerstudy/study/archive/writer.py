@@ -14,7 +14,7 @@ import numpy as np
 from ..fingerprint import ARCHIVE_FORMAT
 from ..spec.grid import tied_dims
 from ..store import fsync_path
-from .encoding import ALLOWED, EncodingError, cf_attr, create_coordinate, encode
+from .encoding import ALLOWED, EncodingError, cf_attr, create_coordinate, encode, out_of_range
 from .layout import Layout, chunk_shape
 from .regions import chunk_cache, fill_var, runs, slabs
 from .resume import ResumeMixin
@@ -147,6 +147,7 @@ class ArchiveWriter(ResumeMixin):
             return self._write_part(op, int(idx[0]), int(part), res)
         codes = np.zeros(len(idx), dtype=np.int32)
         table = self.messages[op.name]
+        res = self._unstorable(op, res)
         errors = res["errors"]
         for j in np.flatnonzero(np.asarray(res["status"])):      # O(failed), not O(task)
             e = errors[int(j)]
@@ -161,6 +162,35 @@ class ArchiveWriter(ResumeMixin):
         if not defer:
             self.commit()
         return len(idx), int(np.count_nonzero(res["status"]))
+
+    def _unstorable(self, op, res):
+        """``res`` with the points whose integer results do not fit the stored type (int32
+        for int64) failed, their values missing: the policy's range check fails points, as
+        an unstorable result does, instead of stopping the run."""
+        bad = np.zeros(len(res["status"]), dtype=bool)
+        why = {}
+        for v in op.output.variables:
+            data = np.asarray(res["results"][v.name])
+            over = out_of_range(data, self.nc[v.name].dtype)
+            if over is not None and over.any():
+                for j in np.flatnonzero(over & ~bad):
+                    why[int(j)] = (f"{op.name}: EncodingError: archive variable {v.name}: a value "
+                                   f"does not fit {self.nc[v.name].dtype} (the archive stores "
+                                   f"CF-1.8 types)")
+                bad |= over
+        if not bad.any():
+            return res
+        status = np.asarray(res["status"], dtype=np.int8).copy()
+        errors = list(res["errors"])
+        results = {}
+        for v in op.output.variables:
+            data = np.array(res["results"][v.name])
+            data[bad] = v.missing()
+            results[v.name] = data
+        for j, text in why.items():
+            if not status[j]:
+                status[j], errors[j] = 1, text
+        return {**res, "status": status, "errors": errors, "results": results}
 
     @property
     def pending(self) -> int:
