@@ -193,11 +193,11 @@ def _stored(prefix, found, cap):
 def stored_variables(V, prefix, count, knob):
     """The two variables :func:`_stored` fills, described once for every capped list."""
     return [
-        V(f"n_{prefix}_stored", f"number of the {count} points stored in their slots", "1",
+        V(f"n_{prefix}_stored", f"stored points of {count}", "1",
           f"min({count}, {knob}); the slots past this are padding; NaN where not searched"),
-        V(f"{prefix}_truncated", f"1 where {count} exceeds {knob}", "1",
+        V(f"{prefix}_truncated", f"{count} truncated", "1",
           f"some points found were not stored (the first {knob} in slot order were kept); "
-          f"raise {knob} to keep them all", dtype="i1"),
+          f"raise {knob} to keep them all", dtype="i1", flags={0: "complete", 1: "truncated"}),
     ]
 
 
@@ -310,6 +310,8 @@ def _compute(params, knobs, method):
     return out
 
 
+#: the category codes of every ``*_kind`` variable (CF flag_values / flag_meanings)
+KIND_FLAGS = {0: "no_point", 1: "hyperbolic", 2: "elliptic", 3: "parabolic", 4: "unresolved"}
 _KIND_DOC = ("0 no point, 1 hyperbolic, 2 elliptic, 3 parabolic, 4 unresolved (the FD Jacobian "
              "fails the volume check |det - 1| <= 1e-6)")
 
@@ -320,32 +322,32 @@ def _variables():
     ap = ("analytic_fixed_point",)
     op = ("other_fixed_point",)
     vs = [
-        V("n_fixed_points", "number of constructed-type period-one points on the bulk shell", "1",
+        V("n_fixed_points", "constructed-type points on the shell", "1",
           "numeric count of bulk points of the shell |X| = rbar with T_z = theta_z and "
           "T_x = theta_x (fixed by both rotations, paper section 4.1); float, NaN where the "
           "fixed set is a continuum (a zero angle; theta = (1+eps) pi on the wall rbar = 1)"),
-        V("n_fixed_points_analytic", "analytic number of period-one points on the bulk shell", "1",
+        V("n_fixed_points_analytic", "analytic number of shell points", "1",
           "from Eqs. case1_rb2_ineq / case2_inequality_final (tumblerstudy.analytic."
           "shell_fixed_point_count); NaN in the non-symmetric case, which the paper does not treat"),
         V("fixed_points_analytic_proven", "1 where the paper's shell results apply", "1",
           "symmetric case eps_z = eps_x and both bowls valid (eps*pi <= theta <= (1+eps)*pi)",
-          dtype="i1"),
+          dtype="i1", flags={0: "not_proven", 1: "proven"}),
         V("n_fixed_points_hyperbolic", "number of hyperbolic constructed-type points", "1",
           "FD-Jacobian classification (Appendix C): |lambda_2 + lambda_3| > 2 + parabolic_tol"),
         V("n_fixed_points_elliptic", "number of elliptic constructed-type points", "1",
           "|lambda_2 + lambda_3| < 2 - parabolic_tol"),
         V("n_fixed_points_parabolic", "number of parabolic constructed-type points", "1",
           "||lambda_2 + lambda_3| - 2| <= parabolic_tol"),
-        V("n_fixed_points_unresolved", "number of constructed-type points left unclassified", "1",
+        V("n_fixed_points_unresolved", "unclassified constructed-type points", "1",
           "the FD Jacobian fails Appendix C's volume check |det - 1| <= 1e-6 even with the step "
           "reduced for the distance to the layer interface (the map is not differentiable there)"),
         V("n_fixed_points_resonant", "number of resonant points fixed by both rotations", "1",
           "bulk shell points with T_z = theta_z/k, T_x = theta_x/m, (k, m) != (1, 1), "
           "k, m <= kmax: also fixed by Phi, not constructed in the paper"),
-        V("n_fixed_points_other", "period-one points of Phi not fixed by the rotations (lower bound)",
+        V("n_fixed_points_other", "other period-one points (lower bound)",
           "1", "multi-start Gauss-Newton on Phi(X) - X over the bulk shell; a lower bound; "
           "symmetric case only (NaN otherwise)"),
-        V("n_fixed_points_rediscovered", "constructed-type points found again by the Phi search",
+        V("n_fixed_points_rediscovered", "points rediscovered by the Phi search",
           "1", "consistency check of the two searches (any k, m); NaN where not searched"),
         V("fixed_points_max_residual", "largest |Phi X - X| of the numeric points", "1",
           "max norm over all constructed-type points incl. resonant (error estimate)"),
@@ -358,7 +360,7 @@ def _variables():
                     "sorted by (x, z); NaN padded", dims=fp))
     vs += [
         V("fixed_point_kind", "stability type of the numeric points", "1", _KIND_DOC, dims=fp,
-          dtype="i1"),
+          dtype="i1", flags=KIND_FLAGS),
         V("fixed_point_trace", "lambda_2 + lambda_3 of the FD Jacobian", "1",
           "sum of the two eigenvalues other than the one closest to 1", dims=fp),
         V("fixed_point_det_error", "det(D Phi) - 1 of the FD Jacobian", "1",
@@ -380,15 +382,15 @@ def _variables():
                     "Eqs. xyz_soln_case1/2, existing points in the paper's slot order; NaN padded",
                     dims=ap))
     vs.append(V("fixed_point_kind_analytic", "analytic stability type", "1", _KIND_DOC, dims=ap,
-                dtype="i1"))
+                dtype="i1", flags=KIND_FLAGS))
     for c in "xyz":
         vs.append(V(f"other_fixed_point_{c}", f"{c} of the other period-one points", "1",
                     "sorted by (x, z); NaN padded", dims=op))
     vs.append(V("other_fixed_point_kind", "stability type of the other points", "1", _KIND_DOC,
-                dims=op, dtype="i1"))
+                dims=op, dtype="i1", flags=KIND_FLAGS))
     vs += stored_variables(V, "fixed_points", "n_fixed_points", "max_fixed_points")
     vs += stored_variables(V, "other_fixed_points", "n_fixed_points_other", "max_fixed_points")
-    vs += surface_variables(V, _KIND_DOC)
+    vs += surface_variables(V, _KIND_DOC, KIND_FLAGS)
     vs += stored_variables(V, "surface_fixed_points", "n_surface_fixed_points",
                            "max_surface_fixed_points")
     return tuple(vs)

@@ -123,8 +123,8 @@ TRANSPORT = register_output(Output(
         V("transport_flux", "flux per period", "1",
           "invariant measure going from -> to per period, fraction of the surface's", dims=(F, T)),
         V("transport_area", "measure of each region", "1", "at the start", dims=(F,)),
-        V("transport_mean_residence", "mean stay in a region", "period",
-          "over the completed stays", dims=(F,)),
+        V("transport_mean_residence", "mean stay in a region (periods)", "1",
+          "mean length in periods of the completed stays in the region", dims=(F,)),
         V("transport_escaped", "fraction that ever left its start region", "1", "", dims=(F,)),
         V("transport_residence", "residence-time distribution", "1",
           "weight of completed stays of n periods (last bin: >=), normalised per region",
@@ -146,8 +146,7 @@ TRANSPORT = register_output(Output(
     extra_coords=lambda knobs: {
         "transport_period": (np.arange(1, knobs["periods"] + 1),
                              {"long_name": "periods", "units": "1"}),
-        "transport_stay": (np.arange(knobs["residence_bins"]), {"long_name": "stay length",
-                                                                "units": "period"}),
+        "transport_stay": (np.arange(knobs["residence_bins"]), {"long_name": "stay length (periods)"}),
         "transport_region": (np.array(["bulk", "layer"]), {"long_name": "region", "units": "1"})},
     cost=lambda knobs, method: float(2.0 * 3.0 / knobs["spacing"] ** 2 * knobs["periods"])
     * method_cost_factor(method),

@@ -14,7 +14,8 @@ import numpy as np
 from ..fingerprint import ARCHIVE_FORMAT
 from ..spec.grid import tied_dims
 from ..store import fsync_path
-from .layout import Layout, cf_attr, chunk_shape
+from .encoding import ALLOWED, EncodingError, cf_attr, create_coordinate, encode, out_of_range
+from .layout import Layout, chunk_shape
 from .regions import chunk_cache, fill_var, runs, slabs
 from .resume import ResumeMixin
 
@@ -78,10 +79,7 @@ class ArchiveWriter(ResumeMixin):
             for d, n in layout.dims.items():
                 nc.createDimension(d, n)
             for name, (dims, vals, attrs) in layout.coords.items():
-                var = nc.createVariable(name, vals.dtype, dims, fletcher32=True,
-                                        chunksizes=(max(1, len(vals)),))
-                var.setncatts({k: cf_attr(v) for k, v in attrs.items()})
-                var[:] = vals
+                create_coordinate(nc, name, dims, vals, attrs)
             for name, v in layout.vars.items():
                 shape = tuple(layout.dims[d] for d in v["dims"])
                 chunks = chunk_shape(shape, v["dtype"].itemsize, 0, v.get("split"))
@@ -91,6 +89,8 @@ class ArchiveWriter(ResumeMixin):
                 else:
                     kw = {}
                 fill = v["fill"]
+                if v["dtype"].str[1:] not in ALLOWED:    # the policy decided every type
+                    raise EncodingError(f"archive variable {name}: type {v['dtype']} is not CF-1.8")
                 var = nc.createVariable(name, v["dtype"], v["dims"],
                                         fill_value=(fill if fill is not None else None), **kw)
                 var.setncatts({k: cf_attr(a) for k, a in v["attrs"].items()})
@@ -147,6 +147,7 @@ class ArchiveWriter(ResumeMixin):
             return self._write_part(op, int(idx[0]), int(part), res)
         codes = np.zeros(len(idx), dtype=np.int32)
         table = self.messages[op.name]
+        res = self._unstorable(op, res)
         errors = res["errors"]
         for j in np.flatnonzero(np.asarray(res["status"])):      # O(failed), not O(task)
             e = errors[int(j)]
@@ -161,6 +162,35 @@ class ArchiveWriter(ResumeMixin):
         if not defer:
             self.commit()
         return len(idx), int(np.count_nonzero(res["status"]))
+
+    def _unstorable(self, op, res):
+        """``res`` with the points whose integer results do not fit the stored type (int32
+        for int64) failed, their values missing: the policy's range check fails points, as
+        an unstorable result does, instead of stopping the run."""
+        bad = np.zeros(len(res["status"]), dtype=bool)
+        why = {}
+        for v in op.output.variables:
+            data = np.asarray(res["results"][v.name])
+            over = out_of_range(data, self.nc[v.name].dtype)
+            if over is not None and over.any():
+                for j in np.flatnonzero(over & ~bad):
+                    why[int(j)] = (f"{op.name}: EncodingError: archive variable {v.name}: a value "
+                                   f"does not fit {self.nc[v.name].dtype} (the archive stores "
+                                   f"CF-1.8 types)")
+                bad |= over
+        if not bad.any():
+            return res
+        status = np.asarray(res["status"], dtype=np.int8).copy()
+        errors = list(res["errors"])
+        results = {}
+        for v in op.output.variables:
+            data = np.array(res["results"][v.name])
+            data[bad] = v.missing()
+            results[v.name] = data
+        for j, text in why.items():
+            if not status[j]:
+                status[j], errors[j] = 1, text
+        return {**res, "status": status, "errors": errors, "results": results}
 
     @property
     def pending(self) -> int:
@@ -235,6 +265,7 @@ class ArchiveWriter(ResumeMixin):
 
     def _write(self, op, name, idx, data, var_decl, tail=()):
         var = self.nc[name]
+        data = encode(name, data, var.dtype)       # the policy: every value written goes here
         spec = self.plan.spec
         nsw = len(op.sweep_shape)
         for a, b, off in runs(idx):
