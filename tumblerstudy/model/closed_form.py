@@ -19,18 +19,59 @@ they replaced (``tests/test_lanes.py``, ``tests/test_model_reference.py``,
 * :func:`streamline_bf` -- the state of a point (what :func:`.exact.streamline_state` returns);
 * :func:`advance_rb` -- the advance by ``theta`` and the bulk radius of the input point;
 * :func:`bulk_radius_bf` -- the bulk radius alone (a third of the code: cold compile).
+
+The same source also gives the form with fewer divisions of methods ``exact_fast`` and
+``exact32_fast``: pass ``fast=True`` (its *type* selects, at compile time) and the divisions by
+``eps``, ``eps^2``, ``1 - eps^2`` and ``T`` become products with reciprocals computed once per
+rotation (:func:`quot`); the stepper compiles the loops that inline it with LLVM's
+``contract`` and ``arcp`` flags (:mod:`.stepper`).  With the default ``fast=None`` the
+reciprocals are never used (LLVM removes them) and the operations are ``exact``'s.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 from .fastmath import select
 from .geometry import chord2, depth, radius2
 from .precision import atan2_xpos, consts, sincos
 
 _INLINE = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+def _is_fast(fast):
+    """Whether the numba type of the argument ``fast`` selects the reciprocal form."""
+    return not isinstance(fast, (types.NoneType, types.Omitted))
+
+
+@intrinsic
+def quot(typingctx, fast, x, d, r):
+    """``x / d`` (``fast`` None: ``exact``) or ``x * r`` with ``r = 1 / d`` computed once by the
+    caller (``fast`` a bool: ``exact_fast``), chosen by the type of ``fast`` at compile time.
+    The division is the instruction numba emits for ``x / d`` (``error_model="numpy"``)."""
+    if not (x == d == r and isinstance(x, types.Float)):
+        return None
+    recip = _is_fast(fast)
+
+    def codegen(context, builder, sig, args):
+        _, xv, dv, rv = args
+        return builder.fmul(xv, rv) if recip else builder.fdiv(xv, dv)
+
+    return x(fast, x, d, r), codegen
+
+
+@intrinsic
+def is_fast(typingctx, fast):
+    """The compile-time constant "``fast`` selects the reciprocal form" (see :func:`quot`)."""
+    flag = _is_fast(fast)
+
+    def codegen(context, builder, sig, args):
+        return context.get_constant(types.boolean, flag)
+
+    return types.boolean(fast), codegen
 
 
 @numba.njit(**_INLINE)
@@ -58,27 +99,30 @@ def _radius(lay, L2, D, e2, a2, y, b):
 
 
 @numba.njit(**_INLINE)
-def streamline_bf(a, y, b, eps):
+def streamline_bf(a, y, b, eps, fast=None):
     """``(A, D, L2, s, T, in_layer, alpha_e, a2)`` of the point ``(a, y)`` in the section ``b``.
 
     ``A``: streamline label, ``D = L^2 - A^2`` (a form that never cancels near the wall),
     ``s`` the phase (time since entering the layer, ``0 <= s <= T``), ``T`` the period
     ``eps pi + 2 alpha_e``.  Interface points count as bulk.  No test of a degenerate
-    section (``L2 <= 0``): the callers select their own values there.
+    section (``L2 <= 0``): the callers select their own values there.  ``fast``: the
+    reciprocal form (module docstring, :func:`quot`).
     """
     Z, O, TWO, H, PI, SNAP, _ = consts(a)
     epi = eps * PI
     e2 = eps * eps
+    ie = O / eps                     # the reciprocals of the fast form (unused by exact)
+    om = O - e2
+    iom = O / om
     L2, a2, dlt, u, lay = _section(a, y, b, eps)
     # streamline label and wall distance, layer and bulk forms
-    w_l = u / eps
-    D_l = (-y) * (u + dlt) / e2
+    w_l = quot(fast, u, eps, ie)
+    D_l = quot(fast, (-y) * (u + dlt), e2, ie * ie)
     A2_l = a2 + w_l * w_l
     W = O - radius2(a, y, b)
     W = select(W < SNAP, Z, W)
-    om = O - e2
-    D_b = W / om
-    A2_b = a2 + (-y - dlt) * (-y + dlt) / om
+    D_b = quot(fast, W, om, iom)
+    A2_b = a2 + quot(fast, (-y - dlt) * (-y + dlt), om, iom)
     D = select(lay, D_l, D_b)
     A2 = select(lay, A2_l, A2_b)
     D = select(D < Z, Z, D)
@@ -100,25 +144,28 @@ def streamline_bf(a, y, b, eps):
 
 
 @numba.njit(**_INLINE)
-def advance_rb(a, y, b, eps, theta):
+def advance_rb(a, y, b, eps, theta, fast=None):
     """Advance ``(a, y)`` in the section ``b`` by a rotation of angle ``theta`` (any sign).
 
     Returns ``(a_new, y_new, rb)``: the advanced point and ``rb``, the bulk radius of the
     *input* point (:func:`_radius`; a lane driver gets it for a few flops and a square root
     from the state the advance computes anyway).  ``theta == 0`` returns the point
-    unchanged (exactly); a degenerate section (``|b| = 1``) gives ``(0, 0)``.
+    unchanged (exactly); a degenerate section (``|b| = 1``) gives ``(0, 0)``.  ``fast``
+    (a bool): the reciprocal form of ``exact_fast`` (``1/eps``, ``1/(1 - eps^2)``, ``1/T``: four
+    divisions fewer; each reciprocal adds a rounding; NaN/inf propagate alike).
     """
     Z, O, TWO, H, PI, SNAP, WRAP = consts(a)
     epi = eps * PI
     e2 = eps * eps
-    A, D, L2, s, T, lay, alpha_e, a2 = streamline_bf(a, y, b, eps)
+    A, D, L2, s, T, lay, alpha_e, a2 = streamline_bf(a, y, b, eps, fast)
     # advance along the streamline
     s = s + theta
-    s = s - T * np.floor(s / T)
-    s = select((s >= T) | (WRAP & (s < Z)), Z, s)  # floor rounding at an exact multiple
+    s = s - T * np.floor(quot(fast, s, T, O / T))
+    # floor rounding at an exact multiple (and, with a reciprocal, rounding either way)
+    s = select((s >= T) | ((WRAP | is_fast(fast)) & (s < Z)), Z, s)
     # rebuild the position (layer: phi, bulk: alpha; both in [-pi/2, pi/2])
     inl = s < epi
-    sn, cs = sincos(select(inl, s / eps - H * PI, alpha_e - (s - epi)))
+    sn, cs = sincos(select(inl, quot(fast, s, eps, O / eps) - H * PI, alpha_e - (s - epi)))
     c = A * cs
     rt = np.sqrt(select(inl, D + c * c, A * A + e2 * D))
     den = c + rt

@@ -35,6 +35,7 @@ branch-free and LLVM vectorises them.
 from __future__ import annotations
 
 from collections import namedtuple
+from types import FunctionType
 
 import numba
 import numpy as np
@@ -42,7 +43,6 @@ from numba import types
 from numba.extending import overload
 
 from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z, YS
-from .closed_fast import advance_rb_fast
 from .closed_form import advance_rb, bulk_radius_bf
 from .closed_form_fill import advance_fill, bulk_radius_fill
 from .fastmath import select
@@ -199,7 +199,9 @@ def _fill_lanes(bx, by, bz, br, st, par, m, forward, radius):
 
 
 @numba.njit(**_JIT)
-def _closed_forward(bx, by, bz, br, par, m):
+def _closed_forward(bx, by, bz, br, par, m, fast):
+    """One forward period of lanes ``0..m-1`` and ``br``, the bulk radius before it; ``fast``:
+    None (``exact``) or True (the reciprocal form, :mod:`.closed_form`)."""
     ez = par[EPS_Z]
     ex = par[EPS_X]
     tz = par[THETA_Z]
@@ -208,8 +210,8 @@ def _closed_forward(bx, by, bz, br, par, m):
         x = bx[j]
         y = by[j]
         z = bz[j]
-        x, y, r = advance_rb(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
-        z, y, r2 = advance_rb(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
+        x, y, r = advance_rb(x, y, z, ez[j], tz[j], fast)     # about z: a = x, b = z
+        z, y, r2 = advance_rb(z, y, x, ex[j], tx[j], fast)    # about x: a = z, b = x
         bx[j] = x
         by[j] = y
         bz[j] = z
@@ -217,10 +219,11 @@ def _closed_forward(bx, by, bz, br, par, m):
 
 
 @numba.njit(**_JIT)
-def _closed_plain(bx, by, bz, par, m, forward):
+def _closed_plain(bx, by, bz, par, m, forward, fast):
     """One period or one inverse period without the bulk radius (``ts.iterate``, ``ts.orbit``):
     the direction is a select on a loop-invariant flag, so the loop body stays branch-free and
-    two inlined copies of the closed form serve both directions."""
+    two inlined copies of the closed form serve both directions.  ``fast``: as
+    :func:`_closed_forward`."""
     ez = par[EPS_Z]
     ex = par[EPS_X]
     tz = par[THETA_Z]
@@ -234,11 +237,11 @@ def _closed_plain(bx, by, bz, par, m, forward):
         t1 = select(forward, tz[j], -tx[j])
         t2 = select(forward, tx[j], -tz[j])
         # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
-        a, y, r = advance_rb(select(forward, x, z), y, select(forward, z, x), e1, t1)
+        a, y, r = advance_rb(select(forward, x, z), y, select(forward, z, x), e1, t1, fast)
         x = select(forward, a, x)
         z = select(forward, z, a)
         # second rotation: the other axis
-        a, y, r = advance_rb(select(forward, z, x), y, select(forward, x, z), e2, t2)
+        a, y, r = advance_rb(select(forward, z, x), y, select(forward, x, z), e2, t2, fast)
         z = select(forward, a, z)
         x = select(forward, x, a)
         bx[j] = x
@@ -246,51 +249,20 @@ def _closed_plain(bx, by, bz, par, m, forward):
         bz[j] = z
 
 
-@numba.njit(**_FAST)
-def _fast_forward(bx, by, bz, br, par, m):
-    """:func:`_closed_forward` compiled with :data:`_FAST` (the same source, other flags)."""
-    ez = par[EPS_Z]
-    ex = par[EPS_X]
-    tz = par[THETA_Z]
-    tx = par[THETA_X]
-    for j in range(m):
-        x = bx[j]
-        y = by[j]
-        z = bz[j]
-        x, y, r = advance_rb_fast(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
-        z, y, r2 = advance_rb_fast(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
-        bx[j] = x
-        by[j] = y
-        bz[j] = z
-        br[j] = r
+def _twin(f, name, **options):
+    """The njit function ``f`` (its Python source) compiled with other ``options`` under ``name``
+    (its own dispatcher and cache files): the fast lane loops are exact's source, other flags."""
+    py = f.py_func
+    g = FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
+    g.__qualname__ = name
+    g.__doc__ = f"{py.__name__} compiled with LLVM's contract and arcp flags (_FAST)."
+    return numba.njit(**options)(g)
 
 
-@numba.njit(**_FAST)
-def _fast_plain(bx, by, bz, par, m, forward):
-    """:func:`_closed_plain` compiled with :data:`_FAST` (``exact_fast``, ``exact32_fast``)."""
-    ez = par[EPS_Z]
-    ex = par[EPS_X]
-    tz = par[THETA_Z]
-    tx = par[THETA_X]
-    for j in range(m):
-        x = bx[j]
-        y = by[j]
-        z = bz[j]
-        e1 = select(forward, ez[j], ex[j])
-        e2 = select(forward, ex[j], ez[j])
-        t1 = select(forward, tz[j], -tx[j])
-        t2 = select(forward, tx[j], -tz[j])
-        # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
-        a, y, r = advance_rb_fast(select(forward, x, z), y, select(forward, z, x), e1, t1)
-        x = select(forward, a, x)
-        z = select(forward, z, a)
-        # second rotation: the other axis
-        a, y, r = advance_rb_fast(select(forward, z, x), y, select(forward, x, z), e2, t2)
-        z = select(forward, a, z)
-        x = select(forward, x, a)
-        bx[j] = x
-        by[j] = y
-        bz[j] = z
+#: ``exact_fast``/``exact32_fast``: :func:`_closed_forward` and :func:`_closed_plain` compiled
+#: with :data:`_FAST`, called with ``fast=True`` (the reciprocal form of the closed form)
+_fast_forward = _twin(_closed_forward, "_fast_forward", **_FAST)
+_fast_plain = _twin(_closed_plain, "_fast_plain", **_FAST)
 
 
 @numba.njit(**_JIT)
@@ -324,17 +296,17 @@ def _ov_step(kernel, blk, m, forward):
             if not _half_full(blk.par, m):
                 _fill_lanes(blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward, False)
             else:
-                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward, None)
         return closed
     if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
         def half(kernel, blk, m, forward):
             if not _half_full(blk.par, m):
                 raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
-            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward, None)
         return half
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
         def fast(kernel, blk, m, forward):
-            _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+            _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward, True)
         return fast
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m, forward):
@@ -350,17 +322,17 @@ def _ov_step_rb(kernel, blk, m):
             if not _half_full(blk.par, m):
                 _fill_lanes(blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, True, True)
             else:
-                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, None)
         return closed
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
         def fast(kernel, blk, m):
-            _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, True)
         return fast
     if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
         def half(kernel, blk, m):
             if not _half_full(blk.par, m):
                 raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
-            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, None)
         return half
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m):

@@ -287,7 +287,7 @@ def escape_run(kernel, R, P, n_tracers, n_periods, mode, window, delta, slope, s
                       n_periods, window, delta, slope, stderr, maxdev, fpt, hist, msd, status)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def escape_run_seeded(kernel, R, P, seeds, n_tracers, n_periods, window, delta, slope, stderr,
                       maxdev, fpt, hist, msd, status):
     """:func:`escape_run` from given ``seeds`` (``(m * n_tracers, 3)``)."""
