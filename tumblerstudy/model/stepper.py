@@ -14,9 +14,10 @@ The method is the *type* of ``kernel``, a small record built by
 
 * :class:`ClosedForm` -- the closed form of Appendix A on float64 lanes (``exact``);
 * :class:`ClosedForm32` -- the same source on float32 lanes (``exact32``);
-* :class:`ClosedFormFast` / :class:`ClosedFormFast32` -- the same closed form compiled with
-  LLVM's ``contract`` (FMA) and ``arcp`` (a division may become a multiplication by a
-  reciprocal, computed once and shared) flags (``exact_fast``, ``exact32_fast``): no flag that
+* :class:`ClosedFormFast` / :class:`ClosedFormFast32` -- the same closed form with
+  reciprocals (``fast=True``, :mod:`.closed_form`), its lane loops compiled with LLVM's
+  ``contract`` (FMA), ``arcp``, ``reassoc`` and ``nsz`` flags (``exact_fast``,
+  ``exact32_fast``; :data:`_FAST`): no flag that
   assumes finite inputs, so NaN/inf propagate as in ``exact``; the last bits depend on the
   CPU (FMA or not), see ``docs/reproducibility.md``;
 * :class:`RungeKutta` -- the explicit Runge--Kutta integrators of :mod:`.ode`, any tableau of
@@ -49,11 +50,13 @@ from .fastmath import select
 from .ode import OK, ode_inverse_period_map, ode_period_map
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-#: The fast closed forms: FMA contraction and reciprocal division only (LLVM ``contract``,
-#: ``arcp``); not ``nnan``/``ninf`` (the status contract needs NaN/inf to propagate) nor
-#: ``reassoc`` (it would undo the compensated sums of the ``sincos``/``atan2`` polynomials).
+#: The fast closed forms: FMA contraction, reciprocal division, reassociation and no signed
+#: zeros (LLVM ``contract``, ``arcp``, ``reassoc``, ``nsz``); not ``nnan``/``ninf`` (the status
+#: contract needs NaN/inf to propagate).  ``reassoc`` undoes the compensated sums of the
+#: ``sincos``/``atan2`` polynomials: one period moves ~1 ulp more (median 2e-16, max 1e-14
+#: as before), for 1.4x of exact instead of 1.3x (benchmarks/TRADEOFF.md).
 #: The inlined closed form (``inline="always"``) is lowered with the caller's flags.
-_FAST = dict(_JIT, fastmath={"contract", "arcp"})
+_FAST = dict(_JIT, fastmath={"contract", "arcp", "reassoc", "nsz"})
 
 #: Lanes per block: the block's coordinates stay in L1 while the period loop runs over it.
 BLOCK = 256
@@ -255,7 +258,7 @@ def _twin(f, name, **options):
     py = f.py_func
     g = FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
     g.__qualname__ = name
-    g.__doc__ = f"{py.__name__} compiled with LLVM's contract and arcp flags (_FAST)."
+    g.__doc__ = f"{py.__name__} compiled with other LLVM flags ({name})."
     return numba.njit(**options)(g)
 
 
