@@ -60,7 +60,7 @@ import numpy as np
 from .. import analytic
 from ..model.driver import accumulator, drive
 from ..model.integrators import EXACT
-from ..model.stepper import BLOCK, ClosedForm
+from ..model.stepper import BLOCK, ClosedForm, for_record
 from ..protocol import param_record
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -164,7 +164,7 @@ def island_kernel(pts, ex, ey, ez, eps_z, eps_x, theta_z, theta_x, n_dist, weigh
     if max(n_dist, 2 * weights.shape[0]) < 1:
         raise ValueError("island_kernel: n_dist or weights must be non-empty")
     R = param_record(eps_z, eps_x, theta_z, theta_x)
-    criteria_run(ClosedForm(EXACT) if kernel is None else kernel, R,
+    criteria_run(for_record(ClosedForm(EXACT) if kernel is None else kernel, R), R,
                  np.ascontiguousarray(pts, dtype=np.float64), np.array([ex, ey, ez], float),
                  int(n_dist), np.ascontiguousarray(weights, dtype=np.float64), mdist, wb1, wb2)
 

@@ -393,7 +393,7 @@ def lyapunov(points, protocol, periods=1000, checkpoints=None, h=H_DEFAULT, vect
     out = np.empty((pts.shape[0], ck.size))
     final = np.empty_like(pts)
     status = np.zeros(pts.shape[0], dtype=np.int8)
-    tangent_run(meth.kernel, R, np.zeros(pts.shape[0], np.int64), pts, v0, ck, h, out, final,
+    tangent_run(meth.kernel_for(R), R, np.zeros(pts.shape[0], np.int64), pts, v0, ck, h, out, final,
                 status)
     res = LyapunovResult(out[:, -1].copy(), out, ck, final, h)
     if single:

@@ -83,8 +83,8 @@ def _maps(p):
     from ..model.driver import iterate_records
     from ..model.integrators import get_method
 
-    k = get_method("exact").kernel
     R = p.record
+    k = get_method("exact").kernel_for(R)
 
     def make(sign):
         def g(points, n):

@@ -538,7 +538,7 @@ def segregation_curve(eps_z, eps_x, theta_z, theta_x, rbar=None, *, tracers=2000
         raise ValueError(meth.refusal("mixing"))
     R = param_record(float(eps_z), float(eps_x), float(theta_z), float(theta_x))
     meth.check_record(R)                                  # e.g. rk4's dt against eps
-    I, fl, cnt, status = segregation_periods(X, S, R, meth.kernel, int(periods),
+    I, fl, cnt, status = segregation_periods(X, S, R, meth.kernel_for(R), int(periods),
                                              layout_tables(lay, bowl), lay.n_cells)
     res = {"I": I, "floor": fl, "count": cnt, "layout": lay, "status": status}
     if return_points:

@@ -85,7 +85,8 @@ import numpy as np
 
 from ..protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, YS, param_record
 from . import driver, exact
-from .stepper import ClosedForm, ClosedForm32, ClosedFormFast, ClosedFormFast32, RungeKutta, lane_dtype
+from .stepper import (ClosedForm, ClosedForm32, ClosedFormFast, ClosedFormFast32, RungeKutta,
+                      for_record, lane_dtype)
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -366,6 +367,11 @@ class Method:
         stepper at compile time, its fields are the settings (a numba kernel argument)."""
         return self.entry.kernel(self)
 
+    def kernel_for(self, R):
+        """:attr:`kernel` for the parameter record ``R`` (:func:`.stepper.for_record`): the
+        half-full type where every row is half full, so a kernel compiles no fill lanes."""
+        return for_record(self.kernel, R)
+
     def refusal(self, output):
         """The registry's one-line reason why ``output`` (a name) cannot run this method, or
         ``None`` (it runs)."""
@@ -382,7 +388,7 @@ class Method:
     def _run(self, kern, pts, R, n, shape):
         self.check_record(R)
         pts = np.ascontiguousarray(pts, dtype=np.float64)
-        k = self.kernel
+        k = self.kernel_for(R)
         out = np.empty(shape, dtype=lane_dtype(k))
         status = np.zeros(pts.shape[0], dtype=np.int8)
         kern(k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), out, status)

@@ -95,7 +95,8 @@ def for_record(kernel, R):
     (:class:`ClosedFormHalf`, :class:`ClosedFormHalf32`; no fill lanes compiled, ~4 s less
     cold compile per kernel) where every row has ``ys == 0``, else ``kernel`` itself.  The
     results are the same: the closed-form types run exactly these loops on half-full blocks."""
-    half = R.shape[0] > 0 and not np.any(np.asarray(R)[:, YS] != 0.0)
+    R = np.atleast_2d(np.asarray(R))
+    half = R.shape[0] > 0 and not np.any(R[:, YS] != 0.0)
     if half and type(kernel) is ClosedForm:
         return ClosedFormHalf(kernel.code)
     if half and type(kernel) is ClosedForm32:

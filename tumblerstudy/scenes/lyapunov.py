@@ -88,7 +88,7 @@ def shell_exponents(P, tracers, periods, seeding="uniform", h=H_DEFAULT, method=
     final = np.empty((m * tracers, 3))
     status = np.zeros(m * tracers, dtype=np.int8)
     KERNEL_CALLS += 1
-    tangent_run(meth.kernel, R, np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, v0, ck,
+    tangent_run(meth.kernel_for(R), R, np.repeat(np.arange(m, dtype=np.int64), tracers), seeds, v0, ck,
                 float(h), hist, final, status)
     if status.any():
         raise RuntimeError(f"lyapunov: {meth.name}: the integration failed for "

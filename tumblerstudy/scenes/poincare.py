@@ -271,7 +271,7 @@ def _poincare_rows(P, seeds, nt, mode, knobs, method, what=""):
     R = param_record(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
     meth.check_record(R)                           # rk4: StiffnessError for a too large dt
     status = np.zeros(m * nt, dtype=np.int8)
-    poincare_run(meth.kernel, R, P, seeds, nt, mode, store, out, rad, status)
+    poincare_run(meth.kernel_for(R), R, P, seeds, nt, mode, store, out, rad, status)
     _raise_failed(P, nt, meth, status.reshape(m, nt), what)
     if meth.lane_dtype is None or meth.entry.round_positions is not None:
         meth.round_positions(out)            # e.g. exact32: into the half-ball, as orbit()
