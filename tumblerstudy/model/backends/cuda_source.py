@@ -10,6 +10,8 @@ target; they are rebound here and nowhere else:
 
 * ``select`` (an ``@intrinsic``: one LLVM ``select``) -- target-generic, so the real CUDA
   compiler uses it as is; the simulator runs Python, where it is ``a if c else b``;
+  likewise :func:`..closed_form.quot` / ``is_fast`` (``x / d`` or ``x * r`` by the type of
+  ``fast``), which the simulator runs as their Python meaning;
 * ``consts``, ``sincos``, ``atan2_xpos`` of :mod:`..precision` (stubs that numba resolves by
   the argument's type with ``@overload``) -- for CUDA their overloads are registered once more
   with ``target="cuda"`` (:func:`_register_cuda_overloads`, the same implementations); the
@@ -30,6 +32,7 @@ import numpy as np
 from numba import config
 from numba.core.registry import CPUDispatcher
 
+from .. import closed_form
 from .. import fastmath as _f64
 from .. import fastmath32 as _f32
 from .. import precision
@@ -59,9 +62,19 @@ def _py_atan2(y, x):
     return f(y, x)
 
 
+def _py_quot(fast, x, d, r):
+    """The simulator's :func:`..closed_form.quot`: ``x / d``, or ``x * r`` for a ``fast`` form."""
+    return x / d if fast is None else x * r
+
+
+def _py_is_fast(fast):
+    return fast is not None
+
+
 #: What the simulator runs in place of the target-specific names (see the module doc).
 _SIM_NAMES = {id(_f64.select): _py_select, id(precision.consts): _py_consts,
-              id(precision.sincos): _py_sincos, id(precision.atan2_xpos): _py_atan2}
+              id(precision.sincos): _py_sincos, id(precision.atan2_xpos): _py_atan2,
+              id(closed_form.quot): _py_quot, id(closed_form.is_fast): _py_is_fast}
 
 def _min2(a, b):
     return b if b < a else a
