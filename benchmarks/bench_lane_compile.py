@@ -29,8 +29,8 @@ def t(f, sig, name):
     c = time.process_time(); f.compile(sig)
     print(f"  {name:44s} {time.process_time() - c:5.2f} s CPU", flush=True)
 t(s._half_full, (p, T.int64), "_half_full (first compile, LLVM start-up)")
-t(s._closed_forward, (a, a, a, a, p, T.int64), "_closed_forward (step_rb, half full)")
-t(s._closed_plain, (a, a, a, p, T.int64, T.boolean), "_closed_plain (step, half full)")
+t(s._closed_forward, (a, a, a, a, p, T.int64, T.none), "_closed_forward (step_rb, half full)")
+t(s._closed_plain, (a, a, a, p, T.int64, T.boolean, T.none), "_closed_plain (step, half full)")
 t(s._fill_lanes, (a, a, a, a, i8, p, T.int64, T.boolean, T.BooleanLiteral(False)),
   "_fill_lanes (step: forward, False)")
 t(s._fill_lanes, (a, a, a, a, i8, p, T.int64, T.BooleanLiteral(True), T.BooleanLiteral(True)),
