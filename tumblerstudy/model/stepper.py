@@ -14,9 +14,10 @@ The method is the *type* of ``kernel``, a small record built by
 
 * :class:`ClosedForm` -- the closed form of Appendix A on float64 lanes (``exact``);
 * :class:`ClosedForm32` -- the same source on float32 lanes (``exact32``);
-* :class:`ClosedFormFast` / :class:`ClosedFormFast32` -- the same closed form compiled with
-  LLVM's ``contract`` (FMA) and ``arcp`` (a division may become a multiplication by a
-  reciprocal, computed once and shared) flags (``exact_fast``, ``exact32_fast``): no flag that
+* :class:`ClosedFormFast` / :class:`ClosedFormFast32` -- the same closed form with
+  reciprocals (``fast=True``, :mod:`.closed_form`), its lane loops compiled with LLVM's
+  ``contract`` (FMA), ``arcp``, ``reassoc`` and ``nsz`` flags (``exact_fast``,
+  ``exact32_fast``; :data:`_FAST`): no flag that
   assumes finite inputs, so NaN/inf propagate as in ``exact``; the last bits depend on the
   CPU (FMA or not), see ``docs/reproducibility.md``;
 * :class:`RungeKutta` -- the explicit Runge--Kutta integrators of :mod:`.ode`, any tableau of
@@ -35,6 +36,7 @@ branch-free and LLVM vectorises them.
 from __future__ import annotations
 
 from collections import namedtuple
+from types import FunctionType
 
 import numba
 import numpy as np
@@ -42,18 +44,19 @@ from numba import types
 from numba.extending import overload
 
 from ..protocol import EPS_X, EPS_Z, NPARAM, THETA_X, THETA_Z, YS
-from .closed_fast import advance_rb_fast
 from .closed_form import advance_rb, bulk_radius_bf
 from .closed_form_fill import advance_fill, bulk_radius_fill
 from .fastmath import select
 from .ode import OK, ode_inverse_period_map, ode_period_map
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-#: The fast closed forms: FMA contraction and reciprocal division only (LLVM ``contract``,
-#: ``arcp``); not ``nnan``/``ninf`` (the status contract needs NaN/inf to propagate) nor
-#: ``reassoc`` (it would undo the compensated sums of the ``sincos``/``atan2`` polynomials).
+#: The fast closed forms: FMA contraction, reciprocal division, reassociation and no signed
+#: zeros (LLVM ``contract``, ``arcp``, ``reassoc``, ``nsz``); not ``nnan``/``ninf`` (the status
+#: contract needs NaN/inf to propagate).  ``reassoc`` undoes the compensated sums of the
+#: ``sincos``/``atan2`` polynomials: one period moves ~1 ulp more (median 2e-16, max 1e-14
+#: as before), for 1.4x of exact instead of 1.3x (benchmarks/TRADEOFF.md).
 #: The inlined closed form (``inline="always"``) is lowered with the caller's flags.
-_FAST = dict(_JIT, fastmath={"contract", "arcp"})
+_FAST = dict(_JIT, fastmath={"contract", "arcp", "reassoc", "nsz"})
 
 #: Lanes per block: the block's coordinates stay in L1 while the period loop runs over it.
 BLOCK = 256
@@ -92,7 +95,8 @@ def for_record(kernel, R):
     (:class:`ClosedFormHalf`, :class:`ClosedFormHalf32`; no fill lanes compiled, ~4 s less
     cold compile per kernel) where every row has ``ys == 0``, else ``kernel`` itself.  The
     results are the same: the closed-form types run exactly these loops on half-full blocks."""
-    half = R.shape[0] > 0 and not np.any(np.asarray(R)[:, YS] != 0.0)
+    R = np.atleast_2d(np.asarray(R))
+    half = R.shape[0] > 0 and not np.any(R[:, YS] != 0.0)
     if half and type(kernel) is ClosedForm:
         return ClosedFormHalf(kernel.code)
     if half and type(kernel) is ClosedForm32:
@@ -199,7 +203,9 @@ def _fill_lanes(bx, by, bz, br, st, par, m, forward, radius):
 
 
 @numba.njit(**_JIT)
-def _closed_forward(bx, by, bz, br, par, m):
+def _closed_forward(bx, by, bz, br, par, m, fast):
+    """One forward period of lanes ``0..m-1`` and ``br``, the bulk radius before it; ``fast``:
+    None (``exact``) or True (the reciprocal form, :mod:`.closed_form`)."""
     ez = par[EPS_Z]
     ex = par[EPS_X]
     tz = par[THETA_Z]
@@ -208,8 +214,8 @@ def _closed_forward(bx, by, bz, br, par, m):
         x = bx[j]
         y = by[j]
         z = bz[j]
-        x, y, r = advance_rb(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
-        z, y, r2 = advance_rb(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
+        x, y, r = advance_rb(x, y, z, ez[j], tz[j], fast)     # about z: a = x, b = z
+        z, y, r2 = advance_rb(z, y, x, ex[j], tx[j], fast)    # about x: a = z, b = x
         bx[j] = x
         by[j] = y
         bz[j] = z
@@ -217,10 +223,11 @@ def _closed_forward(bx, by, bz, br, par, m):
 
 
 @numba.njit(**_JIT)
-def _closed_plain(bx, by, bz, par, m, forward):
+def _closed_plain(bx, by, bz, par, m, forward, fast):
     """One period or one inverse period without the bulk radius (``ts.iterate``, ``ts.orbit``):
     the direction is a select on a loop-invariant flag, so the loop body stays branch-free and
-    two inlined copies of the closed form serve both directions."""
+    two inlined copies of the closed form serve both directions.  ``fast``: as
+    :func:`_closed_forward`."""
     ez = par[EPS_Z]
     ex = par[EPS_X]
     tz = par[THETA_Z]
@@ -234,11 +241,11 @@ def _closed_plain(bx, by, bz, par, m, forward):
         t1 = select(forward, tz[j], -tx[j])
         t2 = select(forward, tx[j], -tz[j])
         # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
-        a, y, r = advance_rb(select(forward, x, z), y, select(forward, z, x), e1, t1)
+        a, y, r = advance_rb(select(forward, x, z), y, select(forward, z, x), e1, t1, fast)
         x = select(forward, a, x)
         z = select(forward, z, a)
         # second rotation: the other axis
-        a, y, r = advance_rb(select(forward, z, x), y, select(forward, x, z), e2, t2)
+        a, y, r = advance_rb(select(forward, z, x), y, select(forward, x, z), e2, t2, fast)
         z = select(forward, a, z)
         x = select(forward, x, a)
         bx[j] = x
@@ -246,51 +253,20 @@ def _closed_plain(bx, by, bz, par, m, forward):
         bz[j] = z
 
 
-@numba.njit(**_FAST)
-def _fast_forward(bx, by, bz, br, par, m):
-    """:func:`_closed_forward` compiled with :data:`_FAST` (the same source, other flags)."""
-    ez = par[EPS_Z]
-    ex = par[EPS_X]
-    tz = par[THETA_Z]
-    tx = par[THETA_X]
-    for j in range(m):
-        x = bx[j]
-        y = by[j]
-        z = bz[j]
-        x, y, r = advance_rb_fast(x, y, z, ez[j], tz[j])     # about z: a = x, b = z
-        z, y, r2 = advance_rb_fast(z, y, x, ex[j], tx[j])    # about x: a = z, b = x
-        bx[j] = x
-        by[j] = y
-        bz[j] = z
-        br[j] = r
+def _twin(f, name, **options):
+    """The njit function ``f`` (its Python source) compiled with other ``options`` under ``name``
+    (its own dispatcher and cache files): the fast lane loops are exact's source, other flags."""
+    py = f.py_func
+    g = FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
+    g.__qualname__ = name
+    g.__doc__ = f"{py.__name__} compiled with other LLVM flags ({name})."
+    return numba.njit(**options)(g)
 
 
-@numba.njit(**_FAST)
-def _fast_plain(bx, by, bz, par, m, forward):
-    """:func:`_closed_plain` compiled with :data:`_FAST` (``exact_fast``, ``exact32_fast``)."""
-    ez = par[EPS_Z]
-    ex = par[EPS_X]
-    tz = par[THETA_Z]
-    tx = par[THETA_X]
-    for j in range(m):
-        x = bx[j]
-        y = by[j]
-        z = bz[j]
-        e1 = select(forward, ez[j], ex[j])
-        e2 = select(forward, ex[j], ez[j])
-        t1 = select(forward, tz[j], -tx[j])
-        t2 = select(forward, tx[j], -tz[j])
-        # first rotation: about z (a = x, b = z) forward, about x (a = z, b = x) inverse
-        a, y, r = advance_rb_fast(select(forward, x, z), y, select(forward, z, x), e1, t1)
-        x = select(forward, a, x)
-        z = select(forward, z, a)
-        # second rotation: the other axis
-        a, y, r = advance_rb_fast(select(forward, z, x), y, select(forward, x, z), e2, t2)
-        z = select(forward, a, z)
-        x = select(forward, x, a)
-        bx[j] = x
-        by[j] = y
-        bz[j] = z
+#: ``exact_fast``/``exact32_fast``: :func:`_closed_forward` and :func:`_closed_plain` compiled
+#: with :data:`_FAST`, called with ``fast=True`` (the reciprocal form of the closed form)
+_fast_forward = _twin(_closed_forward, "_fast_forward", **_FAST)
+_fast_plain = _twin(_closed_plain, "_fast_plain", **_FAST)
 
 
 @numba.njit(**_JIT)
@@ -324,17 +300,17 @@ def _ov_step(kernel, blk, m, forward):
             if not _half_full(blk.par, m):
                 _fill_lanes(blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, forward, False)
             else:
-                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+                _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward, None)
         return closed
     if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
         def half(kernel, blk, m, forward):
             if not _half_full(blk.par, m):
                 raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
-            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+            _closed_plain(blk.x, blk.y, blk.z, blk.par, m, forward, None)
         return half
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
         def fast(kernel, blk, m, forward):
-            _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward)
+            _fast_plain(blk.x, blk.y, blk.z, blk.par, m, forward, True)
         return fast
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m, forward):
@@ -350,17 +326,17 @@ def _ov_step_rb(kernel, blk, m):
             if not _half_full(blk.par, m):
                 _fill_lanes(blk.x, blk.y, blk.z, blk.br, blk.status, blk.par, m, True, True)
             else:
-                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+                _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, None)
         return closed
     if _is(kernel, ClosedFormFast) or _is(kernel, ClosedFormFast32):
         def fast(kernel, blk, m):
-            _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            _fast_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, True)
         return fast
     if _is(kernel, ClosedFormHalf) or _is(kernel, ClosedFormHalf32):
         def half(kernel, blk, m):
             if not _half_full(blk.par, m):
                 raise ValueError("a half-full kernel (for_record) got a row with fill != 1/2")
-            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m)
+            _closed_forward(blk.x, blk.y, blk.z, blk.br, blk.par, m, None)
         return half
     if _is(kernel, RungeKutta):
         def rk(kernel, blk, m):
