@@ -49,10 +49,10 @@ import numba
 import numpy as np
 
 from ..model.detmath import sincos_turn_array
-from ..model.driver import accumulator, drive
+from ..model.driver import accumulator
 from ..model.fastmath import atan2_xpos, select
 from ..model.stepper import BLOCK
-from .mixing import WINDOW_CELLS, _intensities, species_of
+from .mixing import WINDOW_CELLS, _intensities, _mix_finish, mixing_run, species_of
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_JIT, inline="always")
@@ -143,22 +143,7 @@ def _bed_update(a, blk, start, m, n):
     _bin_bed(a, blk, start, m, n)
 
 
-@numba.njit(**_JIT)
-def _bed_finish(a, blk, start, m, n):
-    for j in range(m):
-        a.pos[start + j, 0] = blk.x[j]
-        a.pos[start + j, 1] = blk.y[j]
-        a.pos[start + j, 2] = blk.z[j]
-        a.status[start + j] = blk.status[j]
-
-
-accumulator(MixBed, _bed_init, _bed_update, _bed_finish, radius=False)
-
-
-@numba.njit(**_JIT)
-def bed_run(kernel, R, rows, n_periods, a):
-    """``n_periods`` periods of ``a.pos`` under ``kernel``, binned after each (``n = 0``: start)."""
-    drive(kernel, R, rows, a.pos, n_periods, a)
+accumulator(MixBed, _bed_init, _bed_update, _mix_finish, radius=False)  # the end positions as mixing's
 
 
 def bed_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WINDOW_CELLS):
@@ -180,7 +165,7 @@ def bed_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WI
         w = min(W, n_periods - done)
         cnt[:w + 1] = 0
         cnt1[:w + 1] = 0
-        bed_run(kernel, record, rows, w, a)
+        mixing_run(kernel, record, rows, w, a)
         _intensities(cnt, cnt1, 0 if first else 1, w, done, I, fl, count)
         done += w
         first = False
