@@ -381,6 +381,9 @@ def test_progress_bar(monkeypatch):
     from tumblerstudy.study import progress
 
     monkeypatch.setattr(progress, "SHOW_AFTER", 0.0)
+    # a sized terminal (this stand-in has no fileno; an unsized one gets log lines, which
+    # tests/test_cli_conventions.py checks)
+    monkeypatch.setattr(progress, "_sized_terminal", lambda stream: True)
     tty = _Tty(True)
     bar = progress.Progress(10, enabled=True, stream=tty)
     bar.update(4)
