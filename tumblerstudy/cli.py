@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
-import math
 import os
 import io
 import signal
@@ -41,8 +40,6 @@ EXTERNAL_COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 EXIT_OK, EXIT_ENV, EXIT_INPUT, EXIT_PARTIAL, EXIT_INT, EXIT_TERM = 0, 1, 2, 3, 130, 143
-#: Longest wait for a scheduler accepted by ``--connect-timeout`` (seconds).
-MAX_CONNECT_TIMEOUT = 3600.0
 
 #: errno values that mean the environment failed (not the user's input).
 ENV_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EROFS, errno.ENOMEM, errno.EMFILE, errno.ENFILE,
@@ -59,41 +56,7 @@ def _study_error():
     return StudyError
 
 
-# --------------------------------------------------------------------------- argument types
-
-def _workers(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid value {text!r}; expected an integer >= 1") from None
-    from .study.guard import max_workers
-
-    lim = max_workers()
-    if not 1 <= v <= lim:
-        raise argparse.ArgumentTypeError(f"{v} is out of range; expected an integer in [1, {lim}] "
-                                         "(~150 MB of memory per worker on this machine)")
-    return v
-
-
-def _timeout(text):
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (math.isfinite(v) and 0 < v <= MAX_CONNECT_TIMEOUT):
-        raise argparse.ArgumentTypeError(f"invalid value {text!r}; expected seconds in "
-                                         f"(0, {MAX_CONNECT_TIMEOUT:g}]")
-    return v
-
-
-def _points(text):
-    try:
-        v = int(text)
-    except ValueError:
-        v = 0
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"invalid value {text!r}; expected an integer >= 1")
-    return v
+from .cli_parser import MAX_CONNECT_TIMEOUT, _points, _timeout, _workers  # noqa: E402,F401
 
 
 # --------------------------------------------------------------------------- commands
