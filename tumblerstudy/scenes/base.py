@@ -115,39 +115,6 @@ PARAMS = PARAM_NAMES
 PARAM_ATTRS = {name: dict(par.attrs) for name, par in PARAMETERS.items()}
 
 
-@dataclass(frozen=True)
-class Comparison:
-    """An output's comparison with the paper's analytic results (``tumblerstudy compare``).
-
-    ``hook(ds, rows, tol)`` adds its agreement variables to the archive ``ds`` (in place,
-    only where ``ds`` holds its output's variables) and appends summary rows
-    (:class:`tumblerstudy.scenes.comparing.Row`, built with :func:`~.comparing.rows_for`);
-    ``tolerance`` is the keyword of :func:`tumblerstudy.study.compare.compare_dataset`
-    that sets ``tol`` (``default`` otherwise).  ``order`` sorts the hooks.
-    """
-
-    name: str
-    output: str
-    hook: Callable
-    tolerance: str
-    default: float
-    order: int = 100
-
-
-_COMPARISONS: dict[str, Comparison] = {}
-
-
-def register_comparison(comparison: Comparison) -> Comparison:
-    """Register an output's comparison hook (re-registering a name replaces it)."""
-    _COMPARISONS[comparison.name] = comparison
-    return comparison
-
-
-def comparisons() -> list[Comparison]:
-    """The registered comparison hooks in their order."""
-    return sorted(_COMPARISONS.values(), key=lambda c: (c.order, c.name))
-
-
 def resolve_method(method, output=None):
     """The :class:`~tumblerstudy.model.integrators.Method` of a ``[method]`` dict (``None``:
     exact).  Outputs read what they need from it (``lane_dtype``, ``params``,

@@ -1,5 +1,5 @@
 """The public helpers of comparison hooks (``tumblerstudy compare``): what a hook
-registered with :func:`~.base.register_comparison` uses to add its agreement variables
+registered with :func:`register_comparison` (here, with :class:`Comparison`) uses to add its agreement variables
 to the archive and its rows to the summary table.
 
 * :data:`AGREE_ATTRS` -- the flag attributes of an agreement variable
@@ -14,9 +14,45 @@ the engine; :mod:`tumblerstudy.study.compare` runs the hooks and prints the rows
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
 
 from .base import PARAMS
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """An output's comparison with the paper's analytic results (``tumblerstudy compare``).
+
+    ``hook(ds, rows, tol)`` adds its agreement variables to the archive ``ds`` (in place,
+    only where ``ds`` holds its output's variables) and appends summary rows
+    (:class:`tumblerstudy.scenes.comparing.Row`, built with :func:`~.comparing.rows_for`);
+    ``tolerance`` is the keyword of :func:`tumblerstudy.study.compare.compare_dataset`
+    that sets ``tol`` (``default`` otherwise).  ``order`` sorts the hooks.
+    """
+
+    name: str
+    output: str
+    hook: Callable
+    tolerance: str
+    default: float
+    order: int = 100
+
+
+_COMPARISONS: dict[str, Comparison] = {}
+
+
+def register_comparison(comparison: Comparison) -> Comparison:
+    """Register an output's comparison hook (re-registering a name replaces it)."""
+    _COMPARISONS[comparison.name] = comparison
+    return comparison
+
+
+def comparisons() -> list[Comparison]:
+    """The registered comparison hooks in their order."""
+    return sorted(_COMPARISONS.values(), key=lambda c: (c.order, c.name))
 
 AGREE_ATTRS = {"units": "1", "flag_values": np.array([-1, 0, 1], dtype=np.int8),
                "flag_meanings": "not_comparable disagree agree"}

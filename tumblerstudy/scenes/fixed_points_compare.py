@@ -1,6 +1,6 @@
 """``tumblerstudy compare`` hook of the ``fixed_points`` output: counts, positions and stability types of the period-one points against the paper's construction (§4.1-4.2).
 
-Registered with :func:`tumblerstudy.scenes.base.register_comparison` (the engine's
+Registered with :func:`tumblerstudy.scenes.comparing.register_comparison` (the engine's
 ``study/compare.py`` names no output); moved here unchanged from ``study/compare.py``.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Comparison, register_comparison
+from .comparing import Comparison, register_comparison
 from .comparing import AGREE_ATTRS, rows_for, set_variable
 
 

@@ -59,11 +59,11 @@ def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_to
     """Add the agreement variables to ``ds`` (in place) and return the summary rows.
 
     Runs every comparison hook the outputs registered
-    (:func:`tumblerstudy.scenes.base.register_comparison`), in their order, each with its
+    (:func:`tumblerstudy.scenes.comparing.register_comparison`), in their order, each with its
     tolerance (keyword ``hook.tolerance``; the hook's default where not given).
     """
     from ..scenes import load_builtin_outputs
-    from ..scenes.base import comparisons
+    from ..scenes.comparing import comparisons
 
     load_builtin_outputs()
     tols = dict(other_tols, bowl_tol=bowl_tol, escape_tol=escape_tol, position_tol=position_tol)
@@ -83,7 +83,7 @@ def compare_dataset(ds, *, bowl_tol=BOWL_TOL, escape_tol=ESCAPE_TOL, position_to
 def format_table(rows) -> str:
     """The summary table: comparison, verdict, category, count, parameter ranges."""
     if not rows:
-        from ..scenes.base import comparisons
+        from ..scenes.comparing import comparisons
 
         outs = sorted({c.output for c in comparisons()})
         return ("nothing to compare (the archive holds no " + ", ".join(outs[:-1])
