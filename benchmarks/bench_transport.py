@@ -5,7 +5,9 @@ the same tracers (both sheets of rbar = 0.62, theta = pi, eps = 0.15),
 ``transport(..., partition, layer=True)`` and ``ts.iterate(pts, P, periods)``, best of 3, CPU
 time (time.process_time), load average.  For ``barrier`` and ``tangle`` (whose curves are
 grown by the manifold code first) the streaming alone is timed: ``periods + 1`` periods minus
-one period.
+one period, once with the exact lookup grids of ``dynamics/transport_lookup.py`` (the default)
+and once with ``lookup_grid=False`` (every lane through the exact test: the code before the
+grids), side by side in the same run.
 """
 
 import argparse
@@ -33,27 +35,30 @@ def main(argv=None):
     ts.iterate(pts[:10], P, 2)
     curves = part in ("barrier", "tangle")
 
-    def run(n):
+    def run(n, grid=True):
         return transport(0.15, math.pi, math.pi, 0.62, part, periods=n, spacing=a.spacing,
-                         layer=True)
+                         layer=True, lookup_grid=grid)
     best = {}
     for _ in range(3):
         fns = [("transport", lambda: run(a.periods + curves)),
                ("iterate", lambda: ts.iterate(pts, P, a.periods))]
         if curves:
-            fns.append(("setup", lambda: run(1)))
+            fns += [("setup", lambda: run(1)), ("no grid", lambda: run(a.periods + 1, False)),
+                    ("setup ng", lambda: run(1, False))]
         for name, fn in fns:
             t = time.process_time()
             fn()
             best[name] = min(best.get(name, 1e9), time.process_time() - t)
     if curves:
         best["transport"] -= best.pop("setup")
+        best["no grid"] -= best.pop("setup ng")
     n = pts.shape[0] * a.periods
     for k, v in best.items():
         print(f"{k:9s} {v:.3f} s CPU, {v / n * 1e9:.1f} ns per tracer-period")
-    print(f"ratio transport / iterate = {best['transport'] / best['iterate']:.2f} "
-          f"({part}, {pts.shape[0]} tracers x {a.periods} periods; load "
-          f"{os.getloadavg()[0]:.1f})")
+    load = os.getloadavg()[0]
+    for k in ("transport", "no grid")[: 1 + curves]:
+        print(f"ratio {k} / iterate = {best[k] / best['iterate']:.2f} ({part}, "
+              f"{pts.shape[0]} tracers x {a.periods} periods; load {load:.1f})")
 
 
 if __name__ == "__main__":

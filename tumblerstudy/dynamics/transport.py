@@ -40,6 +40,8 @@ from numba.extending import overload
 
 from ..model.driver import accumulator, drive
 from . import surface as sf
+from .transport_lookup import (_inside, barrier_lookup, barrier_side_packed,  # noqa: F401
+                               inside_packed, lookup_packed, no_lookup, pack, polygon_lookup)
 from .transport_regions import layer_polygon, lobe_measure, polygon_bands  # noqa: F401
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
@@ -91,49 +93,41 @@ def _label(x, y, z, eps, a, b, use_grid, grid0, grid1, h, m, layer):
 
 
 @numba.njit(**_INLINE)
-def _label_barrier(x, y, z, eps, layer, ub, vb):
+def _label_barrier(x, y, z, eps, layer, L, o, n, c0, ih):
+    """The ``barrier`` labelling from the packed array ``L`` (offsets ``o``: the lookup grid,
+    ``ub``, ``vb``; :func:`.transport_lookup.pack`): 2 on the cap with ``layer``, else the
+    cell's side, the exact side of the curve where the cell does not decide."""
     w = 1.0 - x * x - z * z
     if w < 0.0:
         w = 0.0
     if layer and y > -eps * math.sqrt(w):
         return 2
-    return _barrier_side(x, z, ub, vb)
+    k = lookup_packed(x, z, L, o[0], n, c0, ih)
+    if k >= 0:
+        return k
+    return barrier_side_packed(x, z, L, o[1], o[2] - o[1])
 
 
 @numba.njit(**_INLINE)
-def _inside(u, v, pu, pv, pb, pe, v0, dv):
-    """Whether ``(u, v)`` lies inside the closed polygon ``pu, pv`` (even-odd ray casting).
-    Only the edges listed for the band of ``v`` are tested: ``pe[pb[k]:pb[k + 1]]`` are the
-    edges ``(i - 1, i)`` whose ``v`` range meets band ``k = floor((v - v0) / dv)``
-    (:func:`polygon_bands`); an edge the ray can cross spans ``v``, so it is listed there."""
-    k = int(math.floor((v - v0) / dv))
-    if k < 0 or k >= pb.size - 1:
-        return False
-    c = False
-    n = pu.size
-    for q in range(pb[k], pb[k + 1]):
-        i = pe[q]
-        j = i - 1 if i > 0 else n - 1
-        if (pv[i] > v) != (pv[j] > v):
-            if u < pu[i] + (v - pv[i]) * (pu[j] - pu[i]) / (pv[j] - pv[i]):
-                c = not c
-    return c
-
-
-# inlined: a call per lane that passes six arrays costs their reference counting (4.6x
-# ts.iterate per tracer-period measured before, against ~1.3x for the other partitions)
-@numba.njit(**_INLINE)
-def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv, pb, pe, v0, dv):
+def _label_tangle(x, y, z, eps, layer, L, o, n, c0, ih, v0, dv):
     """Bowl: the side of the barrier curve (0: x > z); cap: the side of the layer
-    pseudo-separatrix polygon (inside: the x < z side), regions 2 / 3 with ``layer``."""
+    pseudo-separatrix polygon (inside: the x < z side), regions 2 / 3 with ``layer``; from the
+    packed array ``L`` (offsets ``o``: grids bowl, cap, ``ub, vb, pu, pv, pb, pe``), the exact
+    tests where a cell does not decide."""
     w = 1.0 - x * x - z * z
     if w < 0.0:
         w = 0.0
     if y > -eps * math.sqrt(w):
-        k = 1 if _inside((x + z) / 1.4142135623730951, (x - z) / 1.4142135623730951, pu, pv,
-                         pb, pe, v0, dv) else 0
+        k = lookup_packed(x, z, L, o[1], n, c0, ih)
+        if k < 0:
+            k = 1 if inside_packed((x + z) / 1.4142135623730951, (x - z) / 1.4142135623730951,
+                                   L, o[4], o[5], o[6], o[7], o[5] - o[4], o[7] - o[6] - 1,
+                                   v0, dv) else 0
         return k + 2 if layer else k
-    return _barrier_side(x, z, ub, vb)
+    k = lookup_packed(x, z, L, o[0], n, c0, ih)
+    if k >= 0:
+        return k
+    return barrier_side_packed(x, z, L, o[2], o[3] - o[2])
 
 
 # --- the accumulator of the driver (docs/contract.md) ------------------------------------
@@ -142,10 +136,13 @@ def _label_tangle(x, y, z, eps, layer, ub, vb, pu, pv, pb, pe, v0, dv):
 #: its start region (-1: never), ``status[t]`` its failure code; sums: ``T[from, to]``, the
 #: residence histogram, the censored stays, ``same[n - 1]`` (weight in the start region after
 #: period ``n``).  The labelling's constants: ``eps``, the plane ``a x + b z > 0`` or the grids
-#: ``grid0/grid1`` (cell ``h``, offset ``m``; ``use_grid``), ``layer``, the barrier ``ub, vb``.
+#: ``grid0/grid1`` (cell ``h``, offset ``m``; ``use_grid``), ``layer``; barrier and tangle: the
+#: lookup grids (``Ln`` cells a side, origin ``lc0``, ``lih`` cells per unit), the barrier curve
+#: ``ub, vb`` and the polygon ``pu, pv, pb, pe`` (bands ``pv0``, ``pdv``) packed into ``L`` at the
+#: offsets ``Lo`` (:func:`.transport_lookup.pack`): one array, one reference count per lane.
 _FIELDS = ("wts", "lab", "lab0", "run", "first_exit", "status", "T", "residence", "censored",
-           "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "ub", "vb",
-           "pu", "pv", "pb", "pe", "pv0", "pdv")
+           "same", "eps", "a", "b", "use_grid", "grid0", "grid1", "h", "m", "layer", "pv0", "pdv",
+           "lc0", "lih", "L", "Lo", "Ln")
 #: regions by a plane or the island grids (:func:`_label`)
 Flux = namedtuple("Flux", _FIELDS)
 #: regions by the barrier curve (:func:`_label_barrier`); the same update, another labelling
@@ -159,6 +156,10 @@ def region_of(a, x, y, z):
     raise NotImplementedError("region_of is for numba-compiled code")
 
 
+# The exact tests run only where a lookup cell does not decide, and the curves' arrays are read
+# from the accumulator only on that branch: read per lane (passed to the labelling), their
+# reference counting cost 1.8 x ts.iterate for the barrier and 2.9 x for the tangle, the grid
+# or not; the inlined labellings receive only the grids.
 @overload(region_of, inline="always", jit_options=dict(nogil=True, error_model="numpy"))
 def _ov_region_of(a, x, y, z):
     cls = getattr(a, "instance_class", None)
@@ -166,10 +167,11 @@ def _ov_region_of(a, x, y, z):
         return lambda a, x, y, z: _label(x, y, z, a.eps, a.a, a.b, a.use_grid, a.grid0,
                                          a.grid1, a.h, a.m, a.layer)
     if cls is FluxBarrier:
-        return lambda a, x, y, z: _label_barrier(x, y, z, a.eps, a.layer, a.ub, a.vb)
+        return lambda a, x, y, z: _label_barrier(x, y, z, a.eps, a.layer, a.L, a.Lo, a.Ln,
+                                                 a.lc0, a.lih)
     if cls is FluxTangle:
-        return lambda a, x, y, z: _label_tangle(x, y, z, a.eps, a.layer, a.ub, a.vb, a.pu, a.pv,
-                                                a.pb, a.pe, a.pv0, a.pdv)
+        return lambda a, x, y, z: _label_tangle(x, y, z, a.eps, a.layer, a.L, a.Lo, a.Ln,
+                                                a.lc0, a.lih, a.pv0, a.pdv)
     return None
 
 
@@ -314,7 +316,8 @@ def _names(partition, layer):
 
 
 def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing=0.02,
-              layer=False, bins=64, grid=None, grid_periods=1000, method="exact"):
+              layer=False, bins=64, grid=None, grid_periods=1000, method="exact",
+              lookup_grid=True):
     """Measure the transport between the regions of ``partition`` on the surface ``rbar``.
 
     ``spacing``: the tracer grid (:func:`.island_grid.sheet_grid`, both sheets); ``bins``: the
@@ -323,6 +326,8 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
     them (``grid_periods``); ``method``: a method name or
     :class:`~tumblerstudy.model.integrators.Method` (any registered method: the tracers run on
     the driver with its stepper; the barrier curve and the island grids are the exact map's).
+    ``lookup_grid``: label the ``barrier`` / ``tangle`` lanes through the exact lookup grids of
+    :mod:`.transport_lookup` (False: the exact tests for every lane; the same labels, slower).
     Returns :class:`Transport`.
     """
     from ..model.integrators import Method, get_method
@@ -372,18 +377,29 @@ def transport(eps, theta_z, theta_x, rbar, partition="x=z", periods=200, spacing
     ub = vb = np.zeros(1)
     pu = pv = np.zeros(1)
     pb, pe, pv0, pdv = np.zeros(2, np.int64), np.zeros(1, np.int64), 0.0, 1.0
+    lb, lc0, lih = no_lookup()                            # every lane tested exactly
+    lc = lb
     if partition in ("barrier", "tangle"):
         ub, vb = barrier_curve(eps, theta_z, theta_x, rbar)
+        if lookup_grid:
+            lb, lc0, lih = barrier_lookup(ub, vb)
     if partition == "tangle":
         pu, pv = layer_polygon(eps, theta_z, theta_x, rbar)
         pb, pe, pv0, pdv = polygon_bands(pu, pv)
+        if lookup_grid:
+            lc, lc0, lih = polygon_lookup(pu, pv, pb, pe, pv0, pdv)
+    # the tangle's and the barrier's arrays packed into one (one reference count per lane)
+    if partition == "tangle":
+        L, Lo = pack(lb, lc, ub, vb, pu, pv, pb, pe)
+    else:
+        L, Lo = pack(lb, ub, vb)
     n = pts.shape[0]
     i64 = lambda: np.empty(n, np.int64)  # noqa: E731
     acc = {"barrier": FluxBarrier, "tangle": FluxTangle}.get(partition, Flux)(
         wts, i64(), i64(), i64(), i64(), np.zeros(n, np.int8), np.zeros((nreg, nreg)),
         np.zeros((nreg, int(bins))), np.zeros(nreg), np.zeros(int(periods)), float(eps),
-        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), ub, vb, pu, pv,
-        pb, pe, float(pv0), float(pdv))
+        float(a), float(b), bool(use_grid), g0, g1, float(h), int(m), bool(layer), float(pv0),
+        float(pdv), float(lc0), float(lih), L, Lo, int(lb.shape[0]))
     R = param_record(float(eps), float(eps), float(theta_z), float(theta_x))
     meth.check_record(R)                                  # e.g. rk4's dt against eps
     flux_run(for_record(meth.kernel, R), R, np.zeros(n, np.int64), pts, int(periods), acc)
