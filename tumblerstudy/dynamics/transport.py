@@ -156,10 +156,11 @@ def region_of(a, x, y, z):
     raise NotImplementedError("region_of is for numba-compiled code")
 
 
-# The exact tests run only where a lookup cell does not decide, and the curves' arrays are read
-# from the accumulator only on that branch: read per lane (passed to the labelling), their
-# reference counting cost 1.8 x ts.iterate for the barrier and 2.9 x for the tangle, the grid
-# or not; the inlined labellings receive only the grids.
+# The barrier and tangle labellings receive one array, ``a.L`` (grids and curves packed): every
+# array passed to an inlined labelling costs an atomic reference-count increment and decrement
+# per lane, not pruned across its branches (1.8 x ts.iterate for the barrier and 2.9 x for the
+# tangle with the grids but the arrays passed apart; reading them from ``a`` only on the exact
+# branch, or passing ``a`` itself, was slower still: 5.6 x).
 @overload(region_of, inline="always", jit_options=dict(nogil=True, error_model="numpy"))
 def _ov_region_of(a, x, y, z):
     cls = getattr(a, "instance_class", None)

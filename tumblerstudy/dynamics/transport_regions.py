@@ -2,7 +2,7 @@
 
 :func:`layer_polygon`: the cap's side of the layer pseudo-separatrix (partition ``tangle``);
 :func:`polygon_bands`: its edges per band of ``v`` for the lanes' point-in-polygon test
-(:func:`.transport._inside`); :func:`lobe_measure`: a lobe's area as a fraction of the
+(:func:`.transport_lookup._inside`); :func:`lobe_measure`: a lobe's area as a fraction of the
 invariant measure (the unit of the measured flux).  ``(u, v) = ((x + z), (x - z)) / sqrt 2``.
 """
 
