@@ -204,3 +204,13 @@ def test_the_reader_finds_deferred_and_relative_imports(tmp_path):
     mods = modules()
     got = imports_of("tumblerstudy.study.x", p, {**mods, "tumblerstudy.study.x": p})
     assert got == {"tumblerstudy.scenes.base"}
+
+
+#: the longest a module of the package may be (issue: modules of one idea, none over 500 lines)
+MAX_MODULE_LINES = 500
+
+
+def test_no_module_over_500_lines():
+    long = {name: n for name, path in modules().items()
+            if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"

@@ -85,6 +85,7 @@ import numpy as np
 
 from ..protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, YS, param_record
 from . import driver, exact
+from .geometry import _into_domain32, _round32_positions  # noqa: F401  (re-exported)
 from .stepper import (ClosedForm, ClosedForm32, ClosedFormFast, ClosedFormFast32, RungeKutta,
                       for_record, lane_dtype)
 
@@ -149,13 +150,6 @@ def _interface(method, value):
         raise ValueError(f"{method}: setting 'interface' must be one of {sorted(_INTERFACE)}, "
                          f"got {value!r}")
     return value
-
-
-def _round32_positions(out):
-    """exact32: round float64-stored positions ``(..., 3)`` into the half-ball as float32."""
-    o32 = out.reshape(-1, 3).astype(np.float32)
-    _into_domain32(o32)
-    out[...] = o32.reshape(out.shape)
 
 
 @dataclass(frozen=True)
@@ -427,31 +421,6 @@ class Method:
     def __repr__(self):
         s = ", ".join(f"{k}={v!r}" for k, v in self.settings.items())
         return f"Method({self.name!r}{', ' if s else ''}{s})"
-
-
-def _into_domain32(out, ys=np.float32(0.0)):
-    """Round float32 results into the closed half-ball, in place.
-
-    Points on the wall come out of the float32 closed forms with ``|X|`` up to a few
-    float32 ULPs above 1 (and ``y`` may round to ``+0``); such a point would be
-    rejected by :func:`.api.as_points` (tolerance 1e-10) if fed back.  Rows with
-    ``|X| > 1`` (checked in float64) are scaled by ``1/|X|`` and stepped towards 0
-    one float32 ULP at a time until inside; this moves them by ~1e-7, the method's
-    own precision.  The kernels themselves stay pure float32.
-    """
-    np.minimum(out[:, 1], ys, out=out[:, 1])            # the free surface y = ys
-    r2 = np.einsum("ij,ij->i", out.astype(np.float64), out.astype(np.float64))
-    over = np.flatnonzero(r2 > 1.0)
-    if over.size:
-        v = out[over].astype(np.float64) / np.sqrt(r2[over])[:, None]
-        v = v.astype(np.float32)
-        for _ in range(8):
-            r = np.einsum("ij,ij->i", v.astype(np.float64), v.astype(np.float64))
-            bad = r > 1.0
-            if not bad.any():
-                break
-            v[bad] = np.nextafter(v[bad], np.float32(0.0))
-        out[over] = v
 
 
 def _raise_failed(m, out, status):

@@ -338,7 +338,7 @@ def _poincare_rows(P, seeds, nt, mode, knobs, method, what="", fill=None):
 
 def _round_into_bed(out, R):
     """exact32's rounding of stored positions into the filled ball below ``y = R[j, YS]``."""
-    from ..model.integrators import _into_domain32
+    from ..model.geometry import _into_domain32
 
     for j in range(out.shape[0]):
         o32 = out[j].reshape(-1, 3).astype(np.float32)

@@ -234,7 +234,7 @@ def _positions(method, pts, R, n, shape, acc):
     out = np.empty(shape, dtype=dt)
     launch(accumulator(acc), k, R, np.zeros(pts.shape[0], np.int64), pts, int(n), (out,))
     if dt == np.float32:
-        from ..integrators import _into_domain32
+        from ..geometry import _into_domain32
 
         _into_domain32(out.reshape(-1, 3))
     return out, np.zeros(pts.shape[0], dtype=np.int8)
