@@ -174,7 +174,7 @@ def test_sweep_errors_are_one_line(tmp_path):
     from tumblerstudy.study.spec import StudyError, spec_from_text
 
     bad = BASE.format(eps_x="0.15").replace("tracers = 3", "tracers = [3, 4]")
-    with pytest.raises(StudyError, match="outputs.escape_rate.tracers: this knob sets the size"):
+    with pytest.raises(StudyError, match="outputs.escape_rate.tracers: sets the size of dimension .tracer., so it cannot be swept"):
         spec_from_text(bad, "s.toml")
     bad = BASE.format(eps_x="0.15").replace("periods = 30", "periods = [30, 30]")
     with pytest.raises(StudyError, match="duplicate value"):

@@ -64,7 +64,7 @@ def test_cheap_findings_values_make_sense(results):
 
 def test_stale_text_is_reported(tmp_path, capsys):
     """Change a quoted number in a copy of the docs: the command exits 1 and names it."""
-    for rel in ("docs/GALLERY.md", "tumblerstudy/scenes/period_one_curves.py"):
+    for rel in ("docs/GALLERY.md", "tumblerstudy/dynamics/period_one.py"):
         os.makedirs(tmp_path / os.path.dirname(rel), exist_ok=True)
         shutil.copy(os.path.join(ROOT, rel), tmp_path / rel)
     (tmp_path / "studies").mkdir()

@@ -746,8 +746,12 @@ def _signal_case(tmp_path, sig, delay, executor, after_start=False):
                           "--executor", executor], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     first = ""
-    if after_start:
-        first = p.stderr.readline()  # "tumblerstudy: dask dashboard at ..."
+    if after_start:  # up to "tumblerstudy: dask dashboard at ..." (a cold cache announces
+        while True:  # its compile first)
+            line = p.stderr.readline()
+            first += line
+            if not line or "dashboard" in line:
+                break
     time.sleep(delay)
     try:
         os.killpg(p.pid, sig)  # like Ctrl-C in a terminal: the whole process group

@@ -98,7 +98,7 @@ def _p1_compute(arch):
 def _p1_quotes(v):
     pct = f"{v['layer_mismatch_pct']:.0f} %"
     return [("docs/GALLERY.md", f"except {pct} of the layer vertices of case (c)"),
-            ("tumblerstudy/scenes/period_one_curves.py", f"all but {pct} of the vertices")]
+            ("tumblerstudy/dynamics/period_one.py", f"all but {pct} of the vertices")]
 
 
 # --------------------------------------------------------------------------- fixed points

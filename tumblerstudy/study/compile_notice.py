@@ -23,14 +23,17 @@ DEFAULT_COLD_S = 12.0
 
 
 def _module_file(output):
+    """The source file of the output's kernels: the module of its ``compute`` function, or
+    the sibling ``<module>_kernels`` where an output keeps its kernels apart (escape_rate)."""
+    import sys
+
     for v in vars(output).values():
         mod = getattr(v, "__module__", None)
         if callable(v) and mod and mod.startswith("tumblerstudy.scenes"):
-            import sys
-
-            f = getattr(sys.modules.get(mod), "__file__", None)
-            if f:
-                return Path(f)
+            for name in (mod + "_kernels", mod):
+                f = getattr(sys.modules.get(name), "__file__", None)
+                if f:
+                    return Path(f)
     return None
 
 
