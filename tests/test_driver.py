@@ -212,10 +212,11 @@ print(json.dumps(stats))
 """
 
 
-def test_a_second_process_loads_the_kernels_from_the_cache_and_does_not_recompile():
+def test_a_second_process_loads_the_kernels_from_the_cache_and_does_not_recompile(tmp_path):
     """The method is a record type, not a function argument: numba caches the kernel per
-    method type, so a fresh interpreter loads it (cache hits, no miss, nothing compiled)."""
-    env = dict(os.environ)
+    method type, so a fresh interpreter loads it (cache hits, no miss, nothing compiled).
+    A cache folder of its own: a test run in parallel processes cannot rewrite its index."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache"))
     env.pop("NUMBA_DISABLE_JIT", None)
     runs = []
     for _ in range(2):
