@@ -385,20 +385,22 @@ def layout_tables(lay: BinLayout, bowl_eps: float) -> np.ndarray:
 WINDOW_CELLS = 2 ** 21
 
 
-def segregation_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WINDOW_CELLS):
+def segregation_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WINDOW_CELLS,
+                        binning=None):
     """Advance ``pts`` (``(n, 3)``, updated in place) ``n_periods`` periods of ``kernel`` under
     the parameter record row ``record`` and bin them after every period: ``(I, floor, count,
     status)``, the first three of ``n_periods + 1``.  The driver runs the periods in windows
     of about ``window_cells / n_cells`` periods, so the counts need ``O(window_cells)``
-    memory whatever ``n_periods`` is."""
+    memory whatever ``n_periods`` is.  ``binning``: the accumulator type (fields as
+    :data:`Mix`, whose binning it replaces; :data:`Mix` by default)."""
     N = pts.shape[0]
     rows = np.zeros(N, dtype=np.int64)
     W = max(1, min(int(n_periods), window_cells // max(1, n_cells)))
     cnt = np.zeros((W + 1, n_cells), dtype=np.int64)
     cnt1 = np.zeros_like(cnt)
     status = np.zeros(N, dtype=np.int8)
-    a = Mix(np.ascontiguousarray(S, dtype=np.int64), tab, cnt, cnt1, pts, status,
-            np.empty(BLOCK))
+    a = (binning or Mix)(np.ascontiguousarray(S, dtype=np.int64), tab, cnt, cnt1, pts, status,
+                         np.empty(BLOCK))
     I = np.empty(n_periods + 1)
     fl = np.empty(n_periods + 1)
     count = np.empty(n_periods + 1, dtype=np.int64)

@@ -51,8 +51,7 @@ import numpy as np
 from ..model.detmath import sincos_turn_array
 from ..model.driver import accumulator
 from ..model.fastmath import atan2_xpos, select
-from ..model.stepper import BLOCK
-from .mixing import WINDOW_CELLS, _intensities, _mix_finish, mixing_run, species_of
+from .mixing import WINDOW_CELLS, _mix_finish, segregation_periods, species_of
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_JIT, inline="always")
@@ -149,27 +148,8 @@ accumulator(MixBed, _bed_init, _bed_update, _mix_finish, radius=False)  # the en
 def bed_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells=WINDOW_CELLS):
     """:func:`~tumblerstudy.dynamics.mixing.segregation_periods` on the bed bins:
     ``(I, floor, count, status)``."""
-    N = pts.shape[0]
-    rows = np.zeros(N, dtype=np.int64)
-    W = max(1, min(int(n_periods), window_cells // max(1, n_cells)))
-    cnt = np.zeros((W + 1, n_cells), dtype=np.int64)
-    cnt1 = np.zeros_like(cnt)
-    status = np.zeros(N, dtype=np.int8)
-    a = MixBed(np.ascontiguousarray(S, dtype=np.int64), tab, cnt, cnt1, pts, status,
-               np.empty(BLOCK))
-    I = np.empty(n_periods + 1)
-    fl = np.empty(n_periods + 1)
-    count = np.empty(n_periods + 1, dtype=np.int64)
-    done, first = 0, True
-    while first or done < n_periods:
-        w = min(W, n_periods - done)
-        cnt[:w + 1] = 0
-        cnt1[:w + 1] = 0
-        mixing_run(kernel, record, rows, w, a)
-        _intensities(cnt, cnt1, 0 if first else 1, w, done, I, fl, count)
-        done += w
-        first = False
-    return I, fl, count, status
+    return segregation_periods(pts, S, record, kernel, n_periods, tab, n_cells, window_cells,
+                               binning=MixBed)
 
 
 def seed_bed(n, fill, K, M, J, rng):
