@@ -62,12 +62,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.seeds import SEEDINGS, seed_points  # noqa: F401  (seed_points re-exported)
+from ..dynamics.seeds import SEEDINGS, check_rbar_fill, seed_points  # noqa: F401  (seed_points re-exported)
 from ..model.stepper import for_record
 from ..protocol import FILL_HALF, param_record, rbar_message, rbar_violation
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
-from .escape_fill import LOST, _lost, _raise_failed, _rerun_survivors, check_fill_rbar  # noqa: F401
+from .escape_fill import LOST, _lost, _raise_failed, _rerun_survivors  # noqa: F401
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
                                 STATS, dispersion_fit, finish_numpy, finish_rows,
                                 first_passage_median, hist_quantile, median_stderr,
@@ -90,7 +90,7 @@ def _check_points(P, fill=None):
         raise ValueError("escape_rate: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
                                                          "escape_rate"))
     if fill is not None and not half.all():
-        check_fill_rbar(P, fill, half)
+        check_rbar_fill("escape_rate", P, fill)
 
 
 def _prepare(P, tracers, method, fill=None):

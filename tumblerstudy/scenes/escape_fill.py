@@ -1,27 +1,15 @@
-"""escape_rate at a fill other than 1/2 (docs/fill_fraction.md section 10): the fill-aware R-bar
-rule, and the tracers lost to the corner set below half full (excluded from the statistics by a
-rerun of the point from its survivors' seeds)."""
+"""escape_rate at a fill other than 1/2 (docs/fill_fraction.md section 10): the tracers lost to
+the corner set below half full (excluded from the statistics by a rerun of the point from its
+survivors' seeds).  The fill-aware R-bar rule is :func:`tumblerstudy.dynamics.seeds.check_rbar_fill`,
+shared with lyapunov and poincare."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.seeds import rbar_min_fill
 from ..model.closed_form_fill import CORNER, OUTSIDE
-from ..protocol import FILL, surface_heights
+from ..protocol import FILL
 from .escape_estimators import NBINS, finish_rows
-
-
-def check_fill_rbar(P, fill, half):
-    """The R-bar rule of the rows of ``P`` whose ``fill`` is not 1/2 (``~half``)."""
-    ys = surface_heights(fill)
-    for j in np.flatnonzero(~half):
-        lo = rbar_min_fill(max(P[j, 0], P[j, 1]), ys[j])
-        if not lo < P[j, 4] <= 1.0:
-            raise ValueError(f"escape_rate: rbar = {P[j, 4]:g} at eps_z = {P[j, 0]:g}, eps_x = "
-                             f"{P[j, 1]:g}, fill = {fill[j]:g} is outside the allowed range "
-                             f"({lo:.6g}, 1] (rbar > max(eps_z, eps_x) sqrt(1 - ys^2) - ys: the "
-                             f"shell must reach below the free surface and outside the layer)")
 
 
 #: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3: its layer
