@@ -243,6 +243,23 @@ def intensity(cnt, cnt1):
 
 
 @numba.njit(**_INLINE)
+def azimuth_sector(x, z, q):
+    """Sector of the azimuth ``phi = atan2(z, x)`` among ``4 q`` equal ones (a float), by
+    quadrant (0: x>0,z>=0; 1: x<=0,z>0; 2: x<0,z<=0; 3: x>=0,z<0) and ``q`` sectors in each:
+    selects and ``floor`` only, so a loop over a block vectorises."""
+    ax = abs(x)
+    az = abs(z)
+    quad = select(z > 0.0, select(x > 0.0, 0.0, 1.0),
+                  select(z < 0.0, select(x < 0.0, 2.0, 3.0), select(x > 0.0, 0.0, 2.0)))
+    odd = (quad == 1.0) | (quad == 3.0)
+    t = atan2_xpos(select(odd, ax, az), select(odd, az, ax))
+    sec = np.floor(t * (q / HALF_PI))
+    sec = select(sec > q - 1.0, q - 1.0, sec)
+    sec = select(sec < 0.0, 0.0, sec)
+    return quad * q + sec
+
+
+@numba.njit(**_INLINE)
 def _cell_bf(x, y, z, h0, K, ma, mb, total, J, nang, bowl_eps):
     """Cell index (as a float) of a point, ``-1`` when not counted (outside the zone
     ``h >= h0``, or in the flowing layer when ``bowl_eps > 0``).
@@ -279,20 +296,9 @@ def _cell_bf(x, y, z, h0, K, ma, mb, total, J, nang, bowl_eps):
     up = (k < K - 1.0) & (h >= hi)
     k = select(down, k - 1.0, select(up, k + 1.0, k))
     off = ma * k - mb * k * (k - 1.0) * 0.5
-    q = 0.25 * (ma - mb * k)
-    ax = abs(x)
-    az = abs(z)
-    # quadrant of phi = atan2(z, x) in [0, 2 pi) (0: x>0,z>=0; 1: x<=0,z>0; 2: x<0,z<=0; 3: x>=0,z<0)
-    quad = select(z > 0.0, select(x > 0.0, 0.0, 1.0),
-                  select(z < 0.0, select(x < 0.0, 2.0, 3.0), select(x > 0.0, 0.0, 2.0)))
-    odd = (quad == 1.0) | (quad == 3.0)
-    t = atan2_xpos(select(odd, ax, az), select(odd, az, ax))
-    sec = np.floor(t * (q / HALF_PI))
-    sec = select(sec > q - 1.0, q - 1.0, sec)
-    sec = select(sec < 0.0, 0.0, sec)
     j = np.floor(r2 * r * J)
     j = select(j > J - 1.0, J - 1.0, j)
-    c = j * nang + off + quad * q + sec
+    c = j * nang + off + azimuth_sector(x, z, 0.25 * (ma - mb * k))
     w = 1.0 - x * x - z * z
     w = select(w < 0.0, 0.0, w)
     skip = (h < h0) | ((bowl_eps > 0.0) & (y > -bowl_eps * math.sqrt(w)))

@@ -50,12 +50,11 @@ import numpy as np
 
 from ..model.detmath import sincos_turn_array
 from ..model.driver import accumulator
-from ..model.fastmath import atan2_xpos, select
-from .mixing import WINDOW_CELLS, _mix_finish, segregation_periods, species_of
+from ..model.fastmath import select
+from .mixing import WINDOW_CELLS, _mix_finish, azimuth_sector, segregation_periods, species_of
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_JIT, inline="always")
-HALF_PI = 0.5 * math.pi
 
 
 def bed_shape(bins: int, radial: int):
@@ -85,16 +84,7 @@ def _bed_cell(x, y, z, fill, K, M, J):
     u = (x * x + z * z) / select(d > 0.0, d, 1.0)
     j = np.floor(u * J)
     j = select(j < 0.0, 0.0, select(j > J - 1.0, J - 1.0, j))
-    q = 0.25 * M
-    ax = abs(x)
-    az = abs(z)
-    quad = select(z > 0.0, select(x > 0.0, 0.0, 1.0),
-                  select(z < 0.0, select(x < 0.0, 2.0, 3.0), select(x > 0.0, 0.0, 2.0)))
-    odd = (quad == 1.0) | (quad == 3.0)
-    t = atan2_xpos(select(odd, ax, az), select(odd, az, ax))
-    sec = np.floor(t * (q / HALF_PI))
-    sec = select(sec > q - 1.0, q - 1.0, select(sec < 0.0, 0.0, sec))
-    return (j * K + k) * M + quad * q + sec
+    return (j * K + k) * M + azimuth_sector(x, z, 0.25 * M)
 
 
 def bed_cell(pts, fill, K, M, J):
