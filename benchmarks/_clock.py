@@ -40,3 +40,29 @@ def tree_cpu() -> float:
         except psutil.Error:        # exited meanwhile: counted by RUSAGE_CHILDREN if ours
             pass
     return total
+
+
+def against_base(here, base, rounds, run):
+    """Time this tree ``here`` and the commit ``base`` (a detached git worktree) side by side,
+    ``rounds`` times in turn: ``run(tree, key)`` (``key`` is ``"base"`` or ``"this"``) returns
+    ``{case: seconds, "_load": load}``.  Returns ``{"base": {...}, "this": {...}}``, the least
+    time of each case over the rounds, and prints each round's load."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    git = ["git", "-C", str(here)]
+    best = {"base": {}, "this": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        wt = Path(tmp) / "base"
+        subprocess.run(git + ["worktree", "add", "--detach", "-q", str(wt), base], check=True)
+        try:
+            for r in range(rounds):
+                for key, tree in (("base", wt), ("this", here)):
+                    res = run(tree, key)
+                    print(f"round {r + 1} {key:4s}: load {res.pop('_load'):.2f}", flush=True)
+                    for k, v in res.items():
+                        best[key][k] = min(v, best[key].get(k, float("inf")))
+        finally:
+            subprocess.run(git + ["worktree", "remove", "--force", str(wt)], check=False)
+    return best

@@ -18,10 +18,11 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _clock import against_base  # noqa: E402
 
 CHILD = r"""
 import json, math, os, sys, time
@@ -81,19 +82,7 @@ def main():
     git = ["git", "-C", str(HERE)]
     base = subprocess.run(git + ["rev-parse", a.base], capture_output=True, text=True,
                           check=True).stdout.strip()
-    with tempfile.TemporaryDirectory() as tmp:
-        wt = Path(tmp) / "base"
-        subprocess.run(git + ["worktree", "add", "--detach", "-q", str(wt), base], check=True)
-        try:
-            best = {"base": {}, "this": {}}
-            for r in range(a.rounds):
-                for key, tree in (("base", wt), ("this", HERE)):
-                    res = _run(tree, a.scale, key == "this")
-                    print(f"round {r + 1} {key:4s}: load {res.pop('_load'):.2f}", flush=True)
-                    for k, v in res.items():
-                        best[key][k] = min(v, best[key].get(k, float("inf")))
-        finally:
-            subprocess.run(git + ["worktree", "remove", "--force", str(wt)], check=False)
+    best = against_base(HERE, base, a.rounds, lambda tree, key: _run(tree, a.scale, key == "this"))
     b, t = best["base"], best["this"]
     print(f"\nns per tracer-period (ts.iterate, 100 periods), least CPU time of {a.rounds} rounds "
           f"(base = {base[:10]})")
