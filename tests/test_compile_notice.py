@@ -18,12 +18,32 @@ def test_cold_cache_dir_gives_one_line(tmp_path, monkeypatch):
     assert "escape_rate (exact32)" in line and "16 s" in line
 
 
-def test_warm_cache_dir_is_silent(tmp_path, monkeypatch):
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    src = cn._module_file(get_output("escape_rate"))
+def _warm(tmp_path, src, func):
     import hashlib, os
     p = os.path.dirname(os.path.abspath(src))
     d = tmp_path / f"{os.path.basename(p)}_{hashlib.sha1(p.encode()).hexdigest()}"
-    d.mkdir()
-    (d / f"{src.stem}.escape_run-1.py311.nbi").write_bytes(b"")
+    d.mkdir(exist_ok=True)
+    (d / f"{src.stem}.{func}-1.py311.nbi").write_bytes(b"")
+
+
+def test_warm_cache_dir_is_silent(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    src = [f for f in cn._kernel_files(get_output("escape_rate")) if f.name == "escape_kernels.py"]
+    assert src, cn._kernel_files(get_output("escape_rate"))
+    _warm(tmp_path, src[0], "escape_run")
     assert cn.notice(_plan()) is None
+
+
+def test_outputs_with_their_kernels_in_dynamics(tmp_path, monkeypatch):
+    """lyapunov and mixing keep their kernels in dynamics/: cold there, warm once they are
+    cached (their scenes modules hold no kernel, which used to announce a compile every run)."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    for name, kernel in (("lyapunov", "lyapunov_kernel"), ("mixing", "mixing_run")):
+        plan = SimpleNamespace(outputs=[SimpleNamespace(output=get_output(name),
+                                                        method={"kind": "exact"})])
+        files = cn._kernel_files(get_output(name))
+        home = [f for f in files if f.parent.name == "dynamics" and f.stem == name]
+        assert home, (name, files)
+        assert cn.notice(plan) is not None
+        _warm(tmp_path, home[0], kernel)
+        assert cn.notice(plan) is None

@@ -2,9 +2,9 @@
 
 Numba compiles a kernel on its first call and keeps it in its on-disk cache: an index file
 (``*.nbi``) per cached function, beside the source's ``__pycache__`` or under
-``NUMBA_CACHE_DIR``.  An output whose module has no index file yet (a fresh install, or caches
-the cache guard just dropped after an edit) is cold: :func:`notice` returns one line naming
-the outputs and an estimate from :data:`COLD_COMPILE_S` (measured cold CPU seconds per output
+``NUMBA_CACHE_DIR``.  An output none of whose kernel modules (:func:`_kernel_files`) has an
+index file yet (a fresh install, or caches the cache guard just dropped after an edit) is
+cold: :func:`notice` returns one line naming the outputs and an estimate from :data:`COLD_COMPILE_S` (measured cold CPU seconds per output
 and method, issue 22, shared 2-core machine), or ``None`` when every needed module is warm.
 A heuristic: a warm index may lack the one specialisation a study needs (another method);
 only outputs the study runs are looked at, and Numba compiles only the specialisations called.
@@ -22,19 +22,41 @@ COLD_COMPILE_S = {("escape_rate", "exact"): 12.1, ("escape_rate", "exact32"): 16
 DEFAULT_COLD_S = 12.0
 
 
-def _module_file(output):
-    """The source file of the output's kernels: the module of its ``compute`` function, or
-    the sibling ``<module>_kernels`` where an output keeps its kernels apart (escape_rate)."""
-    import sys
+#: the packages whose modules hold the outputs' kernels (the model's shared driver and stepper
+#: are warm after any output, so they say nothing about this one)
+_KERNEL_PACKAGES = ("tumblerstudy.scenes.", "tumblerstudy.dynamics.")
 
-    for v in vars(output).values():
-        mod = getattr(v, "__module__", None)
-        if callable(v) and mod and mod.startswith("tumblerstudy.scenes"):
-            for name in (mod + "_kernels", mod):
-                f = getattr(sys.modules.get(name), "__file__", None)
-                if f:
-                    return Path(f)
-    return None
+
+def _is_dispatcher(v) -> bool:
+    return hasattr(v, "py_func") and hasattr(v, "signatures")   # a Numba dispatcher (duck-typed)
+
+
+def _defines_kernels(mod) -> bool:
+    name = getattr(mod, "__name__", "")
+    return any(_is_dispatcher(v) and v.py_func.__module__ == name for v in vars(mod).values())
+
+
+def _kernel_files(output) -> list:
+    """The source files of an output's kernels: the modules of its functions (``compute``),
+    the modules of the Numba dispatchers those hold (imported or re-exported) and the modules
+    they import whole (``from ..dynamics import mixing as mx``), where they define kernels."""
+    import sys
+    from types import ModuleType
+
+    homes = {getattr(v, "__module__", None) for v in vars(output).values() if callable(v)}
+    files = set()
+    for home in homes:
+        mod = sys.modules.get(home or "")
+        if mod is None or not home.startswith(_KERNEL_PACKAGES):
+            continue
+        cands = {mod} | {v for v in vars(mod).values() if isinstance(v, ModuleType)}
+        cands |= {sys.modules.get(v.py_func.__module__) for v in vars(mod).values()
+                  if _is_dispatcher(v)}
+        for c in cands:
+            if (c is not None and c.__name__.startswith(_KERNEL_PACKAGES) and _defines_kernels(c)
+                    and getattr(c, "__file__", None)):
+                files.add(Path(c.__file__))
+    return sorted(files)
 
 
 def _cache_dirs(src: Path):
@@ -63,8 +85,8 @@ def notice(plan) -> str | None:
     """One line for stderr if a kernel of the plan's outputs will be compiled, else ``None``."""
     cold, secs = [], 0.0
     for op in plan.outputs:
-        src = _module_file(op.output)
-        if src is None or not is_cold(src):
+        srcs = _kernel_files(op.output)
+        if not srcs or not all(is_cold(src) for src in srcs):
             continue
         kind = (op.method or {}).get("kind", "exact")
         cold.append(f"{op.output.name} ({kind})")
