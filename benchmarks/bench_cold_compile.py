@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import tempfile
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 
 CHILD = r'''
 import sys, time

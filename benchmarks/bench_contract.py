@@ -20,6 +20,7 @@ import json
 import os
 import subprocess
 import sys
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]

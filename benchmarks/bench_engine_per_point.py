@@ -18,6 +18,7 @@ import math
 import os
 import subprocess
 import sys
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 import tempfile
 from pathlib import Path
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import os
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 from pathlib import Path
 
 import numpy as np

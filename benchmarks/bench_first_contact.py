@@ -7,7 +7,11 @@ Each command runs in a fresh process (warm caches: one untimed run first); its C
 beside the targets of issue 22, with the load average: ``python -c "import tumblerstudy"``,
 ``tumblerstudy --help`` (<= 0.2 s), ``plan``, ``info`` on the quickstart archive (<= 0.4 s),
 ``compare``, the warm quickstart ``tumblerstudy run`` (<= 0.7 s and no more than the plain
-numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it).
+numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it), and the
+first quickstart on a cold Numba cache (an empty ``NUMBA_CACHE_DIR`` before each run: what
+the first run after ``pip install .`` meets, <= 5 s), beside the same run with the numpy lanes
+switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once; skip it with
+``--no-compiled``).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -40,6 +45,8 @@ def child_cpu(args, before=None):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-compiled", action="store_true",
+                    help="skip the cold quickstart with every kernel compiled (~15 s of CPU)")
     a = ap.parse_args(argv)
     py = sys.executable
     ts = [py, "-m", "tumblerstudy"]
@@ -48,9 +55,17 @@ def main(argv=None):
         out = os.path.join(d, "q2.nc")
         subprocess.run(ts + ["run", STUDY, "-o", arc, "--quiet"], check=True)
 
+        cache = os.path.join(d, "numba-cache")
+
         def rm():
             if os.path.exists(out):
                 os.remove(out)
+
+        def cold():
+            rm()
+            shutil.rmtree(cache, ignore_errors=True)
+            os.mkdir(cache)
+        cold_env = ["env", f"NUMBA_CACHE_DIR={cache}"]
         cases = [("python -c 'import tumblerstudy'", [py, "-c", "import tumblerstudy"], None, None),
                  ("tumblerstudy --help", ts + ["--help"], None, 0.2),
                  ("tumblerstudy plan quickstart.toml", ts + ["plan", STUDY], None, None),
@@ -59,7 +74,9 @@ def main(argv=None):
                  ("tumblerstudy run quickstart.toml (warm)", ts + ["run", STUDY, "-o", out, "--quiet"],
                   rm, 0.7),
                  ("numpy script of the same study", [py, str(HERE / "numpy_quickstart.py")], None,
-                  None)]
+                  None),
+                 ("tumblerstudy run quickstart.toml (cold)",
+                  cold_env + ts + ["run", STUDY, "-o", out, "--quiet"], cold, 5.0)]
         for _, args, pre, _ in cases:                       # warm everything once
             if pre:
                 pre()
@@ -71,6 +88,11 @@ def main(argv=None):
             res[name] = t
             tg = "" if target is None else f"  target <= {target} s [{'met' if t <= target else 'NOT met'}]"
             print(f"{name:42s} {t:6.3f} s CPU{tg}")
+        if not a.no_compiled:
+            name = "  the same, every kernel compiled"
+            t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0"] + ts
+                          + ["run", STUDY, "-o", out, "--quiet"], cold)
+            print(f"{name:42s} {t:6.3f} s CPU (once)")
         q, n = res["tumblerstudy run quickstart.toml (warm)"], res["numpy script of the same study"]
         print(f"quickstart / numpy script: {q / n:.2f} [{'met' if q <= n else 'NOT met'}]; {load()}")
 

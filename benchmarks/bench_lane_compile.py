@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _clock import load  # noqa: E402

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 

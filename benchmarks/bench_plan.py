@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")

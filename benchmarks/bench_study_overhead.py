@@ -41,6 +41,7 @@ import math
 import os
 import shutil
 import sys
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 

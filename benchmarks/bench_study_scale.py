@@ -53,6 +53,7 @@ import resource
 import shutil
 import subprocess
 import sys
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # time the compiled kernels, not scenes/escape_numpy
 import tempfile
 import textwrap
 import time

@@ -6,9 +6,22 @@ from tumblerstudy.scenes.base import get_output
 from tumblerstudy.study import compile_notice as cn
 
 
-def _plan(kind="exact"):
+def _plan(kind="exact", n=10_000):
+    """An escape_rate plan of ``n`` points of 20 tracers x 1000 periods (10,000 points: beyond
+    the numpy path's size, so the kernels are called)."""
+    knobs, method = {"tracers": 20, "periods": 1000}, {"kind": kind}
     return SimpleNamespace(outputs=[SimpleNamespace(output=get_output("escape_rate"),
-                                                    method={"kind": kind})])
+                                                    method=method, n=n, n_param=n, knobs=knobs,
+                                                    combos=lambda: [(knobs, method)])])
+
+
+def test_small_exact_study_is_silent_cold(tmp_path, monkeypatch):
+    """A small exact escape_rate study runs the numpy lanes (scenes/escape_numpy): nothing
+    to compile, nothing announced; the same study with exact32 compiles."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert cn.notice(_plan("exact", n=24)) is None
+    assert cn.notice(_plan("exact", n=10_000)) is not None
+    assert cn.notice(_plan("exact32", n=24)) is not None
 
 
 def test_cold_cache_dir_gives_one_line(tmp_path, monkeypatch):

@@ -191,15 +191,16 @@ def test_symmetric_case_exercises_the_round_off_rules():
     assert new["escape_never_left"][0] == 1.0 and np.isnan(new["escape_first_passage"][0])
 
 
-@pytest.mark.parametrize("method", [None, {"kind": "exact32"},
-                                    {"kind": "dopri5", "rtol": 1e-6, "atol": 1e-8}])
-def test_row_slices_are_bit_identical_to_one_call(method):
+@pytest.mark.parametrize("method,lanes", [(None, "auto"), (None, "numba"), ({"kind": "exact32"}, "auto"),
+                                          ({"kind": "dopri5", "rtol": 1e-6, "atol": 1e-8}, "auto")])
+def test_row_slices_are_bit_identical_to_one_call(method, lanes):
+    """(exact at this size runs the numpy lanes with lanes="auto", the Numba driver with "numba")"""
     params = _grid(0.15, np.linspace(1.0, 1.2, 7), 0.9)
     P = np.column_stack([params[p] for p in PNAMES])
     args = (3, 12, "transect", 5, 0.01, 8, 1e-6, method)
-    one = escape.chunk_statistics(P, *args, slice_rows=len(P))
+    one = escape.chunk_statistics(P, *args, slice_rows=len(P), lanes=lanes)
     for rows in (1, 2, 3):
-        sl = escape.chunk_statistics(P, *args, slice_rows=rows)
+        sl = escape.chunk_statistics(P, *args, slice_rows=rows, lanes=lanes)
         for k in one:
             np.testing.assert_array_equal(sl[k], one[k], err_msg=f"{k} slice_rows={rows}")
 

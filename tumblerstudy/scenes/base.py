@@ -129,6 +129,7 @@ def resolve_method(method, output=None):
         method = dict(method or {})
         kind = method.pop("kind", "exact")
         method.pop("device", None)        # where the loop runs, not a setting of the method
+        method.pop("lanes", None)         # which lanes run it (the planner's, see Output.compiles)
         m = get_method(kind, **method)
     reason = m.refusal(output) if output is not None else None
     if reason:
@@ -298,6 +299,11 @@ class Output:
     #: fill other than 1/2 is refused in one line (docs/fill_fraction.md: what holds at 1/2 only)
     any_fill: bool = False
     fill_refusal: Callable | None = None  #: knobs -> why they hold at fill = 1/2 only, or None
+    #: ``compiles(op) -> bool``: whether the planned output ``op`` (its ``combos()``,
+    #: ``n_param``, ``output.depends_on``) calls Numba kernels (``None``: whenever it has
+    #: kernels).  Where it says no, the planner adds ``lanes = "numpy"`` to the method its
+    #: tasks get (else ``"numba"``; not part of any fingerprint) and the compile notice is silent
+    compiles: Callable | None = None
 
     def __post_init__(self):
         if not self.name.isidentifier():

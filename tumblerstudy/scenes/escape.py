@@ -65,6 +65,7 @@ import numpy as np
 from ..dynamics.seeds import SEEDINGS, check_rbar_fill, seed_points  # noqa: F401  (seed_points re-exported)
 from ..model.stepper import for_record
 from ..protocol import FILL_HALF, param_record, rbar_message, rbar_violation
+from . import escape_numpy
 from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
                    resolve_method)
 from .escape_fill import LOST, _lost, _raise_failed, _rerun_survivors  # noqa: F401
@@ -150,7 +151,7 @@ SLICE_ROWS = 512
 
 
 def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, tolerance, method,
-                     slice_rows=SLICE_ROWS, fill=None):
+                     slice_rows=SLICE_ROWS, fill=None, lanes="auto"):
     """Every variable of ``escape_rate`` for the rows of ``P`` (``(m, 5)``), except the choice
     of ``escape_rate`` itself: ``{name: array}``.
 
@@ -158,7 +159,17 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
     one histogram and one MSD buffer (working memory O(slice), not O(chunk)); both kernels run
     without the GIL, so the Python work (and the GIL) is O(1) per slice.  The numbers do not
     depend on ``slice_rows`` (every lane is one tracer; tests/test_escape_finish.py).
+
+    ``lanes``: ``"auto"`` runs a small chunk (:func:`.escape_numpy.eligible`) in numpy, nothing
+    compiled, with the same numbers bit for bit (tests/test_numpy_lanes.py), others on the
+    Numba driver; ``"numba"`` always the driver.
     """
+    if lanes == "auto" and escape_numpy.eligible(np.reshape(P, (-1, 5)), fill, tracers, periods,
+                                                 method):
+        P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
+        _check_points(P)
+        return escape_numpy.chunk_statistics(P, tracers, periods, seeding, window, delta, lags,
+                                             tolerance, slice_rows)
     P, R, m, nt, meth, status = _prepare(P, tracers, method, fill)
     L = int(min(lags, periods))
     flat = [np.empty(m * nt) for _ in range(4)]
@@ -220,6 +231,22 @@ def _compute_chunk_numpy(params, knobs, method):
     return _with_estimator(knobs, finish_numpy(r["slope"], r["stderr"], r["maxdev"], r["fpt"],
                                                r["hist"], r["msd"], w, knobs["tolerance"],
                                                knobs["dispersion_periods"]))
+
+
+def _compiles(op):
+    """Whether the planned output ``op`` calls the Numba kernels: not where every sweep block
+    is exact and half full and the whole output is at most ``escape_numpy.MAX_TRACER_PERIODS``
+    tracer-periods (the planner then sends its chunks to the numpy lanes, ``lanes = "numpy"``;
+    a larger output runs every chunk compiled, however small its chunks)."""
+    if not escape_numpy.enabled():
+        return True
+    fill = [0.0] if "fill" in op.output.depends_on else None     # a fill other than 1/2
+    total = 0
+    for knobs, method in op.combos():
+        if not escape_numpy.method_ok(method, fill):
+            return True
+        total += op.n_param * int(knobs["tracers"]) * int(knobs["periods"])
+    return total > escape_numpy.MAX_TRACER_PERIODS
 
 
 ESTIMATORS = ("window", "slope")
@@ -313,6 +340,7 @@ ESCAPE_RATE = register_output(Output(
     cost_unit="tracer-periods",
     seconds_per_unit=6e-8,
     compute_chunk=_compute_chunk,
+    compiles=_compiles,
     needs_bulk_shell=lambda knobs: True,
     # seeds below the free surface (dynamics/seeds.py q_max_fill); tracers lost to the corner
     # set of fill < 1/2 are excluded (NaN in escape_slope; docs/fill_fraction.md section 9)

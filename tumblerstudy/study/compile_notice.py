@@ -85,6 +85,8 @@ def notice(plan) -> str | None:
     """One line for stderr if a kernel of the plan's outputs will be compiled, else ``None``."""
     cold, secs = [], 0.0
     for op in plan.outputs:
+        if op.output.compiles is not None and not op.output.compiles(op):
+            continue                       # e.g. a small escape_rate study (scenes/escape_numpy)
         srcs = _kernel_files(op.output)
         if not srcs or not all(is_cold(src) for src in srcs):
             continue

@@ -154,6 +154,14 @@ def pilot_seconds(op, max_points: int = 5, budget: float = 2.0) -> list:
         idx = b * n + np.unique(np.linspace(0, n - 1, min(max_points, n)).round().astype(np.int64))
         try:
             kw = {} if part is None else {"part": part}
+            if method.get("lanes") == "numpy":
+                # the numpy lanes cost per period whatever the lanes (scenes/escape_numpy): one
+                # point alone would price each at the whole chunk's cost; the output is small,
+                # so time it whole
+                t0 = time.perf_counter()
+                op.output.run_chunk(op.columns(b * n + np.arange(n)), knobs, method, **kw)
+                out.append((time.perf_counter() - t0) * scale / n)
+                continue
             op.output.run_chunk(op.columns(idx[:1]), knobs, method, **kw)
             times, spent = [], 0.0
             for i in idx:

@@ -64,6 +64,9 @@ class Plan:
         mem = self.memory_cap_points(op)
         if self.spec.chunk_size:
             return int(max(1, min(self.spec.chunk_size, mem)))
+        if op.method.get("lanes") == "numpy":
+            # numpy lanes cost per period whatever their number, under the GIL: one task
+            return int(max(1, min(n_todo, mem)))
         if is_gpu(self):
             return gpu_task_size(op, n_todo, spp, mem)
         return task_size(n_todo, spp, self.workers, self.task_overhead(), mem)
@@ -201,6 +204,10 @@ def _output_plan(spec, name, knobs, ties, theta) -> OutputPlan:
     else:
         op.spp = [seconds_per_point(out, k, {**spec.method, **m}, theta) for k, m in op.combos()]
         op.parts, op.part_len, op.split_chunk = part_layout(out, [k for k, _ in op.combos()])
+    if out.compiles is not None and not is_gpu(spec):
+        # whether the tasks run compiled or (a small output) without compiling: a choice for
+        # the whole output, so that a large study of small tasks never runs uncompiled
+        op.method = {**op.method, "lanes": "numba" if out.compiles(op) else "numpy"}
     op.todo = np.arange(op.n, dtype=np.int64)
     return op
 
