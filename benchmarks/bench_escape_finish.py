@@ -38,7 +38,8 @@ import numpy as np  # noqa: E402
 from _clock import cpu, load  # noqa: E402
 
 from tumblerstudy.scenes import escape  # noqa: E402
-from tumblerstudy.scenes.escape_estimators import NSTAT, finish_numpy, finish_rows  # noqa: E402
+from tumblerstudy.scenes.escape_estimators import NSTAT, finish_numpy  # noqa: E402
+from tumblerstudy.scenes.escape_finish import finish_rows  # noqa: E402
 
 PNAMES = ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
 

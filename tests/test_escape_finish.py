@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from tumblerstudy.scenes import escape
-from tumblerstudy.scenes.escape_estimators import (NBINS, NSTAT, STATS, finish_numpy,
-                                                   finish_rows, hist_quantile)
+from tumblerstudy.scenes.escape_estimators import NBINS, NSTAT, STATS, finish_numpy, hist_quantile
+from tumblerstudy.scenes.escape_finish import finish_rows
 
 PNAMES = ("eps_z", "eps_x", "theta_z", "theta_x", "rbar")
 FITS = ("escape_diffusion", "escape_diffusion_r2", "escape_msd_exponent")

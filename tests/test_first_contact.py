@@ -55,6 +55,25 @@ def archive(tmp_path_factory):
     return out
 
 
+def test_small_exact_run_loads_no_numba(tmp_path):
+    """The README's quickstart shape (a small exact escape_rate study, with and without a
+    ``[method]`` table) runs the numpy lanes (scenes/escape_numpy) and loads no Numba at all;
+    the same study as exact32 does (it runs compiled)."""
+    base = ('[study]\nname = "q"\n[grid]\neps_z = 0.15\neps_x = [0.15, 0.165]\n'
+            'theta_z = "pi"\ntheta_x = "pi"\nrbar = [0.7, 0.9]\n'
+            '[outputs]\nescape_rate = {tracers = 4, periods = 30}\n')
+    for i, (method, heavy) in enumerate([("", "[]"), ('[method]\nkind = "exact"\n', "[]"),
+                                          ('[method]\nkind = "exact32"\n', None)]):
+        study = tmp_path / f"q{i}.toml"
+        study.write_text(base + method)
+        got = _loaded("run", str(study), "-o", str(tmp_path / f"q{i}.nc"), "--quiet")
+        assert (tmp_path / f"q{i}.nc").exists(), got
+        if heavy is None:
+            assert "'numba'" in got, got
+        else:
+            assert got == f"LOADED {heavy}", (method, got)
+
+
 def test_info_loads_no_numba(archive):
     assert _loaded("info", str(archive)) == "LOADED []"
 

@@ -122,7 +122,7 @@ def test_fingerprint_covers_the_device(tmp_path):
 def test_gpu_tasks_fill_the_device(tmp_path):
     """Many points per GPU task (~1e6 tracers), within the device-memory result cap; the
     GPU rate comes from the one table in model.backends."""
-    from tumblerstudy.model.backends import GPU_RATES
+    from tumblerstudy.model.backends import GPU_HOST_SECONDS_PER_POINT, GPU_RATES
     from tumblerstudy.study import make_plan
     from tumblerstudy.study.plan import device as dv
     from tumblerstudy.study.spec import load_spec
@@ -136,7 +136,7 @@ def test_gpu_tasks_fill_the_device(tmp_path):
     cs = plan.chunk_size(op, op.n)
     assert cs * 20000 >= dv.GPU_TASK_THREADS and cs <= plan.memory_cap_points(op)
     assert op.seconds_per_point == pytest.approx(20000 * 100 / GPU_RATES["exact"]
-                                                 + dv.GPU_HOST_SECONDS_PER_POINT, rel=0.05)
+                                                 + GPU_HOST_SECONDS_PER_POINT, rel=0.05)
     assert plan.choose_executor()[0] == "threads"
     assert op.method["device"] == "cuda"              # the tasks carry the device
 

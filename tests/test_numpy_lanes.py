@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import tumblerstudy as ts
-from tumblerstudy.model import closed_form_numpy as cfn
+from tumblerstudy import closed_form_numpy as cfn
 from tumblerstudy.model import detmath, fastmath, precision
-from tumblerstudy.scenes import escape, escape_estimators, escape_numpy
+from tumblerstudy.scenes import escape, escape_estimators, escape_finish, escape_numpy
 
 
 def _ball(rng, n):
@@ -142,7 +142,7 @@ def test_dispersion_fit_is_the_kernels():
             np.where(np.arange(30) > 5, 1e-6 * np.arange(30) ** 1.5, 0.0), rng.uniform(0, 1, 3),
             np.array([1e-3, np.nan, 2e-3, 3e-3]), rng.uniform(0, 1, 2)]
     for r in rows:
-        ref = escape_estimators._dispersion_row(r * 7.0, 7)
+        ref = escape_finish._dispersion_row(r * 7.0, 7)
         got = escape_numpy.dispersion_row(r * 7.0 / 7, escape_estimators.MSD_ROUNDOFF)
         np.testing.assert_array_equal(np.array(got), np.array(ref))
 
@@ -182,3 +182,28 @@ def test_small_study_compiles_nothing(tmp_path):
     ref = escape.chunk_statistics(P, 6, 200, "transect", 10, 0.01, 50, 1e-6,
                                   method={"kind": "exact"}, lanes="numba")
     np.testing.assert_array_equal(got, ref["escape_slope"])
+
+
+def test_tables_read_without_numba_agree_with_their_sources():
+    """What the uncompiled path knows without importing the kernels: the output -> module
+    table of the registry, the seedings, the method names and devices."""
+    from tumblerstudy import method_names
+    from tumblerstudy.dynamics import seeds
+    from tumblerstudy.model import integrators
+    from tumblerstudy.model.backends import device
+    from tumblerstudy.scenes import BUILTIN_OUTPUTS, load_builtin_outputs
+    from tumblerstudy.scenes.base import _REGISTRY, _is_builtin
+
+    load_builtin_outputs()
+    where = {}
+    for name, out in _REGISTRY.items():
+        if _is_builtin(out):
+            fn = out.compute_chunk if out.compute_chunk is not None else out.compute
+            where[name] = fn.__module__.rsplit(".", 1)[1]
+    assert where == BUILTIN_OUTPUTS
+    assert escape_numpy.SEEDINGS == seeds.SEEDINGS
+    assert method_names.METHOD_KINDS == tuple(integrators.METHODS)
+    assert method_names.DEVICES == device.DEVICES
+    assert method_names.is_plain_exact({"kind": "exact"}) and method_names.is_plain_exact(None)
+    assert not method_names.is_plain_exact({"kind": "exact", "device": "cuda"})
+    assert not method_names.is_plain_exact({"kind": "rk4", "dt": 0.01})

@@ -83,6 +83,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from ..method_names import METHOD_KINDS
 from ..protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, YS, param_record
 from . import driver, exact
 from .geometry import _into_domain32, _round32_positions  # noqa: F401  (re-exported)
@@ -260,6 +261,10 @@ METHODS = {e.name: e for e in (
                                     "period map rough at the scale of rtol, which lyapunov's "
                                     "stencil h reads as stretching; use exact or rk4")),
 )}
+# what code without Numba knows of this registry (tumblerstudy/method_names.py) must be true
+assert tuple(METHODS) == METHOD_KINDS, (tuple(METHODS), METHOD_KINDS)
+assert not METHODS["exact"].settings and not METHODS["exact"].accurate
+assert METHODS["exact"].cost_factor({}) == 1.0
 #: name -> (description, {setting: (default, validator)}) (derived from :data:`METHODS`)
 _SETTINGS = {k: (e.description, e.settings) for k, e in METHODS.items()}
 _CODES = {k: e.code for k, e in METHODS.items()}

@@ -16,9 +16,29 @@ from .base import (PARAMS, PARAM_ATTRS, Knob, KnobError, Output, Variable, avail
 
 __all__ = ["PARAMS", "PARAM_ATTRS", "Knob", "KnobError", "Output", "Variable",
            "available_outputs", "get_output", "register_output", "unregister_output",
-           "load_builtin_outputs"]
+           "load_builtin_outputs", "load_builtin_output", "BUILTIN_OUTPUTS"]
 
 _loaded = False
+
+#: output name -> the module of this package that defines it: :func:`~.base.get_output` of a
+#: built-in name imports that module alone (a study of one output does not import the others,
+#: nor Numba where its output runs without it); anything else loads them all
+#: (tests/test_numpy_lanes.py checks the table against what the modules register)
+BUILTIN_OUTPUTS = {
+    "bowl_depth": "bowl_depth", "connections": "connections", "escape_rate": "escape",
+    "fixed_points": "fixed_points", "homoclinic_critical": "homoclinic", "islands": "islands",
+    "lyapunov": "lyapunov", "mixing": "mixing", "poincare": "poincare",
+    "period_one_curves": "period_one_curves", "transport": "transport",
+}
+
+
+def load_builtin_output(name: str) -> bool:
+    """Import the module of the built-in output ``name``; ``False`` if there is none."""
+    mod = BUILTIN_OUTPUTS.get(name)
+    if mod is None:
+        return False
+    importlib.import_module(f"{__name__}.{mod}")
+    return True
 
 
 def load_builtin_outputs() -> None:

@@ -10,7 +10,7 @@ the escape statistics' Welford update, slope and histogram bin
 * ``escape_rate``: the per-tracer numbers that are output variables themselves (slope, its
   standard error, max deviation, first passage); the window-change histogram and the MSD sums
   are reduced over tracers on the device (atomic adds).  The per-point finish (medians,
-  quantiles, dispersion fit) is :func:`~tumblerstudy.scenes.escape_estimators.finish_rows`,
+  quantiles, dispersion fit) is :func:`~tumblerstudy.scenes.escape_finish.finish_rows`,
   the CPU step of the CPU path, so both backends give the same variables from the same sums;
 * ``poincare``: the stored positions (the output itself) and their bulk radii;
 * ``mixing``: ``I(n)``, its floor and the count per period -- the bin counts of every period
@@ -233,7 +233,8 @@ def escape_chunk_statistics(P, tracers, periods, seeding, window, delta, lags, t
     """:func:`tumblerstudy.scenes.escape.chunk_statistics` on the GPU: every variable of
     ``escape_rate`` except the estimator's choice, for the rows of ``P`` (``(m, 5)``)."""
     from . import escape as es
-    from .escape_estimators import NBINS, NSTAT, STATS, finish_rows
+    from .escape_estimators import NBINS, NSTAT, STATS
+    from .escape_finish import finish_rows
 
     require()
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)

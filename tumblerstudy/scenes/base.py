@@ -139,6 +139,10 @@ def resolve_method(method, output=None):
 
 def method_cost_factor(method) -> float:
     """CPU time per tracer-period of ``method`` relative to the exact lanes (cost models)."""
+    from ..method_names import is_plain_exact
+
+    if is_plain_exact(method):
+        return 1.0                        # the unit (asserted by the registry at its import)
     return resolve_method(method).cost_factor
 
 
@@ -407,6 +411,10 @@ _REGISTRY: dict[str, Output] = {}
 def all_methods(output=None) -> tuple[str, ...]:
     """Every ``[method] kind`` there is: ``exact`` and the integrator registry's methods
     (``output``: those the registry does not say that output refuses, ``refusal``)."""
+    if output is None:
+        from ..method_names import METHOD_KINDS     # the registry's names, without Numba
+
+        return METHOD_KINDS
     try:
         from ..model.integrators import METHODS, available_methods
     except ImportError:  # pragma: no cover
@@ -466,10 +474,14 @@ def _is_builtin(out: Output) -> bool:
 
 
 def get_output(name: str) -> Output:
-    """The registered output ``name`` (built-in modules are loaded on first use)."""
-    from . import load_builtin_outputs
+    """The registered output ``name`` (built-in modules are loaded on first use: a built-in
+    name its own module only, :data:`~tumblerstudy.scenes.BUILTIN_OUTPUTS`)."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    from . import load_builtin_output, load_builtin_outputs
 
-    load_builtin_outputs()
+    if not (load_builtin_output(name) and name in _REGISTRY):
+        load_builtin_outputs()
     try:
         return _REGISTRY[name]
     except KeyError:

@@ -33,7 +33,7 @@ Statistics (streamed on the driver :mod:`tumblerstudy.model.driver`, no trajecto
     histogram of 0.01-decade bins) and ``MSD(n)`` for ``n = 1..dispersion_periods``.
     The bulk radius comes from the streamline state the z rotation of the next period
     computes anyway.  Memory is ``O(tracers)`` whatever ``periods`` is.  From these sums
-    :func:`tumblerstudy.scenes.escape_estimators.finish_rows` (numba, without the GIL) computes
+    :func:`tumblerstudy.scenes.escape_finish.finish_rows` (numba, without the GIL) computes
     every per-point variable; :func:`chunk_statistics` runs a chunk in slices of
     :data:`SLICE_ROWS` grid rows, so its working memory does not grow with the chunk.
 
@@ -62,23 +62,42 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.seeds import SEEDINGS, check_rbar_fill, seed_points  # noqa: F401  (seed_points re-exported)
-from ..model.stepper import for_record
+from ..method_names import METHOD_KINDS
 from ..protocol import FILL_HALF, param_record, rbar_message, rbar_violation
 from . import escape_numpy
-from .base import (Knob, Output, Variable, all_methods, method_cost_factor, register_output,
-                   resolve_method)
-from .escape_fill import LOST, _lost, _raise_failed, _rerun_survivors  # noqa: F401
+from .base import Knob, Output, Variable, method_cost_factor, register_output, resolve_method
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
-                                STATS, dispersion_fit, finish_numpy, finish_rows,
-                                first_passage_median, hist_quantile, median_stderr,
-                                window_rate)
+                                STATS, dispersion_fit, finish_numpy, first_passage_median,
+                                hist_quantile, median_stderr, window_rate)
+from .escape_numpy import SEEDINGS
 
-from .escape_kernels import (  # noqa: F401  (the kernels, re-exported)
-    _JIT, _INLINE, _P_IS_RECORD, _welford, _finish, NACC,
-    _hist_bin, _acc_start, _acc_update, _acc_write, _seed_all, _seed_all_fill,
-    Escape, _escape_init, _escape_fold, _escape_update, _escape_finish, escape_run,
-    escape_run_seeded, _count, escape_kernel)
+#: The Numba side of this output, imported on first use (PEP 562: ``escape.escape_run`` and
+#: ``from tumblerstudy.scenes.escape import escape_run`` work as before), so that declaring
+#: the output and running a small study through :mod:`.escape_numpy` load no Numba.
+_KERNEL_NAMES = {
+    "escape_kernels": ("_JIT", "_INLINE", "_P_IS_RECORD", "_welford", "_finish", "NACC",
+                       "_hist_bin", "_acc_start", "_acc_update", "_acc_write", "_seed_all",
+                       "_seed_all_fill", "Escape", "_escape_init", "_escape_fold",
+                       "_escape_update", "_escape_finish", "escape_run", "escape_run_seeded",
+                       "_count", "escape_kernel"),
+    "escape_fill": ("LOST", "_lost", "_raise_failed", "_rerun_survivors"),
+    "escape_finish": ("finish_rows",),
+}
+#: the modules that hold this output's kernels (the compile notice looks at them)
+KERNEL_MODULES = ("tumblerstudy.scenes.escape_kernels", "tumblerstudy.dynamics.seeds",
+                  "tumblerstudy.scenes.escape_finish")
+
+
+def __getattr__(name):
+    import importlib
+
+    if name == "seed_points":
+        from ..dynamics.seeds import seed_points
+        return seed_points
+    for mod, names in _KERNEL_NAMES.items():
+        if name in names:
+            return getattr(importlib.import_module(f"{__package__}.{mod}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _check_points(P, fill=None):
@@ -91,6 +110,8 @@ def _check_points(P, fill=None):
         raise ValueError("escape_rate: " + rbar_message(P[j, 4], P[j, 0], P[j, 1], True,
                                                          "escape_rate"))
     if fill is not None and not half.all():
+        from ..dynamics.seeds import check_rbar_fill
+
         check_rbar_fill("escape_rate", P, fill)
 
 
@@ -113,6 +134,9 @@ def _prepare(P, tracers, method, fill=None):
 
 def _run(P, R, nt, periods, mode, window, delta, meth, flat, hist, msd, status):
     """One driver call on the rows ``P``; ``flat``, ``hist``, ``msd``, ``status`` are theirs."""
+    from ..model.stepper import for_record
+    from .escape_kernels import escape_run
+
     # escape_rate runs half full only (it refuses fill != 1/2): no fill lanes compiled
     escape_run(for_record(meth.kernel, R), R, P, nt, int(periods), mode, int(window),
                float(delta), *flat, hist, msd, status)
@@ -124,6 +148,8 @@ def _raw_statistics(P, tracers, periods, seeding, window, delta, lags, method, f
     flat = [np.empty(m * nt) for _ in range(4)]
     hist = np.zeros((m, NBINS), dtype=np.int64)
     msd = np.zeros((m, int(min(lags, periods))))
+    from .escape_fill import _lost, _raise_failed
+
     _run(P, R, nt, periods, SEEDINGS.index(seeding), window, delta, meth, flat, hist, msd, status)
     _raise_failed(meth, status, m, nt, R)
     if _lost(status, m, nt).any():
@@ -170,6 +196,10 @@ def chunk_statistics(P, tracers, periods, seeding, window, delta, lags, toleranc
         _check_points(P)
         return escape_numpy.chunk_statistics(P, tracers, periods, seeding, window, delta, lags,
                                              tolerance, slice_rows)
+    from .escape_finish import finish_rows
+    from .escape_fill import _lost, _raise_failed, _rerun_survivors
+    from .escape_kernels import _seed_all_fill, escape_run_seeded
+
     P, R, m, nt, meth, status = _prepare(P, tracers, method, fill)
     L = int(min(lags, periods))
     flat = [np.empty(m * nt) for _ in range(4)]
@@ -275,7 +305,7 @@ ESCAPE_RATE = register_output(Output(
              doc="lags n = 1..this of the mean squared radius change fitted for the diffusion"),
     ),
     kernel="exact_map",
-    methods=all_methods(),
+    methods=METHOD_KINDS,
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("escape_rate", "escape rate of the bulk radius (estimator knob)", "1",

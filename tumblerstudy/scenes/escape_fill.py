@@ -9,7 +9,8 @@ import numpy as np
 
 from ..model.closed_form_fill import CORNER, OUTSIDE
 from ..protocol import FILL
-from .escape_estimators import NBINS, finish_rows
+from .escape_estimators import NBINS
+from .escape_finish import finish_rows
 
 
 #: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3: its layer

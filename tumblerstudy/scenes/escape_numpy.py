@@ -4,9 +4,9 @@ The first run of a study after an install used to spend ~15 s of CPU compiling t
 escape kernel chain for a computation of ~0.03 s (issue 22).  A study that is small
 (:func:`eligible`: method ``exact``, half full, at most :data:`MAX_TRACER_PERIODS`
 tracer-periods in a chunk) runs here instead: every lane of the chunk at once through
-:mod:`tumblerstudy.model.closed_form_numpy`, the accumulator of
+:mod:`tumblerstudy.closed_form_numpy`, the accumulator of
 :mod:`.escape_kernels` (``_escape_init``/``_escape_fold``/``_escape_finish`` on the driver) as
-array operations over lanes, and the final step of :func:`.escape_estimators.finish_rows`.
+array operations over lanes, and the final step of :func:`.escape_finish.finish_rows`.
 
 Each step performs the compiled kernel's operations in its order, so the archive is the same
 bit for bit whichever path ran (``tests/test_numpy_lanes.py`` compares them on studies at the
@@ -36,7 +36,7 @@ import os
 
 import numpy as np
 
-from ..model import closed_form_numpy as cfn
+from .. import closed_form_numpy as cfn
 
 #: outputs (a direct call: chunks) up to this many tracer-periods (tracers x periods x grid
 #: points) run here
@@ -48,6 +48,8 @@ ENV_SWITCH = "TUMBLERSTUDY_NUMPY_LANES"
 def enabled() -> bool:
     """Whether small outputs may run here (the environment variable :data:`ENV_SWITCH` is not "0")."""
     return os.environ.get(ENV_SWITCH, "1") != "0"
+#: the seedings (dynamics.seeds.SEEDINGS: mode 0 and 1)
+SEEDINGS = ("transect", "uniform")
 #: dynamics.seeds._GOLDEN_TURN
 _GOLDEN_TURN = 0.5 * (3.0 - math.sqrt(5.0))
 
@@ -111,12 +113,15 @@ def seeds(P, n, mode):
 
 
 def _bins(v, log_min, per_decade, nbins):
-    """:func:`.escape_kernels._hist_bin` of each value (``math.log10``: the kernel's libm call)."""
-    small = 10.0 ** log_min
+    """:func:`.escape_kernels._hist_bin` of each value: ``math.log10`` per value (the C
+    library's, as the kernel's call; numpy's own ``log10`` may be a SIMD loop of other last
+    bits), the rest in IEEE arithmetic as there."""
     out = np.zeros(v.shape[0], dtype=np.int64)
-    for i, x in enumerate(v.tolist()):
-        if x >= small:
-            out[i] = min(1 + int(math.floor((math.log10(x) - log_min) * per_decade)), nbins - 1)
+    ok = v >= 10.0 ** log_min
+    n = int(ok.sum())
+    if n:
+        lg = np.fromiter(map(math.log10, v[ok].tolist()), dtype=np.float64, count=n)
+        out[ok] = np.minimum(1 + np.floor((lg - log_min) * per_decade).astype(np.int64), nbins - 1)
     return out
 
 
@@ -178,7 +183,7 @@ def lanes(P, nt, periods, mode, window, delta, L, hist_spec):
 
 
 def dispersion_row(msd, roundoff):
-    """:func:`.escape_estimators._dispersion_row` of one row of mean squared changes, in its
+    """:func:`.escape_finish._dispersion_row` of one row of mean squared changes, in its
     order of operations: ``(D, R^2, exponent)``."""
     v = msd.tolist()
     L = len(v)
@@ -243,7 +248,7 @@ def _slice_statistics(P, tracers, periods, seeding, window, delta, lags, toleran
 
     m, nt = P.shape[0], int(tracers)
     L = int(min(lags, periods))
-    mode = ("transect", "uniform").index(seeding)
+    mode = SEEDINGS.index(seeding)
     slope, se, dev, fpt, hist, msd = lanes(P, nt, int(periods), mode, int(window), float(delta),
                                            L, (HIST_LOG_MIN, HIST_PER_DECADE, NBINS))
     mean = msd / nt

@@ -38,8 +38,10 @@ def _defines_kernels(mod) -> bool:
 
 def _kernel_files(output) -> list:
     """The source files of an output's kernels: the modules of its functions (``compute``),
-    the modules of the Numba dispatchers those hold (imported or re-exported) and the modules
-    they import whole (``from ..dynamics import mixing as mx``), where they define kernels."""
+    the modules of the Numba dispatchers those hold (imported or re-exported), the modules
+    they import whole (``from ..dynamics import mixing as mx``) and those they name in
+    ``KERNEL_MODULES`` (imported here), where they define kernels."""
+    import importlib
     import sys
     from types import ModuleType
 
@@ -50,6 +52,8 @@ def _kernel_files(output) -> list:
         if mod is None or not home.startswith(_KERNEL_PACKAGES):
             continue
         cands = {mod} | {v for v in vars(mod).values() if isinstance(v, ModuleType)}
+        # a module that imports its kernels on first use names them (scenes/escape.py)
+        cands |= {importlib.import_module(k) for k in getattr(mod, "KERNEL_MODULES", ())}
         cands |= {sys.modules.get(v.py_func.__module__) for v in vars(mod).values()
                   if _is_dispatcher(v)}
         for c in cands:

@@ -5,7 +5,7 @@ cannot run here, and the GPU cost model's rates (the plan reads them, the CUDA b
 from __future__ import annotations
 
 #: The devices a study or ``ts.iterate`` may name.
-DEVICES = ("cpu", "cuda")
+from ...method_names import DEVICES  # noqa: E402  (one place: read without Numba)
 
 #: GPU cost model of the plan (``tumblerstudy.study.plan.device``): tracer-periods per second
 #: of one task's launch, per method kind, on one data-centre GPU.

@@ -32,11 +32,15 @@ def _dist_version(name) -> str:
 
 
 def versions() -> dict:
-    import netCDF4
-    import numba
+    import sys
 
+    import netCDF4
+
+    # numba's own __version__ where it is loaded; else its distribution's (the same string),
+    # so that a study that ran no compiled kernel does not import it to write the archive
+    nb = sys.modules.get("numba")
     return {"tumblerstudy_version": package_version(), "numpy_version": np.__version__,
-            "numba_version": numba.__version__, "xarray_version": _dist_version("xarray"),
+            "numba_version": nb.__version__ if nb is not None else _dist_version("numba"), "xarray_version": _dist_version("xarray"),
             "dask_version": _dist_version("dask"), "distributed_version": _dist_version("distributed"),
             "netCDF4_version": netCDF4.__version__, "python_version": platform.python_version()}
 

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ...method_names import is_plain_exact
 from ...scenes.base import Output
 from ..executors import get_executor
 
@@ -46,6 +47,8 @@ def method_factor(method: dict, theta: float = math.pi) -> float:
     registry's ``cost_factor`` (:data:`tumblerstudy.model.integrators.METHODS`, measured
     at eps = 0.15, theta = pi), times ``theta / pi`` for a method that integrates the
     flow in time (no lane kernel: its steps per period grow with the rotation angle)."""
+    if is_plain_exact(method):
+        return 1.0                         # the unit (no registry needed: no Numba)
     from ...model.integrators import METHODS as REGISTRY
 
     method = method or {}
@@ -98,6 +101,8 @@ def ode_theta_factor(method: dict, theta: float) -> float:
     x theta/pi: linear in theta, and this factor over-estimates by at most ~1.4x), else 1
     (the exact maps cost the same at any angle).  The study's largest angle prices every
     point (conservative for the per-task limit)."""
+    if is_plain_exact(method):
+        return 1.0                         # a lane method (no registry needed: no Numba)
     from ...model.integrators import METHODS as REGISTRY
 
     entry = REGISTRY.get((method or {}).get("kind", "exact"))

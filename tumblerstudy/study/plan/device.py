@@ -15,12 +15,12 @@ time, the GPU cost of a point and the size of a GPU task.
 
 from __future__ import annotations
 
+# the GPU rates and checks of tumblerstudy.model.backends are imported where used: importing
+# tumblerstudy.model loads Numba, which a CPU study whose outputs run uncompiled does not need
 import math
 
 import numpy as np
 
-from ...model.backends import (GPU_HOST_SECONDS_PER_POINT, GPU_RATES, GPU_TASK_SECONDS,
-                               DeviceUnavailable, check_device)
 from ...protocol import FILL_HALF
 from ...scenes.gpu import GPU_OUTPUTS, no_gpu_path
 from ..errors import StudyError
@@ -65,6 +65,8 @@ def check_plan_device(spec, here: bool = True) -> None:
                          f"(fill = 0.5), got fill = {other:g}: run this study on the CPU "
                          f"(device = \"cpu\")")
     if here:
+        from ...model.backends import DeviceUnavailable, check_device
+
         try:
             check_device("cuda")
         except DeviceUnavailable as exc:
@@ -83,6 +85,8 @@ def _fill_other_than_half(spec):
 
 def gpu_seconds_per_point(out, knobs: dict, method: dict) -> float:
     """Device plus host seconds of one point of ``out`` on the GPU."""
+    from ...model.backends import GPU_HOST_SECONDS_PER_POINT, GPU_RATES
+
     if not out.needs_kernel:
         return 0.0
     rate = GPU_RATES.get(method.get("kind", "exact"), GPU_RATES["exact"])
@@ -94,7 +98,7 @@ def gpu_seconds_per_point(out, knobs: dict, method: dict) -> float:
 
 def gpu_rate_note() -> str:
     """How the GPU rates were obtained (``plan`` prints it)."""
-    from ...model.backends import GPU_RATES_MEASURED
+    from ...model.backends import GPU_RATES, GPU_RATES_MEASURED
 
     rates = ", ".join(f"{k} {v:.3g}" for k, v in GPU_RATES.items())
     if GPU_RATES_MEASURED:
@@ -130,6 +134,8 @@ def gpu_task_size(op, n_todo: int, spp: float, mem_cap: int) -> int:
     """Points per GPU task: enough tracers to fill the device (:data:`GPU_TASK_THREADS`) and
     at least :data:`GPU_MIN_TASK_SECONDS` of work, at most :data:`GPU_MAX_TASK_SECONDS`
     and ``mem_cap`` points; then equal over the same number of tasks."""
+    from ...model.backends import GPU_TASK_SECONDS
+
     spp = max(spp, 1e-9)
     tracers = op.knobs.get("tracers")
     fill = math.ceil(GPU_TASK_THREADS / tracers) if isinstance(tracers, int) and tracers > 0 else 1

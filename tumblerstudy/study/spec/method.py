@@ -10,14 +10,14 @@ and whether each output has a GPU path, is checked when the study is planned."""
 
 from __future__ import annotations
 
+from ...method_names import DEVICES, METHOD_KINDS, is_plain_exact
 from ..errors import StudyError, clip, did_you_mean, short
 from .values import sweep_values
 
 def method_kinds() -> list:
-    """``[method] kind`` values: the method registry's (:data:`~tumblerstudy.model.integrators.METHODS`)."""
-    from ...model import integrators     # on use: reading a study file loads no kernels
-
-    return list(integrators.available_methods())
+    """``[method] kind`` values: the method registry's (:data:`~tumblerstudy.model.integrators.METHODS`,
+    whose names :mod:`tumblerstudy.method_names` holds without loading it)."""
+    return list(METHOD_KINDS)
 
 def _method(method, label):
     kind = method.pop("kind", "exact")
@@ -26,7 +26,9 @@ def _method(method, label):
         raise StudyError(label, "method.kind", f"unknown method {kind!r} ({did_you_mean(kind, kinds)}"
                          f"allowed: {', '.join(kinds)})")
     out = {"kind": kind}
-    from ...model import integrators
+    if kind == "exact" and not method:
+        return out                       # no settings to check: the registry is not loaded
+    from ...model import integrators     # on use: reading a study file loads no kernels
 
     defaults = integrators.method_settings(kind)
 
@@ -54,8 +56,6 @@ def _method(method, label):
 
 def method_device(value, label, key="method.device") -> str:
     """A ``device`` value validated (``key`` names it in the one-line error)."""
-    from ...model.backends.device import DEVICES     # on use: reading a study loads no kernels
-
     if not isinstance(value, str) or value not in DEVICES:
         raise StudyError(label, key, f"got {short(value)}; allowed: {', '.join(DEVICES)}")
     return value
@@ -89,6 +89,8 @@ def check_method_range(settings: dict, points, axes, label):
     phase limits |theta|): it would be silently wrong there."""
     import numpy as np
 
+    if is_plain_exact(settings):
+        return                           # exact is accurate everywhere (no registry needed)
     from ...model import integrators
 
     entry = integrators.METHODS.get(settings.get("kind", "exact"))

@@ -1,4 +1,7 @@
-"""The float64 closed form of :mod:`.closed_form` in plain numpy: nothing to compile.
+"""The float64 closed form of :mod:`.model.closed_form` in plain numpy: nothing to compile.
+
+(Outside :mod:`tumblerstudy.model` on purpose: importing anything of that package imports
+Numba and defines its kernels, ~0.25 s, which a small study that runs here does not need.)
 
 What it is for
 --------------
@@ -13,11 +16,11 @@ The same bits as the compiled kernel
 Every function here performs the operations of its compiled twin, in the same order, with
 IEEE additions, multiplications, divisions and square roots only (the compiled kernels use
 no FMA contraction and no fastmath flags for method ``exact``): ``select`` is ``np.where``,
-``math.copysign`` is ``np.copysign``, the polynomials of :mod:`.fastmath` are evaluated in
+``math.copysign`` is ``np.copysign``, the polynomials of :mod:`.model.fastmath` are evaluated in
 the same Horner order.  Elementwise IEEE arithmetic rounds the same in a numpy loop as in a
 vectorised LLVM loop, so the results equal the kernel's bit for bit on every input
 (``tests/test_numpy_lanes.py`` checks it against ``ts.iterate`` and against the Numba
-``escape_rate``).  An edit of :mod:`.closed_form`, :mod:`.geometry` or :mod:`.fastmath` must be
+``escape_rate``).  An edit of :mod:`.model.closed_form`, :mod:`.model.geometry` or :mod:`.model.fastmath` must be
 mirrored here; that test fails otherwise.
 
 Float64 and method ``exact`` only (no reciprocal form, no float32, half full: ``ys = 0``).
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# the constants of .fastmath and .precision (float64), repeated here so that this module
+# the constants of model.fastmath and model.precision (float64), repeated here so that this module
 # imports no Numba; tests/test_numpy_lanes.py checks that they are the same numbers
 PI = 3.141592653589793
 HALF_PI = 0.5 * PI
@@ -54,7 +57,7 @@ where = np.where
 
 
 def _horner(z, coef):
-    """``c0 + z (c1 + z (c2 + ...))``: the nesting of :mod:`.fastmath`'s polynomials."""
+    """``c0 + z (c1 + z (c2 + ...))``: the nesting of :mod:`.model.fastmath`'s polynomials."""
     p = coef[-1]
     for c in coef[-2::-1]:
         p = c + z * p
@@ -62,7 +65,7 @@ def _horner(z, coef):
 
 
 def sincos(x):
-    """:func:`.fastmath.sincos` of an array (``|x| < 3 pi / 4``)."""
+    """:func:`.model.fastmath.sincos` of an array (``|x| < 3 pi / 4``)."""
     qf = np.floor(x * TWO_OVER_PI + 0.5)
     r0 = x - qf * PIO2_HI
     ql = qf * PIO2_LO
@@ -82,7 +85,7 @@ def sincos(x):
 
 
 def atan2_xpos(y, x):
-    """:func:`.fastmath.atan2_xpos` of arrays (``x >= 0``)."""
+    """:func:`.model.fastmath.atan2_xpos` of arrays (``x >= 0``)."""
     ay = np.abs(y)
     ax = np.abs(x)
     big = ay > ax * TAN_3PI8
@@ -122,7 +125,7 @@ def atan2_xpos(y, x):
 
 
 def sincos_turn(u):
-    """:func:`.detmath.sincos_turn` of an array (angles in turns)."""
+    """:func:`.model.detmath.sincos_turn` of an array (angles in turns)."""
     f = u - np.floor(u + 0.5)
     q = np.floor(4.0 * f + 0.5)
     w = f - 0.25 * q
@@ -155,7 +158,7 @@ def _clamp(v, hi):
 
 
 def advance_rb(a, y, b, eps, theta):
-    """:func:`.closed_form.advance_rb` (``fast=None``) of arrays: ``(a_new, y_new, rb)``."""
+    """:func:`.model.closed_form.advance_rb` (``fast=None``) of arrays: ``(a_new, y_new, rb)``."""
     epi = eps * PI
     e2 = eps * eps
     om = 1.0 - e2
@@ -203,7 +206,7 @@ def advance_rb(a, y, b, eps, theta):
 
 
 def bulk_radius(a, y, b, eps):
-    """:func:`.closed_form.bulk_radius_bf` of arrays (the z rotation: ``a = x``, ``b = z``)."""
+    """:func:`.model.closed_form.bulk_radius_bf` of arrays (the z rotation: ``a = x``, ``b = z``)."""
     e2 = eps * eps
     L2, a2, dlt, u, lay = _section(a, y, b, eps)
     D = _clamp(((-y) * (u + dlt)) / e2, L2)
@@ -211,7 +214,7 @@ def bulk_radius(a, y, b, eps):
 
 
 def period_rb(x, y, z, ez, ex, tz, tx):
-    """One forward period of every lane (:func:`.stepper._closed_forward`): ``(x, y, z, rb)``,
+    """One forward period of every lane (:func:`.model.stepper._closed_forward`): ``(x, y, z, rb)``,
     ``rb`` the bulk radius of the state before it."""
     x, y, r = advance_rb(x, y, z, ez, tz)        # about z: a = x, b = z
     z, y, _ = advance_rb(z, y, x, ex, tx)        # about x: a = z, b = x
