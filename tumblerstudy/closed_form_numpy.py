@@ -157,8 +157,11 @@ def _clamp(v, hi):
     return where(v > hi, hi, v)
 
 
-def advance_rb(a, y, b, eps, theta):
-    """:func:`.model.closed_form.advance_rb` (``fast=None``) of arrays: ``(a_new, y_new, rb)``."""
+def advance_rb(a, y, b, eps, theta, radius=True):
+    """:func:`.model.closed_form.advance_rb` (``fast=None``) of arrays: ``(a_new, y_new, rb)``
+    (``rb`` is ``None`` with ``radius=False``: the compiled loop computes it and LLVM drops it
+    unused).  The selects of ``theta == 0`` and of a degenerate section are skipped where no
+    lane has them: selecting nothing leaves every value as it is."""
     epi = eps * PI
     e2 = eps * eps
     om = 1.0 - e2
@@ -199,10 +202,14 @@ def advance_rb(a, y, b, eps, theta):
     a_new = where(inl, A, rt) * sn
     y_new = where(inl, y_l, -rt * cs)
     deg = L2 <= 0.0
+    if deg.any():
+        a_new = where(deg, 0.0, a_new)
+        y_new = where(deg, 0.0, y_new)
     keep = theta == 0.0
-    a_new = where(keep, a, where(deg, 0.0, a_new))
-    y_new = where(keep, y, where(deg, 0.0, y_new))
-    return a_new, y_new, _radius(lay, L2, D, e2, a2, y, b)
+    if keep.any():
+        a_new = where(keep, a, a_new)
+        y_new = where(keep, y, y_new)
+    return a_new, y_new, (_radius(lay, L2, D, e2, a2, y, b) if radius else None)
 
 
 def bulk_radius(a, y, b, eps):
@@ -217,7 +224,7 @@ def period_rb(x, y, z, ez, ex, tz, tx):
     """One forward period of every lane (:func:`.model.stepper._closed_forward`): ``(x, y, z, rb)``,
     ``rb`` the bulk radius of the state before it."""
     x, y, r = advance_rb(x, y, z, ez, tz)        # about z: a = x, b = z
-    z, y, _ = advance_rb(z, y, x, ex, tx)        # about x: a = z, b = x
+    z, y, _ = advance_rb(z, y, x, ex, tx, False)  # about x: a = z, b = x
     return x, y, z, r
 
 

@@ -246,6 +246,9 @@ def describe_plan(plan: Plan) -> str:
                          f"points over ({', '.join(o.depends_on)}){sw}; {fmt_count(cost)} "
                          f"{o.cost_unit}/point; tasks of <= {fmt_count(cs)} points; "
                          f"~{fmt_duration(op.seconds_per_point)}/point")
+            if op.method.get("lanes") == "numpy":
+                lines.append(f"  small enough to run uncompiled: the exact map in numpy, the "
+                             f"compiled kernel's numbers bit for bit, nothing to compile")
         else:
             lines.append(f"output {o.name}: analytic, no kernel, no task; {fmt_count(op.n)} distinct points")
     est = plan.estimated_seconds()
@@ -255,8 +258,9 @@ def describe_plan(plan: Plan) -> str:
                      "on one GPU "
                      f"({gpu_rate_note()})")
     else:
+        par = max(1, min(plan.workers, plan.n_tasks()))      # one task runs on one worker
         lines.append(f"tasks: {fmt_count(plan.n_tasks())}; estimated kernel time "
-                     f"{fmt_duration(est)} on one core, ~{fmt_duration(est / plan.workers)} on "
+                     f"{fmt_duration(est)} on one core, ~{fmt_duration(est / par)} on "
                      f"{plan.workers} workers ({how})")
     ex, why = plan.choose_executor(todo_only=False)
     lines.append(f"executor: {ex} ({why})")
