@@ -35,7 +35,7 @@ import numpy as np
 import tumblerstudy as ts
 from tumblerstudy.dynamics import mixing as mx
 from tumblerstudy.dynamics import seeds
-from tumblerstudy.scenes import escape
+from tumblerstudy.scenes import escape, escape_numpy
 
 def hx(a):
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes().hex()
@@ -49,6 +49,10 @@ for mode, name in enumerate(seeds.SEEDINGS):
     out["seed_" + name] = hx(s)
     out["orbit_" + name] = hx(ts.iterate(s, proto, 25))
     out["escape_" + name] = hx(escape.tracer_statistics(P, 16, 60, seeding=name))
+    # the uncompiled path of small studies (numpy ufuncs, which numpy dispatches by CPU)
+    r = escape_numpy.chunk_statistics(P, 16, 60, name, 10, 0.01, 50, 1e-6)
+    out["escape_numpy_" + name] = hx(np.concatenate([r["escape_slope"].ravel(),
+                                                     r["escape_window_rate"]]))
 lya = ts.lyapunov(s, ts.Protocol(0.15, 0.15, math.pi, math.pi), periods=80)
 out["lyapunov"] = hx(lya.history)
 for dom, rbar in (("surface", 0.8), ("volume", None)):
