@@ -64,6 +64,10 @@ def _horner(z, coef):
     return p
 
 
+#: the sine and cosine polynomials side by side (rows), evaluated in one Horner pass on (2, n)
+_SC = tuple(np.array([[s], [c]]) for s, c in zip(S, C))
+
+
 def sincos(x):
     """:func:`.model.fastmath.sincos` of an array (``|x| < 3 pi / 4``)."""
     qf = np.floor(x * TWO_OVER_PI + 0.5)
@@ -72,8 +76,8 @@ def sincos(x):
     r = r0 - ql
     rl = (r0 - r) - ql
     z = r * r
-    s = r + (rl + r * (z * _horner(z, S)))
-    pc = _horner(z, C)
+    ps, pc = _horner(z, _SC)          # each row its own polynomial, in its own order
+    s = r + (rl + r * (z * ps))
     hz = 0.5 * z
     w = 1.0 - hz
     c = w + ((((1.0 - w) - hz) - r * rl) + (z * z) * pc)
@@ -88,16 +92,17 @@ def atan2_xpos(y, x):
     """:func:`.model.fastmath.atan2_xpos` of arrays (``x >= 0``)."""
     ay = np.abs(y)
     ax = np.abs(x)
+    nax = -ax
     big = ay > ax * TAN_3PI8
     mid = ay > ax * TAN_PI8
     nm = ay - ax
     dm = ay + ax
     ax_big = ax >= ay
-    u = where(ax_big, -ax, ay)
-    v = where(ax_big, ay, -ax)
+    u = where(ax_big, nax, ay)
+    v = where(ax_big, ay, nax)
     en = v - (nm - u)
     ed = where(ax_big, ay, ax) - (dm - where(ax_big, ax, ay))
-    num = where(big, -ax, where(mid, nm, ay))
+    num = where(big, nax, where(mid, nm, ay))
     den = where(big, ay, where(mid, dm, ax))
     hi = where(big, PIO2_HI, where(mid, PIO4_HI, 0.0))
     lo = where(big, PIO2_LO, where(mid, PIO4_LO, 0.0))
@@ -136,20 +141,21 @@ def sincos_turn(u):
     return sn, cs
 
 
-def _section(a, y, b, eps):
-    L2 = (1.0 - b) * (1.0 + b)
-    a2 = a * a
-    da = L2 - a * a
-    da = where(da < 0.0, 0.0, da)
-    dlt = eps * np.sqrt(da)
-    u = y + dlt
-    return L2, a2, dlt, u, u > 0.0
+class Rotation:
+    """The per-lane constants of one rotation (layer depth ``eps``, angle ``theta``), computed
+    once per run rather than once per period: the kernel's ``eps pi``, ``eps^2``, ``1 - eps^2``,
+    ``-eps`` (the same operations on the same inputs, so the same values), and which lanes
+    have ``theta == 0``."""
 
-
-def _radius(lay, L2, D, e2, a2, y, b):
-    r_l = 1.0 - (1.0 - e2) * D
-    r_l = where(r_l < 0.0, 0.0, r_l)
-    return np.sqrt(where(lay & (L2 > 0.0), r_l, a2 + y * y + b * b))
+    def __init__(self, eps, theta):
+        self.eps = np.asarray(eps, dtype=np.float64)
+        self.theta = np.asarray(theta, dtype=np.float64)
+        self.epi = self.eps * PI
+        self.e2 = self.eps * self.eps
+        self.om = 1.0 - self.e2
+        self.neps = -self.eps
+        self.keep = self.theta == 0.0
+        self.keep_any = bool(self.keep.any())
 
 
 def _clamp(v, hi):
@@ -157,29 +163,46 @@ def _clamp(v, hi):
     return where(v > hi, hi, v)
 
 
-def advance_rb(a, y, b, eps, theta, radius=True):
-    """:func:`.model.closed_form.advance_rb` (``fast=None``) of arrays: ``(a_new, y_new, rb)``
-    (``rb`` is ``None`` with ``radius=False``: the compiled loop computes it and LLVM drops it
-    unused).  The selects of ``theta == 0`` and of a degenerate section are skipped where no
+def _radius(lay, L2, D, om, r2):
+    """:func:`.model.closed_form._radius`; ``om = 1 - eps^2``, ``r2 = a^2 + y^2 + b^2``."""
+    r_l = 1.0 - om * D
+    r_l = where(r_l < 0.0, 0.0, r_l)
+    return np.sqrt(where(lay & (L2 > 0.0), r_l, r2))
+
+
+def advance_rb(a, y, b, rot, radius=True):
+    """:func:`.model.closed_form.advance_rb` (``fast=None``) of arrays, ``rot`` a
+    :class:`Rotation`: ``(a_new, y_new, rb)`` (``rb`` is ``None`` with ``radius=False``: the
+    compiled loop computes it and LLVM drops it unused).  Shared subexpressions (``a^2``,
+    ``-y``, ``|X|^2``, ``1 - eps^2``) are computed once: the same operation on the same
+    operands.  The selects of ``theta == 0`` and of a degenerate section are skipped where no
     lane has them: selecting nothing leaves every value as it is."""
-    epi = eps * PI
-    e2 = eps * eps
-    om = 1.0 - e2
-    L2, a2, dlt, u, lay = _section(a, y, b, eps)
+    eps, epi, e2, om = rot.eps, rot.epi, rot.e2, rot.om
+    # the section (closed_form._section, geometry.chord2 / depth)
+    L2 = (1.0 - b) * (1.0 + b)
+    a2 = a * a
+    da = L2 - a2
+    da = where(da < 0.0, 0.0, da)
+    dlt = eps * np.sqrt(da)
+    u = y + dlt
+    lay = u > 0.0
+    ny = -y
+    # streamline label and wall distance, layer and bulk forms (streamline_bf)
     w_l = u / eps
-    D_l = ((-y) * (u + dlt)) / e2
+    D_l = (ny * (u + dlt)) / e2
     A2_l = a2 + w_l * w_l
-    W = 1.0 - (a * a + y * y + b * b)
+    r2 = a2 + y * y + b * b                       # geometry.radius2
+    W = 1.0 - r2
     W = where(W < WALL_SNAP, 0.0, W)
     D_b = W / om
-    A2_b = a2 + ((-y - dlt) * (-y + dlt)) / om
+    A2_b = a2 + ((ny - dlt) * (ny + dlt)) / om
     D = _clamp(where(lay, D_l, D_b), L2)
     A2 = _clamp(where(lay, A2_l, A2_b), L2)
     A = np.sqrt(A2)
     # the two angles in one call on twice the lanes (elementwise: the same bits, half the calls)
     n = A.shape[0]
     both = atan2_xpos(np.concatenate([A, a]), np.concatenate([eps * np.sqrt(D),
-                                                              where(lay, w_l, -y)]))
+                                                              where(lay, w_l, ny)]))
     alpha_e, ang = both[:n], both[n:]
     T = epi + 2.0 * alpha_e
     s_l = eps * (ang + HALF_PI)
@@ -189,7 +212,7 @@ def advance_rb(a, y, b, eps, theta, radius=True):
     s_b = where(s_b > T, T, s_b)
     s = where(lay, s_l, s_b)
     # advance along the streamline
-    s = s + theta
+    s = s + rot.theta
     s = s - T * np.floor(s / T)
     s = where(s >= T, 0.0, s)
     inl = s < epi
@@ -198,39 +221,45 @@ def advance_rb(a, y, b, eps, theta, radius=True):
     rt = np.sqrt(where(inl, D + c * c, A * A + e2 * D))
     den = c + rt
     pos = den > 0.0
-    y_l = where(pos, -eps * D / where(pos, den, 1.0), 0.0)
+    y_l = where(pos, rot.neps * D / where(pos, den, 1.0), 0.0)
     a_new = where(inl, A, rt) * sn
     y_new = where(inl, y_l, -rt * cs)
     deg = L2 <= 0.0
     if deg.any():
         a_new = where(deg, 0.0, a_new)
         y_new = where(deg, 0.0, y_new)
-    keep = theta == 0.0
-    if keep.any():
-        a_new = where(keep, a, a_new)
-        y_new = where(keep, y, y_new)
-    return a_new, y_new, (_radius(lay, L2, D, e2, a2, y, b) if radius else None)
+    if rot.keep_any:
+        a_new = where(rot.keep, a, a_new)
+        y_new = where(rot.keep, y, y_new)
+    return a_new, y_new, (_radius(lay, L2, D, om, r2) if radius else None)
 
 
 def bulk_radius(a, y, b, eps):
     """:func:`.model.closed_form.bulk_radius_bf` of arrays (the z rotation: ``a = x``, ``b = z``)."""
     e2 = eps * eps
-    L2, a2, dlt, u, lay = _section(a, y, b, eps)
+    L2 = (1.0 - b) * (1.0 + b)
+    a2 = a * a
+    da = L2 - a2
+    da = where(da < 0.0, 0.0, da)
+    dlt = eps * np.sqrt(da)
+    u = y + dlt
     D = _clamp(((-y) * (u + dlt)) / e2, L2)
-    return _radius(lay, L2, D, e2, a2, y, b)
+    return _radius(u > 0.0, L2, D, 1.0 - e2, a2 + y * y + b * b)
 
 
-def period_rb(x, y, z, ez, ex, tz, tx):
-    """One forward period of every lane (:func:`.model.stepper._closed_forward`): ``(x, y, z, rb)``,
-    ``rb`` the bulk radius of the state before it."""
-    x, y, r = advance_rb(x, y, z, ez, tz)        # about z: a = x, b = z
-    z, y, _ = advance_rb(z, y, x, ex, tx, False)  # about x: a = z, b = x
+def period_rb(x, y, z, rz, rx):
+    """One forward period of every lane (:func:`.model.stepper._closed_forward`), ``rz``/``rx``
+    the :class:`Rotation` s about z and x: ``(x, y, z, rb)``, ``rb`` the bulk radius of the
+    state before it."""
+    x, y, r = advance_rb(x, y, z, rz)              # about z: a = x, b = z
+    z, y, _ = advance_rb(z, y, x, rx, False)       # about x: a = z, b = x
     return x, y, z, r
 
 
 def iterate(seeds, ez, ex, tz, tx, n_periods):
     """``Phi^n`` of the rows of ``seeds`` (``(n, 3)``), protocol arrays per lane (forward only)."""
     x, y, z = (np.array(seeds[:, k], dtype=np.float64) for k in range(3))
+    rz, rx = Rotation(ez, tz), Rotation(ex, tx)
     for _ in range(int(n_periods)):
-        x, y, z, _r = period_rb(x, y, z, ez, ex, tz, tx)
+        x, y, z, _r = period_rb(x, y, z, rz, rx)
     return np.column_stack([x, y, z])

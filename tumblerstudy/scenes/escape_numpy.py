@@ -137,6 +137,7 @@ def lanes(P, nt, periods, mode, window, delta, L, hist_spec):
     x, y, z = s[:, 0].copy(), s[:, 1].copy(), s[:, 2].copy()
     hist = np.zeros((m, nbins), dtype=np.int64)
     msd = np.zeros((m, L))
+    rz, rx = cfn.Rotation(ez, tz), cfn.Rotation(ex, tx)
     br = cfn.bulk_radius(x, y, z, ez)                        # r_0 (_escape_init)
     r0, rw = br, br
     md = np.zeros_like(br)
@@ -170,7 +171,7 @@ def lanes(P, nt, periods, mode, window, delta, L, hist_spec):
             rw = br
 
     for n in range(1, periods + 1):
-        x, y, z, br = cfn.period_rb(x, y, z, ez, ex, tz, tx)
+        x, y, z, br = cfn.period_rb(x, y, z, rz, rx)
         if n >= 2:
             fold(br, n - 1)
     fold(cfn.bulk_radius(x, y, z, ez), periods)              # r_N (_escape_finish)
