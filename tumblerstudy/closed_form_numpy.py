@@ -158,6 +158,16 @@ class Rotation:
         self.keep_any = bool(self.keep.any())
 
 
+def _section(a, y, b, eps):
+    """:func:`.model.closed_form._section`: ``(L2, a2, delta, u)``."""
+    L2 = (1.0 - b) * (1.0 + b)
+    a2 = a * a
+    da = L2 - a2
+    da = where(da < 0.0, 0.0, da)
+    dlt = eps * np.sqrt(da)
+    return L2, a2, dlt, y + dlt
+
+
 def _clamp(v, hi):
     v = where(v < 0.0, 0.0, v)
     return where(v > hi, hi, v)
@@ -178,13 +188,7 @@ def advance_rb(a, y, b, rot, radius=True):
     operands.  The selects of ``theta == 0`` and of a degenerate section are skipped where no
     lane has them: selecting nothing leaves every value as it is."""
     eps, epi, e2, om = rot.eps, rot.epi, rot.e2, rot.om
-    # the section (closed_form._section, geometry.chord2 / depth)
-    L2 = (1.0 - b) * (1.0 + b)
-    a2 = a * a
-    da = L2 - a2
-    da = where(da < 0.0, 0.0, da)
-    dlt = eps * np.sqrt(da)
-    u = y + dlt
+    L2, a2, dlt, u = _section(a, y, b, eps)
     lay = u > 0.0
     ny = -y
     # streamline label and wall distance, layer and bulk forms (streamline_bf)
@@ -237,12 +241,7 @@ def advance_rb(a, y, b, rot, radius=True):
 def bulk_radius(a, y, b, eps):
     """:func:`.model.closed_form.bulk_radius_bf` of arrays (the z rotation: ``a = x``, ``b = z``)."""
     e2 = eps * eps
-    L2 = (1.0 - b) * (1.0 + b)
-    a2 = a * a
-    da = L2 - a2
-    da = where(da < 0.0, 0.0, da)
-    dlt = eps * np.sqrt(da)
-    u = y + dlt
+    L2, a2, dlt, u = _section(a, y, b, eps)
     D = _clamp(((-y) * (u + dlt)) / e2, L2)
     return _radius(u > 0.0, L2, D, 1.0 - e2, a2 + y * y + b * b)
 
