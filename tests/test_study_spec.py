@@ -207,3 +207,16 @@ def test_study_error_is_one_line():
     with pytest.raises(StudyError) as ei:
         spec_from_text(_grid(eps_z='"0.1 +"'), "f.toml")
     assert "\n" not in str(ei.value) and str(ei.value).startswith("f.toml: grid.eps_z: ")
+
+
+def test_two_knob_sweeps_in_one_output():
+    """Two swept knobs of one output: each value is checked with the other knobs at one value
+    (a list-valued neighbour used to fail the check, reported under the wrong key)."""
+    text = ('[study]\nname = "s"\n[grid]\neps_z = 0.15\neps_x = [0.15, 0.165]\ntheta_z = "pi"\n'
+            'theta_x = "pi"\nrbar = 0.9\n[outputs]\n'
+            'escape_rate = {tracers = 4, periods = [100, 200], window = [5, 10]}\n')
+    spec = spec_from_text(text, "s.toml")
+    assert spec.sweeps.knobs["escape_rate"] == {"periods": [100, 200], "window": [5, 10]}
+    with pytest.raises(StudyError) as e:
+        spec_from_text(text.replace("window = [5, 10]", "window = [5, 0]"), "s.toml")
+    assert str(e.value).startswith("s.toml: outputs.escape_rate.window[1]: got 0"), str(e.value)

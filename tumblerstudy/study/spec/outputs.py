@@ -29,17 +29,20 @@ def knob_sweeps_of(out: Output, knobs: dict, label):
     if not isinstance(knobs, dict):
         return knobs, {}
     listy = {k.name for k in out.knobs if isinstance(k.default, (list, tuple))}
+    swept = [k for k, v in knobs.items() if isinstance(v, list) and k not in listy]
     sweeps = {}
     base = dict(knobs)
-    for k, v in knobs.items():
-        if isinstance(v, list) and k not in listy:
-            def check(x, key, k=k):
-                try:
-                    return out.validate_knobs({**{a: b for a, b in base.items() if a not in sweeps
-                                                   and a != k}, k: x})[k]
-                except KnobError as exc:
-                    raise StudyError(label, f"outputs.{out.name}.{key}", str(exc)) from None
-            sweeps[k] = sweep_values(v, f"outputs.{out.name}.{k}", label, check)
+    for k in swept:
+        # each swept value is checked with the other knobs given as one value (the others'
+        # lists are checked in their turn; a list would fail another knob's validation);
+        # ``key`` arrives from sweep_values as ``outputs.NAME.KNOB[i]``
+        def check(x, key, k=k):
+            try:
+                return out.validate_knobs({**{a: b for a, b in base.items() if a not in swept},
+                                           k: x})[k]
+            except KnobError as exc:
+                raise StudyError(label, key, str(exc)) from None
+        sweeps[k] = sweep_values(knobs[k], f"outputs.{out.name}.{k}", label, check)
     for k, vals in sweeps.items():
         base[k] = vals[0]
     for k, vals in sweeps.items():
