@@ -75,28 +75,25 @@ from .escape_numpy import SEEDINGS
 #: ``from tumblerstudy.scenes.escape import escape_run`` work as before), so that declaring
 #: the output and running a small study through :mod:`.escape_numpy` load no Numba.
 _KERNEL_NAMES = {
-    "escape_kernels": ("_JIT", "_INLINE", "_P_IS_RECORD", "_welford", "_finish", "NACC",
-                       "_hist_bin", "_acc_start", "_acc_update", "_acc_write", "_seed_all",
-                       "_seed_all_fill", "Escape", "_escape_init", "_escape_fold",
-                       "_escape_update", "_escape_finish", "escape_run", "escape_run_seeded",
-                       "_count", "escape_kernel"),
-    "escape_fill": ("LOST", "_lost", "_raise_failed", "_rerun_survivors"),
-    "escape_finish": ("finish_rows",),
+    "tumblerstudy.scenes.escape_kernels": (
+        "_JIT", "_INLINE", "_P_IS_RECORD", "_welford", "_finish", "NACC", "_hist_bin",
+        "_acc_start", "_acc_update", "_acc_write", "_seed_all", "_seed_all_fill", "Escape",
+        "_escape_init", "_escape_fold", "_escape_update", "_escape_finish", "escape_run",
+        "escape_run_seeded", "_count", "escape_kernel"),
+    "tumblerstudy.scenes.escape_fill": ("LOST", "_lost", "_raise_failed", "_rerun_survivors"),
+    "tumblerstudy.scenes.escape_finish": ("finish_rows",),
+    "tumblerstudy.dynamics.seeds": ("seed_points",),
 }
-#: the modules that hold this output's kernels (the compile notice looks at them)
-KERNEL_MODULES = ("tumblerstudy.scenes.escape_kernels", "tumblerstudy.dynamics.seeds",
-                  "tumblerstudy.scenes.escape_finish")
+#: the modules this output's kernels live in (the compile notice looks at those that define any)
+KERNEL_MODULES = tuple(_KERNEL_NAMES)
 
 
 def __getattr__(name):
     import importlib
 
-    if name == "seed_points":
-        from ..dynamics.seeds import seed_points
-        return seed_points
     for mod, names in _KERNEL_NAMES.items():
         if name in names:
-            return getattr(importlib.import_module(f"{__package__}.{mod}"), name)
+            return getattr(importlib.import_module(mod), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

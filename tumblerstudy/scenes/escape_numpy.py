@@ -37,6 +37,7 @@ import os
 import numpy as np
 
 from .. import closed_form_numpy as cfn
+from ..method_names import is_plain_exact
 
 #: outputs (a direct call: chunks) up to this many tracer-periods (tracers x periods x grid
 #: points) run here
@@ -56,15 +57,10 @@ _GOLDEN_TURN = 0.5 * (3.0 - math.sqrt(5.0))
 
 def method_ok(method, fill=None) -> bool:
     """Whether ``method`` (a ``[method]`` dict or ``None``) and ``fill`` are what this path
-    computes: ``exact`` without settings, on the CPU, every row half full."""
-    if isinstance(method, dict):
-        settings = set(method) - {"kind", "device", "lanes"}
-        if (method.get("kind", "exact") != "exact" or settings
-                or method.get("device", "cpu") != "cpu"):
-            return False
-    elif method is not None:
-        return False
-    return fill is None or not np.any(np.asarray(fill, dtype=float) != 0.5)
+    computes: ``exact`` without settings, on the CPU (:func:`~tumblerstudy.method_names.
+    is_plain_exact`), every row half full."""
+    return is_plain_exact(method) and (fill is None
+                                       or not np.any(np.asarray(fill, dtype=float) != 0.5))
 
 
 def eligible(P, fill, tracers, periods, method) -> bool:
