@@ -92,6 +92,22 @@ def _tangent(J, p, ref):
     return t if np.dot(t, ref) >= 0 else -t
 
 
+def _bisect_step(point_at, hi, n):
+    """The point of the longest step in ``(0, hi]`` that ``point_at(length)`` accepts (a point,
+    or ``None`` for a refused step), found by ``n`` bisections; ``None`` if none is accepted.
+    The last step of a curve continued up to the edge of its domain (here and in
+    :func:`.period_one._extend_ends`)."""
+    lo, best = 0.0, None
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        cand = point_at(mid)
+        if cand is None:
+            hi = mid
+        else:
+            lo, best = mid, cand
+    return best
+
+
 def _continue_in_band(G, J, margin, line, step, max_steps=4000, bisect=50):
     """Follow ``G = 0`` from both ends of ``line`` (``(n, 3)``) to the edges of the band.
 
@@ -118,14 +134,11 @@ def _continue_in_band(G, J, margin, line, step, max_steps=4000, bisect=50):
                 ref, p = nxt[0] - p, nxt[0]
                 added.append(p)
                 continue
-            lo, hi, best = 0.0, step, None
-            for _ in range(bisect):
-                mid = 0.5 * (lo + hi)
+            def at(mid):
                 cand, ok = _newton(G, J, p + mid * t)
-                if ok[0] and inside(cand[0]) and np.linalg.norm(cand[0] - p) < 2 * mid + 1e-15:
-                    lo, best = mid, cand[0]
-                else:
-                    hi = mid
+                good = ok[0] and inside(cand[0]) and np.linalg.norm(cand[0] - p) < 2 * mid + 1e-15
+                return cand[0] if good else None
+            best = _bisect_step(at, step, bisect)
             if best is not None:
                 added.append(best)
             break

@@ -138,35 +138,34 @@ def _surfaces(ez, ex, tz, tx):
     def wall(x, z):
         return np.clip(1.0 - x * x - z * z, 0.0, None)
 
-    def bowl_z(x, z):
+    # each graph in the section of its rotation: ``u`` across it (x for z, z for x), ``v``
+    # along the axis; ``w = wall(x, z)`` and ``q2 = x^2 + z^2`` are computed in (x, z) order
+    def bowl(c, eps, ok_axis, u, v, w):
         with np.errstate(invalid="ignore"):
-            q = c1 * (1.0 - z) * (1.0 + z) - x * x
+            q = c * (1.0 - v) * (1.0 + v) - u * u
             y = -np.sqrt(q)
-            ok = (q >= 0.0) & (y <= -ez * np.sqrt(wall(x, z))) & ok_z
+            ok = (q >= 0.0) & (y <= -eps * np.sqrt(w)) & ok_axis
         return np.where(ok, y, np.nan)
+
+    def cap(a, eps, ok_axis, u, v, w, q2):
+        with np.errstate(invalid="ignore"):
+            A2 = a * a * (1.0 - v) * (1.0 + v)
+            q = A2 - u * u
+            y = eps * (np.sqrt(q) - np.sqrt(w))
+            ok = (q > 0.0) & (q2 < 1.0) & ok_axis
+        return np.where(ok, y, np.nan)
+
+    def bowl_z(x, z):
+        return bowl(c1, ez, ok_z, x, z, wall(x, z))
 
     def bowl_x(x, z):
-        with np.errstate(invalid="ignore"):
-            q = c3 * (1.0 - x) * (1.0 + x) - z * z
-            y = -np.sqrt(q)
-            ok = (q >= 0.0) & (y <= -ex * np.sqrt(wall(x, z))) & ok_x
-        return np.where(ok, y, np.nan)
+        return bowl(c3, ex, ok_x, z, x, wall(x, z))
 
     def cap_z(x, z):
-        with np.errstate(invalid="ignore"):
-            A2 = a1 * a1 * (1.0 - z) * (1.0 + z)
-            q = A2 - x * x
-            y = ez * (np.sqrt(q) - np.sqrt(wall(x, z)))
-            ok = (q > 0.0) & (x * x + z * z < 1.0) & ok_z
-        return np.where(ok, y, np.nan)
+        return cap(a1, ez, ok_z, x, z, wall(x, z), x * x + z * z)
 
     def cap_x(x, z):
-        with np.errstate(invalid="ignore"):
-            A2 = a3 * a3 * (1.0 - x) * (1.0 + x)
-            q = A2 - z * z
-            y = ex * (np.sqrt(q) - np.sqrt(wall(x, z)))
-            ok = (q > 0.0) & (x * x + z * z < 1.0) & ok_x
-        return np.where(ok, y, np.nan)
+        return cap(a3, ex, ok_x, z, x, wall(x, z), x * x + z * z)
 
     return {"bowl_z": bowl_z, "bowl_x": bowl_x, "cap_z": cap_z, "cap_x": cap_x}
 
@@ -325,15 +324,11 @@ def _extend_ends(F, xz, h, steps=6, bisect=16):
             t = (p - q) / np.hypot(*(p - q))
             nxt, ok = _refine_once(F, (p + 0.5 * h * t)[None], 0.25 * h, 60)
             if not ok[0] or np.hypot(*(nxt[0] - p)) > h:
-                lo, hi = 0.0, 0.5 * h
-                best = None
-                for _ in range(bisect):
-                    mid = 0.5 * (lo + hi)
+                def at(mid):
                     cand, ok = _refine_once(F, (p + mid * t)[None], 0.25 * mid + 1e-15, 45)
-                    if ok[0] and np.hypot(*(cand[0] - p)) <= 2 * mid + 1e-15:
-                        lo, best = mid, cand[0]
-                    else:
-                        hi = mid
+                    good = ok[0] and np.hypot(*(cand[0] - p)) <= 2 * mid + 1e-15
+                    return cand[0] if good else None
+                best = _bisect_step(at, 0.5 * h, bisect)
                 if best is not None:
                     added.append(best)
                 break
@@ -346,7 +341,8 @@ def _extend_ends(F, xz, h, steps=6, bisect=16):
 
 
 # bridging pieces (continuation through a band) live in ._p1c_bridge
-from ._p1c_bridge import (_band_system, _newton, _tangent, _continue_in_band, _resample3)  # noqa: E402,F401
+from ._p1c_bridge import (_band_system, _bisect_step, _newton, _tangent,  # noqa: E402,F401
+                          _continue_in_band, _resample3)
 
 
 def period_one_curves(protocol, resolution=401, vertices=100, parabolic_tol=1e-3,
