@@ -471,6 +471,11 @@ def entry() -> int:
     with an unhandled KeyboardInterrupt (death by signal, no message)."""
     import signal
 
+    # one BLAS thread in this process, as on the cluster's workers (executors.cluster.WORKER_ENV):
+    # the threads executor runs its tasks here, and OpenBLAS's own thread pool costs ~0.07 s of
+    # CPU at numpy's import (a third of a small study's fixed cost, issue 22); a value the
+    # user set is kept
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     rc = main()
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
