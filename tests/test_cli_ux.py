@@ -273,3 +273,36 @@ def test_plan_pilot_is_bounded(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert "calibrated model" in out
     assert err.strip().startswith("tumblerstudy: warning: the pilot ran over 0.01 s")
+
+
+@pytest.mark.timeout(120)
+def test_entry_point_plugin_loaded_when_a_study_names_it(tmp_path):
+    """An installed package's ``tumblerstudy.outputs`` entry point (a distribution's metadata on
+    the import path) provides an output: a study naming it runs; a study of built-in outputs
+    alone does not import the plugin (nor read the installed packages' metadata)."""
+    site = tmp_path / "site"
+    (site / "entry_plug").mkdir(parents=True)
+    (site / "entry_plug" / "__init__.py").write_text(
+        "import os\nopen(os.environ['PLUG_MARK'], 'a').write('imported\\n')\n" + PLUGIN)
+    info = site / "entry_plug-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: entry-plug\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[tumblerstudy.outputs]\nlayer_share = entry_plug\n")
+    mark = tmp_path / "mark.txt"
+    env = _env(PYTHONPATH=os.pathsep.join([str(site), ROOT]), PLUG_MARK=str(mark))
+    (tmp_path / "b.toml").write_text(TOML)
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy", "run", "b.toml", "--quiet"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=100)
+    assert r.returncode == 0, r.stderr
+    assert not mark.exists()                                  # built-ins only: not imported
+    (tmp_path / "s.toml").write_text(PLUGIN_STUDY)
+    r = subprocess.run([sys.executable, "-m", "tumblerstudy", "run", "s.toml", "--quiet",
+                        "--executor", "inline", "--allow-partial"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=100)
+    assert r.returncode == 0, r.stderr
+    assert mark.read_text() == "imported\n"
+    with xr.open_dataset(tmp_path / "plugged.nc") as ds:
+        share = ds["layer_share"].transpose("eps_z", "theta_z").values
+        eps, th = np.meshgrid(ds.eps_z.values, ds.theta_z.values, indexing="ij")
+        ok = th < 3
+        np.testing.assert_array_equal(share[ok], eps[ok] * np.pi / th[ok])

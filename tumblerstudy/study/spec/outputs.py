@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...protocol import FILL_HALF
+from ...scenes import BUILTIN_OUTPUTS
 from ...scenes.base import PARAMS, KnobError, Output, available_outputs, get_output
 from ..errors import StudyError, clip, did_you_mean, short
 from .grid import check_rbar
@@ -112,8 +113,12 @@ def parse_outputs(doc, label, grid, kind, method_sweeps):
     """``[outputs]`` of ``doc`` against ``grid = (params, points, axes, ties)`` and the
     method ``kind``: ``(outputs {name: knobs}, Sweeps)``."""
     params, points, axes, _ = grid
-    _load_plugins()
     outs = doc.get("outputs")
+    if not isinstance(outs, dict) or any(o not in BUILTIN_OUTPUTS for o in outs):
+        # the entry point group is scanned only for a name that is not built in (a plugin
+        # cannot replace a built-in output): reading every installed distribution's metadata
+        # costs ~0.04 s, a tenth of a small study's run (issue 22)
+        _load_plugins()
     if not outs:
         raise StudyError(label, "outputs", "no outputs requested (available: "
                          f"{', '.join(available_outputs())})")
