@@ -363,3 +363,21 @@ def test_a_wheel_built_from_a_checkout_records_its_version_and_commit(tmp_path):
                        if line.startswith("Version:"))
     assert ns["node"] == "g" + head and ns["dirty"] is False
     assert ns["version"] == version and version != "0.1.0"
+
+
+def test_dist_versions_read_without_importlib_metadata_agree_with_it():
+    """provenance reads a distribution's version from its .dist-info directory (no
+    importlib.metadata import on a small study's path): the same string as
+    importlib.metadata for every dependency the archive records, and None for an absent one."""
+    from importlib import metadata
+
+    from tumblerstudy.study.archive import provenance
+
+    for name in ("numba", "xarray", "dask", "distributed", "netCDF4", "numpy", "tumblerstudy"):
+        try:
+            want = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+        assert provenance._dist_version(name) == want, name
+    assert provenance._find_dist("no-such-distribution-here") is None
+    assert provenance._dist_version("no-such-distribution-here") == ""

@@ -20,9 +20,68 @@ REFERENCES = ("M. F. Christov, R. M. Lueptow, J. M. Ottino, R. Sturman, A study 
               "SIAM J. Appl. Dyn. Syst. 13 (2014)")
 
 
+class _DistInfo:
+    """What this module reads of an installed distribution, from its ``NAME-VERSION.dist-info``
+    directory: ``version`` (METADATA's ``Version:``), ``read_text`` and ``locate_file`` (the
+    interface of :class:`importlib.metadata.Distribution` used here).  Reading two small
+    files costs well under a millisecond; importing :mod:`importlib.metadata` (and the
+    ``email`` parser it reads METADATA with) costs ~0.025 s, a twentieth of a small study's
+    run (issue 22)."""
+
+    def __init__(self, path):
+        self._path = path
+
+    @property
+    def version(self):
+        text = self.read_text("METADATA") or ""
+        for line in text.splitlines():
+            if not line.strip():
+                break                                   # the end of the headers
+            if line.startswith("Version:"):
+                return line[len("Version:"):].strip()
+        return None
+
+    def read_text(self, name):
+        try:
+            with open(os.path.join(self._path, name), encoding="utf-8") as fh:
+                return fh.read()
+        except OSError:
+            return None
+
+    def locate_file(self, path):
+        return os.path.join(os.path.dirname(self._path), path)
+
+
+def _norm(name: str) -> str:
+    return name.replace("-", "_").replace(".", "_").lower()
+
+
+def _find_dist(name):
+    """The first ``.dist-info`` directory of distribution ``name`` on ``sys.path`` (the
+    order :func:`importlib.metadata.distribution` searches), else ``None`` (e.g. an
+    ``.egg-info`` install: the callers then ask :mod:`importlib.metadata`)."""
+    import sys
+
+    want = _norm(name)
+    for entry in sys.path:
+        where = entry or "."
+        try:
+            names = os.listdir(where)
+        except (OSError, TypeError, ValueError):
+            continue
+        for fn in names:
+            if fn.endswith(".dist-info") and _norm(fn[:-len(".dist-info")].split("-")[0]) == want:
+                return _DistInfo(os.path.join(where, fn))
+    return None
+
+
 def _dist_version(name) -> str:
     """Installed version of ``name`` from its metadata (no import: dask and distributed
     cost ~0.5 s to import, and a small study on threads never needs them)."""
+    d = _find_dist(name)
+    v = d.version if d is not None else None
+    if v:
+        return v
     try:
         from importlib import metadata
 
@@ -52,12 +111,14 @@ def _package_dir() -> str:
 
 def _distribution():
     """The installed distribution whose files contain this package, else ``None``."""
-    try:
-        from importlib import metadata
+    dist = _find_dist("tumblerstudy")
+    if dist is None or not dist.version:
+        try:
+            from importlib import metadata
 
-        dist = metadata.distribution("tumblerstudy")
-    except Exception:
-        return None
+            dist = metadata.distribution("tumblerstudy")
+        except Exception:
+            return None
     here = _package_dir()
     try:
         direct = json.loads(dist.read_text("direct_url.json") or "{}")

@@ -24,6 +24,15 @@ CLIENT_BASE_BYTES = 250 * 2**20
 
 
 def machine_memory() -> int:
+    """Physical memory of this machine (bytes): POSIX ``sysconf`` (what psutil reports as
+    ``virtual_memory().total``, without importing psutil: ~0.01 s of a small study's start),
+    else psutil."""
+    try:
+        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+        if pages > 0 and size > 0:
+            return int(pages) * int(size)
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        pass
     try:
         import psutil
 
