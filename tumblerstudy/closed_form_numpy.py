@@ -15,7 +15,8 @@ The same bits as the compiled kernel
 ------------------------------------
 Every function here performs the operations of its compiled twin, in the same order, with
 IEEE additions, multiplications, divisions and square roots only (the compiled kernels use
-no FMA contraction and no fastmath flags for method ``exact``): ``select`` is ``np.where``,
+no FMA contraction and no fastmath flags for method ``exact``): ``select`` is ``np.where``
+(or ``np.putmask`` on a fresh temporary),
 ``math.copysign`` is ``np.copysign``, the polynomials of :mod:`.model.fastmath` are evaluated in
 the same Horner order.  Elementwise IEEE arithmetic rounds the same in a numpy loop as in a
 vectorised LLVM loop, so the results equal the kernel's bit for bit on every input
@@ -55,12 +56,35 @@ TWO_PI = 6.283185307179586
 
 where = np.where
 
+# Numpy's cost on a few hundred lanes is its per-call overhead (~0.3-1 us a call against
+# ~0.2 us of arithmetic), so the functions below make fewer calls for the same operations:
+#   * a constant is a 0-d array (a Python float is converted at every call, ~0.14 us);
+#   * independent results that undergo the same operation are rows of one array, each row
+#     written in place by its producer (``out=``: no copy), and the operation runs once on
+#     the stack (e.g. the Dekker split of ``t`` and ``den`` in atan2, the clamps of ``D`` and
+#     ``A^2``); the rows of a stack can be read in another order through strided views.
+# Elementwise, every lane still sees the compiled kernel's operations in its order.
+_K = np.array          # a 0-d float64 constant: _K(0.5)
+_ZERO, _ONE, _TWO, _HALF = _K(0.0), _K(1.0), _K(2.0), _K(0.5)
+_HALF_PI, _WALL_SNAP, _TWO_OVER_PI = _K(HALF_PI), _K(WALL_SNAP), _K(TWO_OVER_PI)
+_SPLITTER, _SPLIT_MAX = _K(SPLITTER), _K(SPLIT_MAX)
+_P = tuple(_K(c) for c in P)
+#: ``x * TAN_3PI8`` and ``x * TAN_PI8`` of atan2 in one call, ``(2, 1)`` against ``(n,)``
+_TAN_BM = np.array([[TAN_3PI8], [TAN_PI8]])
+#: atan2's ``(hi, lo)`` of pi/4 as a column
+_HL_MID = np.array([[PIO4_HI], [PIO4_LO]])
+#: sincos's ``qf * PIO2_HI`` and ``qf * PIO2_LO`` in one call
+_PIO2_HL = np.array([[PIO2_HI], [PIO2_LO]])
+
 
 def _horner(z, coef):
-    """``c0 + z (c1 + z (c2 + ...))``: the nesting of :mod:`.model.fastmath`'s polynomials."""
-    p = coef[-1]
-    for c in coef[-2::-1]:
-        p = c + z * p
+    """``c0 + z (c1 + z (c2 + ...))``: the nesting of :mod:`.model.fastmath`'s polynomials
+    (``z * p`` then ``+ c``, in place on a fresh array: addition and multiplication commute)."""
+    p = z * coef[-1]
+    np.add(p, coef[-2], out=p)
+    for c in coef[-3::-1]:
+        np.multiply(p, z, out=p)
+        np.add(p, c, out=p)
     return p
 
 
@@ -70,62 +94,75 @@ _SC = tuple(np.array([[s], [c]]) for s, c in zip(S, C))
 
 def sincos(x):
     """:func:`.model.fastmath.sincos` of an array (``|x| < 3 pi / 4``)."""
-    qf = np.floor(x * TWO_OVER_PI + 0.5)
-    r0 = x - qf * PIO2_HI
-    ql = qf * PIO2_LO
+    n = x.shape[0]
+    qf = np.floor(x * _TWO_OVER_PI + _HALF)
+    qhl = qf * _PIO2_HL                       # qf * PIO2_HI, qf * PIO2_LO
+    r0 = x - qhl[0]
+    ql = qhl[1]
     r = r0 - ql
     rl = (r0 - r) - ql
     z = r * r
     ps, pc = _horner(z, _SC)          # each row its own polynomial, in its own order
-    s = r + (rl + r * (z * ps))
-    hz = 0.5 * z
-    w = 1.0 - hz
-    c = w + ((((1.0 - w) - hz) - r * rl) + (z * z) * pc)
-    q0 = qf == 0.0
-    qp = qf > 0.0
-    sn = where(q0, s, where(qp, c, -c))
-    cs = where(q0, c, where(qp, -s, s))
-    return np.copysign(sn, x), cs
+    B = np.empty((4, n))              # s, c, -s, -c
+    np.add(r, rl + r * (z * ps), out=B[0])
+    hz = _HALF * z
+    w = _ONE - hz
+    np.add(w, (((_ONE - w) - hz) - r * rl) + (z * z) * pc, out=B[1])
+    np.negative(B[0:2], out=B[2:4])
+    q0 = qf == _ZERO
+    qp = qf > _ZERO
+    # sn = q0 ? s : (qp ? c : -c),  cs = q0 ? c : (qp ? -s : s)
+    sc = where(q0, B[0:2], where(qp, B[1:3], B[3::-3]))
+    return np.copysign(sc[0], x), sc[1]
 
 
 def atan2_xpos(y, x):
     """:func:`.model.fastmath.atan2_xpos` of arrays (``x >= 0``)."""
-    ay = np.abs(y)
-    ax = np.abs(x)
-    nax = -ax
-    big = ay > ax * TAN_3PI8
-    mid = ay > ax * TAN_PI8
-    nm = ay - ax
-    dm = ay + ax
+    n = y.shape[0]
+    G = np.empty((3, n))                      # |y|, -|x|, |x|
+    ay = np.abs(y, out=G[0])
+    ax = np.abs(x, out=G[2])
+    np.negative(ax, out=G[1])                 # -|x|
+    bm = ay > ax * _TAN_BM                    # big, mid
+    big, mid = bm[0], bm[1]
+    NM = np.empty((2, n))
+    nm = np.subtract(ay, ax, out=NM[0])
+    dm = np.add(ay, ax, out=NM[1])
     ax_big = ax >= ay
-    u = where(ax_big, nax, ay)
-    v = where(ax_big, ay, nax)
-    en = v - (nm - u)
-    ed = where(ax_big, ay, ax) - (dm - where(ax_big, ax, ay))
-    num = where(big, nax, where(mid, nm, ay))
-    den = where(big, ay, where(mid, dm, ax))
-    hi = where(big, PIO2_HI, where(mid, PIO4_HI, 0.0))
-    lo = where(big, PIO2_LO, where(mid, PIO4_LO, 0.0))
-    dsafe = where(den != 0.0, den, 1.0)
-    t = num / dsafe
+    uv = where(ax_big, G[1::-1], G[0:2])      # u = ax_big ? -|x| : |y|,  v = ax_big ? |y| : -|x|
+    E = np.empty((2, n))                      # en, ed
+    np.subtract(uv[1], nm - uv[0], out=E[0])
+    w2 = where(ax_big, G[0::2], G[2::-2])     # ax_big ? |y| : |x|,  ax_big ? |x| : |y|
+    np.subtract(w2[0], dm - w2[1], out=E[1])
+    # num = big ? -|x| : (mid ? nm : |y|),  den = big ? |y| : (mid ? dm : |x|)
+    ND = where(big, G[1::-1], where(mid, NM, G[0::2]))
+    num, den = ND[0], ND[1]
+    # hi, lo = big ? (pi/2 hi, lo) : mid ? (pi/4 hi, lo) : 0: big implies mid (ax >= 0, and
+    # ax * TAN_3PI8 >= ax * TAN_PI8 after rounding), so that is (big + mid) (pi/4 hi, lo), a
+    # product by 0, 1 or 2 and thus exact (pi/2's hi and lo are twice pi/4's)
+    HL = np.add(big, mid, dtype=np.float64) * _HL_MID
+    dsafe = where(den != _ZERO, den, _ONE)
+    TD = np.empty((2, n))                     # t, den: their Dekker splits in one pass
+    t = np.divide(num, dsafe, out=TD[0])
+    TD[1] = den
     ph = t * den
-    ca = SPLITTER * t
-    th = ca - (ca - t)
-    tt = t - th
-    cb = SPLITTER * den
-    dh = cb - (cb - den)
-    dt = den - dh
-    pl = ((th * dh - ph) + th * dt + tt * dh) + tt * dt
+    ca = _SPLITTER * TD
+    SP = np.empty((2, 2, n))                  # (th, dh), (tt, dt)
+    np.subtract(ca, ca - TD, out=SP[0])
+    np.subtract(TD, SP[0], out=SP[1])
+    PR = SP[:, 0, None, :] * SP[None, :, 1, :]     # (th dh, th dt), (tt dh, tt dt)
+    pl = ((PR[0, 0] - ph) + PR[0, 1] + PR[1, 0]) + PR[1, 1]
     in_mid = mid != big
-    en = where(in_mid, en, 0.0)
-    ed = where(in_mid, ed, 0.0)
+    E = where(in_mid, E, _ZERO)
+    en, ed = E[0], E[1]
     tl = (((num - ph) - pl) + (en - t * ed)) / dsafe
-    tl = where((den > 0.0) & (den < SPLIT_MAX), tl, 0.0)
+    tl = where((den > _ZERO) & (den < _SPLIT_MAX), tl, _ZERO)
     z = t * t
-    p = _horner(z, P)
+    p = _horner(z, _P)
+    hi = HL[0]
     sh = hi + t
     el = t - (sh - hi)
-    res = sh + ((el + lo) + (tl / (1.0 + z) + t * (z * p)))
+    res = sh + ((el + HL[1]) + (tl / (_ONE + z) + t * (z * p)))
     return np.copysign(res, y)
 
 
@@ -158,26 +195,33 @@ class Rotation:
         self.keep_any = bool(self.keep.any())
 
 
+putmask = np.putmask
+
+
 def _section(a, y, b, eps):
     """:func:`.model.closed_form._section`: ``(L2, a2, delta, u)``."""
-    L2 = (1.0 - b) * (1.0 + b)
+    L2 = (_ONE - b) * (_ONE + b)
     a2 = a * a
     da = L2 - a2
-    da = where(da < 0.0, 0.0, da)
+    putmask(da, da < _ZERO, _ZERO)
     dlt = eps * np.sqrt(da)
     return L2, a2, dlt, y + dlt
 
 
 def _clamp(v, hi):
-    v = where(v < 0.0, 0.0, v)
-    return where(v > hi, hi, v)
+    """``v`` clamped to ``[0, hi]`` in place (``v`` a fresh array; ``(2, n)`` against ``hi``
+    ``(n,)`` too: putmask repeats its values, i.e. broadcasts them along the rows)."""
+    putmask(v, v < _ZERO, _ZERO)
+    putmask(v, v > hi, hi)
+    return v
 
 
 def _radius(lay, L2, D, om, r2):
     """:func:`.model.closed_form._radius`; ``om = 1 - eps^2``, ``r2 = a^2 + y^2 + b^2``."""
-    r_l = 1.0 - om * D
-    r_l = where(r_l < 0.0, 0.0, r_l)
-    return np.sqrt(where(lay & (L2 > 0.0), r_l, r2))
+    r_l = _ONE - om * D
+    putmask(r_l, r_l < _ZERO, _ZERO)
+    putmask(r2, lay & (L2 > _ZERO), r_l)
+    return np.sqrt(r2, out=r2)
 
 
 def advance_rb(a, y, b, rot, radius=True):
@@ -186,55 +230,71 @@ def advance_rb(a, y, b, rot, radius=True):
     compiled loop computes it and LLVM drops it unused).  Shared subexpressions (``a^2``,
     ``-y``, ``|X|^2``, ``1 - eps^2``) are computed once: the same operation on the same
     operands.  The selects of ``theta == 0`` and of a degenerate section are skipped where no
-    lane has them: selecting nothing leaves every value as it is."""
+    lane has them: selecting nothing leaves every value as it is.  A select ``c ? p : q``
+    whose ``q`` is a fresh temporary is ``putmask(q, c, p)`` (the same values, in place)."""
     eps, epi, e2, om = rot.eps, rot.epi, rot.e2, rot.om
+    n = a.shape[0]
     L2, a2, dlt, u = _section(a, y, b, eps)
-    lay = u > 0.0
+    lay = u > _ZERO
     ny = -y
-    # streamline label and wall distance, layer and bulk forms (streamline_bf)
+    # streamline label and wall distance, layer and bulk forms (streamline_bf), as the rows
+    # (D, A^2) of one array each: the layer's select and both clamps run once on the pair
     w_l = u / eps
-    D_l = (ny * (u + dlt)) / e2
-    A2_l = a2 + w_l * w_l
+    DAb = np.empty((2, n))                         # the bulk form
+    DAl = np.empty((2, n))                         # the layer form
+    np.divide(ny * (u + dlt), e2, out=DAl[0])
+    np.add(a2, w_l * w_l, out=DAl[1])
     r2 = a2 + y * y + b * b                       # geometry.radius2
-    W = 1.0 - r2
-    W = where(W < WALL_SNAP, 0.0, W)
-    D_b = W / om
-    A2_b = a2 + ((ny - dlt) * (ny + dlt)) / om
-    D = _clamp(where(lay, D_l, D_b), L2)
-    A2 = _clamp(where(lay, A2_l, A2_b), L2)
-    A = np.sqrt(A2)
+    W = _ONE - r2
+    putmask(W, W < _WALL_SNAP, _ZERO)
+    np.divide(W, om, out=DAb[0])
+    np.add(a2, ((ny - dlt) * (ny + dlt)) / om, out=DAb[1])
+    D, A2 = _clamp(where(lay, DAl, DAb), L2)
     # the two angles in one call on twice the lanes (elementwise: the same bits, half the calls)
-    n = A.shape[0]
-    both = atan2_xpos(np.concatenate([A, a]), np.concatenate([eps * np.sqrt(D),
-                                                              where(lay, w_l, ny)]))
+    YX = np.empty((2, 2 * n))
+    A = np.sqrt(A2, out=YX[0, :n])
+    YX[0, n:] = a
+    np.multiply(eps, np.sqrt(D), out=YX[1, :n])
+    w = YX[1, n:]
+    w[...] = ny
+    putmask(w, lay, w_l)
+    both = atan2_xpos(YX[0], YX[1])
     alpha_e, ang = both[:n], both[n:]
-    T = epi + 2.0 * alpha_e
-    s_l = eps * (ang + HALF_PI)
-    s_l = where(s_l > epi, epi, s_l)
-    s_b = epi + (alpha_e - ang)
-    s_b = where(s_b < epi, epi, s_b)
-    s_b = where(s_b > T, T, s_b)
-    s = where(lay, s_l, s_b)
+    T = epi + _TWO * alpha_e
+    s_l = eps * (ang + _HALF_PI)
+    putmask(s_l, s_l > epi, epi)
+    s = epi + (alpha_e - ang)                     # s_b, then the select
+    putmask(s, s < epi, epi)
+    putmask(s, s > T, T)
+    putmask(s, lay, s_l)
     # advance along the streamline
     s = s + rot.theta
     s = s - T * np.floor(s / T)
-    s = where(s >= T, 0.0, s)
+    putmask(s, s >= T, _ZERO)
     inl = s < epi
-    sn, cs = sincos(where(inl, s / eps - HALF_PI, alpha_e - (s - epi)))
+    ph = alpha_e - (s - epi)
+    putmask(ph, inl, s / eps - _HALF_PI)
+    sn, cs = sincos(ph)
     c = A * cs
-    rt = np.sqrt(where(inl, D + c * c, A * A + e2 * D))
+    rt = A * A + e2 * D
+    putmask(rt, inl, D + c * c)
+    rt = np.sqrt(rt, out=rt)
     den = c + rt
-    pos = den > 0.0
-    y_l = where(pos, rot.neps * D / where(pos, den, 1.0), 0.0)
-    a_new = where(inl, A, rt) * sn
-    y_new = where(inl, y_l, -rt * cs)
-    deg = L2 <= 0.0
+    npos = ~(den > _ZERO)
+    putmask(den, npos, _ONE)
+    y_new = rot.neps * D / den                    # y_l, then the select
+    putmask(y_new, npos, _ZERO)
+    q = -rt * cs
+    putmask(y_new, ~inl, q)
+    putmask(rt, inl, A)
+    a_new = rt * sn
+    deg = L2 <= _ZERO
     if deg.any():
-        a_new = where(deg, 0.0, a_new)
-        y_new = where(deg, 0.0, y_new)
+        putmask(a_new, deg, _ZERO)
+        putmask(y_new, deg, _ZERO)
     if rot.keep_any:
-        a_new = where(rot.keep, a, a_new)
-        y_new = where(rot.keep, y, y_new)
+        putmask(a_new, rot.keep, a)
+        putmask(y_new, rot.keep, y)
     return a_new, y_new, (_radius(lay, L2, D, om, r2) if radius else None)
 
 
@@ -243,7 +303,7 @@ def bulk_radius(a, y, b, eps):
     e2 = eps * eps
     L2, a2, dlt, u = _section(a, y, b, eps)
     D = _clamp(((-y) * (u + dlt)) / e2, L2)
-    return _radius(u > 0.0, L2, D, 1.0 - e2, a2 + y * y + b * b)
+    return _radius(u > _ZERO, L2, D, _ONE - e2, a2 + y * y + b * b)
 
 
 def period_rb(x, y, z, rz, rx):
