@@ -381,3 +381,23 @@ def test_dist_versions_read_without_importlib_metadata_agree_with_it():
         assert provenance._dist_version(name) == want, name
     assert provenance._find_dist("no-such-distribution-here") is None
     assert provenance._dist_version("no-such-distribution-here") == ""
+
+
+def test_dist_version_follows_importlib_metadata_order(tmp_path, monkeypatch):
+    """A distribution found first along sys.path wins, as in importlib.metadata; an .egg-info
+    first (a source tree after ``pip install .``) is read through importlib.metadata."""
+    from importlib import metadata
+
+    from tumblerstudy.study.archive import provenance
+
+    (tmp_path / "fake_dist_pkg-1.2.3.dist-info").mkdir()
+    (tmp_path / "fake_dist_pkg-1.2.3.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: fake-dist-pkg\nVersion: 1.2.3\n\nVersion: 0.0 (body)\n")
+    (tmp_path / "tumblerstudy.egg-info").mkdir()
+    (tmp_path / "tumblerstudy.egg-info" / "PKG-INFO").write_text(
+        "Metadata-Version: 2.1\nName: tumblerstudy\nVersion: 9.9.9\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name in ("fake-dist-pkg", "fake_dist_pkg", "tumblerstudy"):
+        assert provenance._dist_version(name) == metadata.version(name), name
+    assert provenance._dist_version("fake-dist-pkg") == "1.2.3"
+    assert provenance._dist_version("tumblerstudy") == "9.9.9"

@@ -57,9 +57,10 @@ def _norm(name: str) -> str:
 
 
 def _find_dist(name):
-    """The first ``.dist-info`` directory of distribution ``name`` on ``sys.path`` (the
-    order :func:`importlib.metadata.distribution` searches), else ``None`` (e.g. an
-    ``.egg-info`` install: the callers then ask :mod:`importlib.metadata`)."""
+    """The ``.dist-info`` directory of distribution ``name`` that :func:`importlib.metadata.
+    distribution` would read (the first ``.dist-info`` or ``.egg-info`` of that name along
+    ``sys.path``), else ``None``: not found, or an ``.egg-info`` comes first (the callers then
+    ask :mod:`importlib.metadata`, which reads those too)."""
     import sys
 
     want = _norm(name)
@@ -69,9 +70,15 @@ def _find_dist(name):
             names = os.listdir(where)
         except (OSError, TypeError, ValueError):
             continue
+        found = None
         for fn in names:
-            if fn.endswith(".dist-info") and _norm(fn[:-len(".dist-info")].split("-")[0]) == want:
-                return _DistInfo(os.path.join(where, fn))
+            for suffix in (".dist-info", ".egg-info"):
+                if fn.endswith(suffix) and _norm(fn[:-len(suffix)].split("-")[0]) == want:
+                    if suffix == ".egg-info":
+                        return None
+                    found = found or fn
+        if found:
+            return _DistInfo(os.path.join(where, found))
     return None
 
 
