@@ -7,7 +7,9 @@ Each command runs in a fresh process (warm caches: one untimed run first); its C
 beside the targets of issue 22, with the load average: ``python -c "import tumblerstudy"``,
 ``tumblerstudy --help`` (<= 0.2 s), ``plan``, ``info`` on the quickstart archive (<= 0.4 s),
 ``compare``, the warm quickstart ``tumblerstudy run`` (<= 0.7 s and no more than the plain
-numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it), and the
+numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it, as typed
+and with one OpenBLAS thread: the command line sets ``OPENBLAS_NUM_THREADS=1`` for itself
+unless the user did, which saves it ~0.07 s of numpy's import), and the
 first quickstart on a cold Numba cache (an empty ``NUMBA_CACHE_DIR`` before each run: what
 the first run after ``pip install .`` meets, <= 5 s), beside the same run with the numpy lanes
 switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once; skip it with
@@ -75,6 +77,10 @@ def main(argv=None):
                   rm, 0.7),
                  ("numpy script of the same study", [py, str(HERE / "numpy_quickstart.py")], None,
                   None),
+                 # the same script with one OpenBLAS thread, as the command line runs itself
+                 ("  the same, OPENBLAS_NUM_THREADS=1",
+                  ["env", "OPENBLAS_NUM_THREADS=1", py, str(HERE / "numpy_quickstart.py")], None,
+                  None),
                  ("tumblerstudy run quickstart.toml (cold)",
                   cold_env + ts + ["run", STUDY, "-o", out, "--quiet"], cold, 5.0)]
         for _, args, pre, _ in cases:                       # warm everything once
@@ -94,7 +100,9 @@ def main(argv=None):
                           + ["run", STUDY, "-o", out, "--quiet"], cold)
             print(f"{name:42s} {t:6.3f} s CPU (once)")
         q, n = res["tumblerstudy run quickstart.toml (warm)"], res["numpy script of the same study"]
-        print(f"quickstart / numpy script: {q / n:.2f} [{'met' if q <= n else 'NOT met'}]; {load()}")
+        n1 = res["  the same, OPENBLAS_NUM_THREADS=1"]
+        print(f"quickstart / numpy script: {q / n:.2f} [{'met' if q <= n else 'NOT met'}] "
+              f"({q / n1:.2f} against the script with one BLAS thread); {load()}")
 
 
 if __name__ == "__main__":
