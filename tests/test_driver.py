@@ -202,7 +202,7 @@ ts.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 2)
 ts.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 1, method="rk4", dt=0.01)
 escape._raw_statistics(P, 3, 4, "transect", 2, 0.01, 2, {"kind": "exact32"})
 poincare.poincare_points(P, dict(tracers=2, periods=3, every=1, first=0, seeding="transect",
-                                 points=[]))
+                                 points=[]), lanes="numba")
 stats = {}
 for name, d in (("iterate_records", driver.iterate_records), ("escape_run", escape.escape_run),
                 ("poincare_run", poincare.poincare_run)):

@@ -207,3 +207,79 @@ def test_tables_read_without_numba_agree_with_their_sources():
     assert method_names.is_plain_exact({"kind": "exact"}) and method_names.is_plain_exact(None)
     assert not method_names.is_plain_exact({"kind": "exact", "device": "cuda"})
     assert not method_names.is_plain_exact({"kind": "rk4", "dt": 0.01})
+
+
+# --- poincare ---------------------------------------------------------------------------
+
+from tumblerstudy.scenes import poincare, poincare_numpy  # noqa: E402
+
+_PKN = dict(tracers=5, periods=60, every=1, first=0, seeding="transect", points=[])
+POINCARE_CASES = [
+    # (rows (eps_z, eps_x, theta_z, theta_x, rbar), knobs, part)
+    ([[0.15, 0.165, math.pi, math.pi, 0.9], [0.15, 0.15, math.pi, math.pi, 0.6]], _PKN, None),
+    ([[0.15, 0.1515, math.pi, math.pi / 2, 0.62]], dict(_PKN, seeding="uniform", tracers=7,
+                                                         every=7, first=3), None),
+    ([[0.1, 0.2, 0.0, 2 * math.pi, 0.8], [0.2, 0.1, math.pi / 3, 0.0, 0.5]],
+     dict(_PKN, seeding="points", points=[[0.1, -0.5, 0.2], [0.0, -0.999, 0.0],
+                                          [0.3, -1e-9, -0.4], [0.0, 0.0, 0.0]]), None),
+    ([[0.15, 0.165, math.pi, math.pi, 0.9]], dict(_PKN, periods=0), None),
+    ([[0.15, 0.165, math.pi, math.pi, 0.9]], dict(_PKN, periods=40, every=40), None),
+    ([[0.15, 0.165, math.pi, math.pi, 0.9], [0.15, 0.16, math.pi, 2.0, 0.7]],
+     dict(_PKN, tracers=9), (2, 6)),
+]
+
+
+@pytest.mark.parametrize("case", range(len(POINCARE_CASES)))
+def test_poincare_is_the_kernels_bit_for_bit(case):
+    """Positions and bulk radii of every stored period, numpy lanes against the Numba driver
+    (seedings transect, uniform and points -- a pole and the centre among them --, every and
+    first, zero periods, a single stored period, a part of a split point, theta = 0 and 2 pi)."""
+    rows, knobs, part = POINCARE_CASES[case]
+    P = np.array(rows)
+    pos, rad = poincare.poincare_points(P, knobs, {"kind": "exact"}, part, lanes="auto")
+    ref_pos, ref_rad = poincare.poincare_points(P, knobs, {"kind": "exact"}, part, lanes="numba")
+    assert pos.shape == ref_pos.shape and rad.shape == ref_rad.shape
+    np.testing.assert_array_equal(pos, ref_pos)
+    np.testing.assert_array_equal(rad, ref_rad)
+
+
+def test_poincare_eligible():
+    assert poincare_numpy.eligible(9, 20, 500, None)
+    assert poincare_numpy.eligible(9, 20, 500, {"kind": "exact", "lanes": "numpy"})
+    assert not poincare_numpy.eligible(9, 20, 500, {"kind": "exact", "lanes": "numba"})
+    assert not poincare_numpy.eligible(9, 20, 500, {"kind": "exact32"})
+    assert not poincare_numpy.eligible(9, 20, 500, None, np.full(9, 0.4))
+    assert not poincare_numpy.eligible(1000, 20, 500, None)
+
+
+def test_small_poincare_study_compiles_nothing(tmp_path):
+    """Notebook 05's first study (Fig. psecs_wns) from a cold Numba cache and without Numba in
+    the process: no kernel compiled, no notice, the archive's numbers the compiled kernel's."""
+    study = tmp_path / "p.toml"
+    study.write_text(open(ts.__file__.replace("tumblerstudy/__init__.py",
+                                              "studies/figure_psecs_wns.toml")).read()
+                     .replace("tracers = 20, periods = 500", "tracers = 6, periods = 120"))
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    code = ("import sys; from tumblerstudy.cli import main; rc = main(sys.argv[1:]); "
+            "print('NUMBA', 'numba' in sys.modules); sys.exit(rc)")
+    res = subprocess.run([sys.executable, "-c", code, "run", str(study), "-o",
+                          str(tmp_path / "p.nc")], capture_output=True, text=True,
+                         env={"NUMBA_CACHE_DIR": str(cache), "PATH": "/usr/bin:/bin"},
+                         cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "NUMBA False" in res.stdout and "compiling" not in res.stderr
+    assert not list(cache.rglob("*.nbi"))
+    import xarray as xr
+    with xr.open_dataset(tmp_path / "p.nc") as ds:
+        sq = ds.squeeze(["eps_z", "theta_z", "theta_x"])
+        got = sq["poincare_position"].transpose("eps_x", "rbar", "tracer", "period",
+                                                "coord").values
+        rad = sq["poincare_bulk_radius"].transpose("eps_x", "rbar", "tracer", "period").values
+        P = np.array([[0.15, ex, math.pi, math.pi, rb] for ex in sq.eps_x.values
+                      for rb in sq.rbar.values])
+        shape = (sq.eps_x.size, sq.rbar.size)
+    kn = dict(_PKN, tracers=6, periods=120)
+    ref_pos, ref_rad = poincare.poincare_points(P, kn, {"kind": "exact"}, lanes="numba")
+    np.testing.assert_array_equal(got, ref_pos.reshape(shape + ref_pos.shape[1:]))
+    np.testing.assert_array_equal(rad, ref_rad.reshape(shape + ref_rad.shape[1:]))

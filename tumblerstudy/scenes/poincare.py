@@ -41,7 +41,11 @@ Methods
     point whose settings are unfit (rk4's ``dt`` too large for the layer:
     ``StiffnessError``) or where some tracer's integration fails (dopri5 ``max_steps``
     exhausted or step-size underflow: ``NonConvergenceError``) is stored as failed with
-    the method's message; the other grid points complete.
+    the method's message; the other grid points complete.  A small exact half-full output
+    (at most ``escape_numpy.MAX_TRACER_PERIODS`` tracer-periods, the planner's choice for the
+    whole output; a direct call decides on its own size) runs the same map in numpy,
+    :mod:`.poincare_numpy`, with the same numbers bit for bit and nothing compiled; the
+    kernels (:mod:`.poincare_kernels`) load on first use.
 
 Knobs: ``tracers`` (20), ``periods`` (500), ``every`` (1), ``first`` (0), ``seeding``
 (``"transect"``), ``points`` (``[]``).  The ``tracer`` dimension is shared with
@@ -53,22 +57,35 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from collections import namedtuple
+from ..method_names import METHOD_KINDS, is_plain_exact
+from ..protocol import FILL_HALF, YS, param_record, rbar_message, rbar_violation
+from . import poincare_numpy
+from .base import Knob, KnobError, Output, Variable, register_output, resolve_method
 
-from ..dynamics.actions import bulk_action
-from ..dynamics.seeds import check_rbar_fill, seed_row
-from ..model.closed_form_fill import CORNER, OUTSIDE, bulk_radius_fill
-from ..model.driver import accumulator, drive
-from ..model.stepper import block_radius, flat_rows
-from ..protocol import FILL, FILL_HALF, YS, param_record, rbar_message, rbar_violation
-from .base import Knob, KnobError, Output, Variable, all_methods, register_output, resolve_method
+#: The Numba side of this output, imported on first use (PEP 562, as in :mod:`.escape`), so
+#: that declaring it and running a small exact study through :mod:`.poincare_numpy` load no
+#: Numba.
+_KERNEL_NAMES = {
+    "tumblerstudy.scenes.poincare_kernels": (
+        "_JIT", "_INLINE", "_seeds", "_seed_all", "_store_block", "_store_rad", "Poincare",
+        "_poincare_hit", "_poincare_init", "_poincare_update", "_poincare_finish",
+        "poincare_run", "_bulk_radius_kernel", "_bulk_radius_fill_kernel", "LOST"),
+}
+#: the modules this output's kernels live in (the compile notice looks at those that define any)
+KERNEL_MODULES = tuple(_KERNEL_NAMES)
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
-#: the per-period accumulator functions are inlined into the driver's loop (no call per period)
-_INLINE = dict(_JIT, inline="always")
+
+def __getattr__(name):
+    import importlib
+
+    for mod, names in _KERNEL_NAMES.items():
+        if name in names:
+            return getattr(importlib.import_module(mod), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 SEEDINGS = ("transect", "uniform", "points")
 #: The ``coord`` dimension holds the labels ``x y z`` in every output's archive (the
 #: archive's encoding policy, :mod:`tumblerstudy.study.archive.encoding`).
@@ -107,141 +124,10 @@ def n_tracers(knobs) -> int:
     return len(knobs["points"]) if knobs["seeding"] == "points" else knobs["tracers"]
 
 
-@numba.njit(**_JIT)
-def _seeds(rbar, eps, fill, ys, seeds_in, n_tracers, mode, seeds):
-    """Fill ``seeds``: transect/uniform on the shell ``rbar`` (mode 0/1; below ``y = ys`` at a
-    fill other than 1/2, :func:`~tumblerstudy.dynamics.seeds.seed_row`) or ``seeds_in`` (2)."""
-    if mode == 2:
-        for i in range(n_tracers):
-            for c in range(3):
-                seeds[i, c] = seeds_in[i, c]
-    else:
-        seed_row(rbar, eps, fill, ys, n_tracers, mode, seeds)
-
-
-@numba.njit(**_JIT)
-def _seed_all(P, R, seeds_in, n_tracers, mode):
-    """Flat seeds of every row of ``P`` (tracer ``i`` of row ``j`` at ``j * n_tracers + i``;
-    row ``j``'s fill from the parameter record ``R``)."""
-    seeds = np.empty((P.shape[0] * n_tracers, 3))
-    for j in range(P.shape[0]):
-        _seeds(P[j, 4], max(P[j, 0], P[j, 1]), R[j, FILL], R[j, YS], seeds_in, n_tracers, mode,
-               seeds[j * n_tracers:(j + 1) * n_tracers])
-    return seeds
-
-
-@numba.njit(**_JIT)
-def _store_block(bx, by, bz, status, start, m, n_tracers, k, out):
-    """Positions of the ``m`` lanes at stored period ``k`` (NaN for a lane that has failed)."""
-    for j in range(m):
-        t = start + j
-        jr = t // n_tracers
-        i = t - jr * n_tracers
-        ok = status[j] == 0
-        out[jr, i, k, 0] = bx[j] if ok else np.nan
-        out[jr, i, k, 1] = by[j] if ok else np.nan
-        out[jr, i, k, 2] = bz[j] if ok else np.nan
-
-
-@numba.njit(**_JIT)
-def _store_rad(br, start, m, n_tracers, k, rad):
-    for j in range(m):
-        t = start + j
-        jr = t // n_tracers
-        rad[jr, t - jr * n_tracers, k] = br[j]
-
-
-#: The poincare accumulator on the driver (:mod:`tumblerstudy.model.driver`): ``store`` the
-#: sorted stored periods, ``out``/``rad`` the results, ``status`` per flat tracer, and the
-#: block's state ``kp = (k, pending)``: the next stored index, and whether the positions of
-#: stored period ``k`` wait for their bulk radius (the next period's ``br``).
-Poincare = namedtuple("Poincare", ("store", "n_tracers", "out", "rad", "status", "kp"))
-
-
-@numba.njit(**_INLINE)
-def _poincare_hit(a, blk, start, m, n):
-    k = a.kp[0]
-    if k < a.store.shape[0] and n == a.store[k]:
-        _store_block(blk.x, blk.y, blk.z, blk.status, start, m, a.n_tracers, k, a.out)
-        a.kp[1] = 1
-
-
-@numba.njit(**_JIT)
-def _poincare_init(a, blk, start, m):
-    a.kp[0] = 0
-    a.kp[1] = 0
-    _poincare_hit(a, blk, start, m, 0)
-
-
-@numba.njit(**_INLINE)
-def _poincare_update(a, blk, start, m, n):
-    if a.kp[1] == 1:                            # blk.br = r(X_{n-1}), the stored period's radius
-        _store_rad(blk.br, start, m, a.n_tracers, a.kp[0], a.rad)
-        a.kp[0] += 1
-        a.kp[1] = 0
-    _poincare_hit(a, blk, start, m, n)
-
-
-@numba.njit(**_JIT)
-def _poincare_finish(a, blk, start, m, n):
-    if a.kp[1] == 1:                            # the last stored period: its own radius
-        block_radius(blk, m)
-        _store_rad(blk.br, start, m, a.n_tracers, a.kp[0], a.rad)
-    for j in range(m):
-        a.status[start + j] = blk.status[j]
-
-
-accumulator(Poincare, _poincare_init, _poincare_update, _poincare_finish)
-
-
-@numba.njit(**_JIT)
-def poincare_run(kernel, R, P, seeds_in, n_tracers, mode, store, out, rad, status):
-    """Per grid row of ``P`` (``eps_z, eps_x, theta_z, theta_x, rbar``; parameter record ``R``),
-    iterate under the method ``kernel`` (:mod:`tumblerstudy.model.stepper`) and store, on the
-    driver (blocks mix the rows' tracers).
-
-    ``mode`` 0/1: transect/uniform seeds on the shell rbar; 2: ``seeds_in``.
-    ``store``: sorted period numbers; ``out[j, i, k]`` the position of tracer ``i`` of
-    row ``j`` after ``store[k]`` periods (NaN from the period a tracer's integration failed
-    in; ``status[j * n_tracers + i]`` its failure code) and ``rad[j, i, k]`` its bulk radius
-    (z rotation), taken from the streamline state of the next period's z rotation.
-    """
-    seeds = _seed_all(P, R, seeds_in, n_tracers, mode)
-    rows = flat_rows(P.shape[0], n_tracers)
-    nk = store.shape[0]
-    last = store[nk - 1] if nk > 0 else 0
-    drive(kernel, R, rows, seeds, last, Poincare(store, n_tracers, out, rad, status,
-                                                 np.zeros(2, dtype=np.int64)))
-
-
-@numba.njit(**_JIT)
-def _bulk_radius_kernel(eps_z, pos, rad):
-    """``rad[j, i, k]``: z bulk-radius action of ``pos[j, i, k]`` (a separate pass over the
-    stored points, for methods whose stored positions are rounded or may be NaN)."""
-    for j in range(pos.shape[0]):
-        for i in range(pos.shape[1]):
-            for k in range(pos.shape[2]):
-                rad[j, i, k] = bulk_action(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2], eps_z[j])
-
-
-@numba.njit(**_JIT)
-def _bulk_radius_fill_kernel(eps_z, ys, pos, rad):
-    """:func:`_bulk_radius_kernel` at the free surface ``ys[j]`` of each row (any fill)."""
-    for j in range(pos.shape[0]):
-        for i in range(pos.shape[1]):
-            for k in range(pos.shape[2]):
-                rad[j, i, k] = bulk_radius_fill(pos[j, i, k, 0], pos[j, i, k, 1], pos[j, i, k, 2],
-                                                eps_z[j], ys[j])
-
-
-#: Lane statuses of a tracer lost below half full (docs/fill_fraction.md section 1.3): its
-#: positions are NaN from the period it was lost in; not an integration failure.
-LOST = (CORNER, OUTSIDE)
-
-
 def _raise_failed(P, nt, meth, status, what=""):
     """The method's error for the first row where a tracer failed."""
     from ..model.integrators import STATUS_TEXT, NonConvergenceError
+    from .poincare_kernels import LOST
 
     status = np.where(np.isin(status, LOST), 0, status)
     bad = np.flatnonzero(status.any(axis=1))
@@ -256,7 +142,7 @@ def _raise_failed(P, nt, meth, status, what=""):
             f"rtol/atol, or use method='exact'")
 
 
-def poincare_points(P, knobs, method=None, part=None, fill=None):
+def poincare_points(P, knobs, method=None, part=None, fill=None, lanes="auto"):
     """Run the kernel for rows of ``P`` (``(m, 5)``); returns ``(position, bulk_radius)``.
 
     ``method``: ``None``/``{"kind": "exact"}`` for the exact map, else a ``[method]`` dict
@@ -270,6 +156,10 @@ def poincare_points(P, knobs, method=None, part=None, fill=None):
     than 1/2 the shell seeds lie below ``y = ys``, the bulk radius is the fill's
     (``closed_form_fill.bulk_radius_fill``), and a tracer lost to the corner set (fill < 1/2)
     is NaN from the period it was lost in.
+
+    ``lanes``: ``"auto"`` runs a small exact half-full call (:func:`.poincare_numpy.eligible`)
+    in numpy, nothing compiled, with the same numbers bit for bit (tests/test_numpy_lanes.py);
+    ``"numba"`` always the compiled kernel.
     """
     P = np.ascontiguousarray(P, dtype=np.float64).reshape(-1, 5)
     if not np.isfinite(P).all():
@@ -287,6 +177,8 @@ def poincare_points(P, knobs, method=None, part=None, fill=None):
             raise ValueError("poincare: " + rbar_message(P[half][j, 4], P[half][j, 0],
                                                          P[half][j, 1], True,
                                                          "poincare seeding on the shell"))
+        from ..dynamics.seeds import check_rbar_fill
+
         check_rbar_fill("poincare", P, fill)
         seeds = np.zeros((1, 3))
     elif mode < 2:
@@ -301,6 +193,11 @@ def poincare_points(P, knobs, method=None, part=None, fill=None):
         a, b = int(part[0]), int(part[1])
         if not 0 <= a < b <= nt:
             raise ValueError(f"poincare: part [{a}, {b}) outside the {nt} tracers")
+    store = stored_periods(knobs)
+    if lanes == "auto" and poincare_numpy.eligible(P.shape[0], nt, store[-1] if store.size else 0,
+                                                   method, fill):
+        return poincare_numpy.points(P, seeds, nt, mode, store, part)
+    if part is not None:
         return _poincare_part(P, seeds, nt, mode, a, b, knobs, method, fill)
     return _poincare_rows(P, seeds, nt, mode, knobs, method, fill=fill)
 
@@ -320,6 +217,8 @@ def _poincare_rows(P, seeds, nt, mode, knobs, method, what="", fill=None):
     R = _record(P, fill)
     meth.check_record(R)                           # rk4: StiffnessError for a too large dt
     status = np.zeros(m * nt, dtype=np.int8)
+    from .poincare_kernels import _bulk_radius_fill_kernel, _bulk_radius_kernel, poincare_run
+
     poincare_run(meth.kernel_for(R), R, P, seeds, nt, mode, store, out, rad, status)
     _raise_failed(P, nt, meth, status.reshape(m, nt), what)
     if meth.lane_dtype is None or meth.entry.round_positions is not None:
@@ -349,6 +248,8 @@ def _round_into_bed(out, R):
 def _poincare_part(P, seeds_in, nt, mode, a, b, knobs, method, fill=None):
     """Tracers ``[a, b)`` of every row: seeds of the whole row, then the slice as explicit
     seeds (mode 2), one row at a time (a row's seeds depend on its rbar and eps)."""
+    from .poincare_kernels import _seed_all
+
     store = stored_periods(knobs)
     m = P.shape[0]
     out = rad = None
@@ -392,10 +293,31 @@ def _extra_coords(knobs):
 def _cost(knobs, method):
     """Tracer-periods times the method's cost factor, plus the stored points' rounding
     (``exact32``'s into-the-half-ball pass costs ~2 exact tracer-periods per stored point)."""
+    periods = float(n_tracers(knobs) * max(knobs["periods"], 1))
+    if is_plain_exact(method):
+        return periods                  # the unit, and no rounding (no registry needed)
     meth = resolve_method(method)
     stored = n_tracers(knobs) * int(stored_periods(knobs).size)
     rounding = 2.0 * stored if meth.entry.round_positions is not None else 0.0
-    return float(n_tracers(knobs) * max(knobs["periods"], 1)) * meth.cost_factor + rounding
+    return periods * meth.cost_factor + rounding
+
+
+def _compiles(op):
+    """Whether the planned output ``op`` calls the Numba kernels: not where every sweep block
+    is exact and half full and the whole output is at most ``escape_numpy.MAX_TRACER_PERIODS``
+    tracer-periods (its chunks then run in :mod:`.poincare_numpy`, ``lanes = "numpy"``)."""
+    from . import escape_numpy
+
+    if not escape_numpy.enabled():
+        return True
+    fill = [0.0] if "fill" in op.output.depends_on else None     # a fill other than 1/2
+    total = 0
+    for knobs, method in op.combos():
+        if not escape_numpy.method_ok(method, fill):
+            return True
+        st = stored_periods(knobs)
+        total += op.n_param * n_tracers(knobs) * (int(st[-1]) if st.size else 0)
+    return total > escape_numpy.MAX_TRACER_PERIODS
 
 
 class _PoincareOutput(Output):
@@ -426,7 +348,7 @@ POINCARE = register_output(_PoincareOutput(
         PointsKnob("points", [], doc="seeds for seeding = 'points'"),
     ),
     kernel="exact_map",
-    methods=all_methods(),
+    methods=METHOD_KINDS,
     method_keys=("dt", "interface", "rtol", "atol", "max_steps"),
     variables=(
         Variable("poincare_position", "tracer position after n periods", "1",
@@ -444,6 +366,7 @@ POINCARE = register_output(_PoincareOutput(
     cost_unit="tracer-periods",
     seconds_per_unit=6e-8,
     compute_chunk=_compute_chunk,
+    compiles=_compiles,
     needs_bulk_shell=lambda knobs: knobs["seeding"] != "points",
     split_dim="tracer",             # each tracer's orbit is independent of the others
     # seeds below the free surface (dynamics/seeds.py seed_row), the fill's bulk radius; tracers
