@@ -65,7 +65,8 @@ import numpy as np
 from ..method_names import METHOD_KINDS
 from ..protocol import FILL_HALF, param_record, rbar_message, rbar_violation
 from . import escape_numpy
-from .base import Knob, Output, Variable, method_cost_factor, register_output, resolve_method
+from .base import (Knob, Output, Variable, lazy_kernels, method_cost_factor, register_output,
+                   resolve_method)
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
                                 STATS, dispersion_fit, finish_numpy, first_passage_median,
                                 hist_quantile, median_stderr, window_rate)
@@ -88,13 +89,7 @@ _KERNEL_NAMES = {
 KERNEL_MODULES = tuple(_KERNEL_NAMES)
 
 
-def __getattr__(name):
-    import importlib
-
-    for mod, names in _KERNEL_NAMES.items():
-        if name in names:
-            return getattr(importlib.import_module(mod), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_kernels(__name__, _KERNEL_NAMES)
 
 
 def _check_points(P, fill=None):
@@ -261,19 +256,10 @@ def _compute_chunk_numpy(params, knobs, method):
 
 
 def _compiles(op):
-    """Whether the planned output ``op`` calls the Numba kernels: not where every sweep block
-    is exact and half full and the whole output is at most ``escape_numpy.MAX_TRACER_PERIODS``
-    tracer-periods (the planner then sends its chunks to the numpy lanes, ``lanes = "numpy"``;
-    a larger output runs every chunk compiled, however small its chunks)."""
-    if not escape_numpy.enabled():
-        return True
-    fill = [0.0] if "fill" in op.output.depends_on else None     # a fill other than 1/2
-    total = 0
-    for knobs, method in op.combos():
-        if not escape_numpy.method_ok(method, fill):
-            return True
-        total += op.n_param * int(knobs["tracers"]) * int(knobs["periods"])
-    return total > escape_numpy.MAX_TRACER_PERIODS
+    """Whether the planned output ``op`` calls the Numba kernels (:func:`.escape_numpy.
+    output_compiles`; the planner then sends the chunks of a small one to the numpy lanes,
+    ``lanes = "numpy"``; a larger output runs every chunk compiled, however small its chunks)."""
+    return escape_numpy.output_compiles(op, lambda k: int(k["tracers"]) * int(k["periods"]))
 
 
 ESTIMATORS = ("window", "slope")

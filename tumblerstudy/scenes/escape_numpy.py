@@ -77,6 +77,23 @@ def eligible(P, fill, tracers, periods, method) -> bool:
     return P.shape[0] * int(tracers) * int(periods) <= MAX_TRACER_PERIODS
 
 
+def output_compiles(op, tracer_periods) -> bool:
+    """Whether the planned output ``op`` (:class:`~tumblerstudy.study.plan.tasks.OutputPlan`)
+    calls the Numba kernels, its ``Output.compiles``: not where the numpy lanes are on, every
+    sweep block is exact and half full (:func:`method_ok`; a study naming a fill other than
+    1/2 adds ``fill`` to the output's ``depends_on``) and the whole output is at most
+    :data:`MAX_TRACER_PERIODS` tracer-periods (``tracer_periods(knobs)`` per grid point)."""
+    if not enabled():
+        return True
+    fill = [0.0] if "fill" in op.output.depends_on else None     # a fill other than 1/2
+    total = 0
+    for knobs, method in op.combos():
+        if not method_ok(method, fill):
+            return True
+        total += op.n_param * int(tracer_periods(knobs))
+    return total > MAX_TRACER_PERIODS
+
+
 def seeds(P, n, mode):
     """:func:`.escape_kernels._seed_all` (half full): ``(m * n, 3)``, tracer ``i`` of row ``j`` at
     ``j * n + i``."""

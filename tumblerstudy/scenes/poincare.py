@@ -61,8 +61,9 @@ import numpy as np
 
 from ..method_names import METHOD_KINDS, is_plain_exact
 from ..protocol import FILL_HALF, YS, param_record, rbar_message, rbar_violation
-from . import poincare_numpy
-from .base import Knob, KnobError, Output, Variable, register_output, resolve_method
+from . import escape_numpy, poincare_numpy
+from .base import (Knob, KnobError, Output, Variable, lazy_kernels, register_output,
+                   resolve_method)
 
 #: The Numba side of this output, imported on first use (PEP 562, as in :mod:`.escape`), so
 #: that declaring it and running a small exact study through :mod:`.poincare_numpy` load no
@@ -77,13 +78,7 @@ _KERNEL_NAMES = {
 KERNEL_MODULES = tuple(_KERNEL_NAMES)
 
 
-def __getattr__(name):
-    import importlib
-
-    for mod, names in _KERNEL_NAMES.items():
-        if name in names:
-            return getattr(importlib.import_module(mod), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_kernels(__name__, _KERNEL_NAMES)
 
 
 SEEDINGS = ("transect", "uniform", "points")
@@ -303,21 +298,14 @@ def _cost(knobs, method):
 
 
 def _compiles(op):
-    """Whether the planned output ``op`` calls the Numba kernels: not where every sweep block
-    is exact and half full and the whole output is at most ``escape_numpy.MAX_TRACER_PERIODS``
-    tracer-periods (its chunks then run in :mod:`.poincare_numpy`, ``lanes = "numpy"``)."""
-    from . import escape_numpy
-
-    if not escape_numpy.enabled():
-        return True
-    fill = [0.0] if "fill" in op.output.depends_on else None     # a fill other than 1/2
-    total = 0
-    for knobs, method in op.combos():
-        if not escape_numpy.method_ok(method, fill):
-            return True
+    """Whether the planned output ``op`` calls the Numba kernels (:func:`.escape_numpy.
+    output_compiles`, the periods run being the last stored one); a small one runs in
+    :mod:`.poincare_numpy`."""
+    def tracer_periods(knobs):
         st = stored_periods(knobs)
-        total += op.n_param * n_tracers(knobs) * (int(st[-1]) if st.size else 0)
-    return total > escape_numpy.MAX_TRACER_PERIODS
+        return n_tracers(knobs) * (int(st[-1]) if st.size else 0)
+
+    return escape_numpy.output_compiles(op, tracer_periods)
 
 
 class _PoincareOutput(Output):
