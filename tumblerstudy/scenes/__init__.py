@@ -16,7 +16,7 @@ from .base import (PARAMS, PARAM_ATTRS, Knob, KnobError, Output, Variable, avail
 
 __all__ = ["PARAMS", "PARAM_ATTRS", "Knob", "KnobError", "Output", "Variable",
            "available_outputs", "get_output", "register_output", "unregister_output",
-           "load_builtin_outputs", "load_builtin_output", "BUILTIN_OUTPUTS"]
+           "load_builtin_outputs", "load_builtin_output", "BUILTIN_OUTPUTS", "lazy_kernels"]
 
 _loaded = False
 
@@ -58,3 +58,19 @@ def load_builtin_outputs() -> None:
             importlib.import_module(f"{__name__}.{info.name}")
         except Exception as exc:  # pragma: no cover - depends on other engineers' modules
             warnings.warn(f"tumblerstudy.scenes.{info.name} failed to import: {exc}", RuntimeWarning)
+
+
+def lazy_kernels(module: str, table: dict):
+    """A module ``__getattr__`` (PEP 562) that imports, on first use, the names of ``table``
+    (``{module name: (attribute names)}``) from their modules: an output module declares
+    itself and runs its uncompiled path without Numba, and ``module.kernel_name`` still works
+    (:mod:`.escape`, :mod:`.poincare`)."""
+    def __getattr__(name):
+        import importlib
+
+        for mod, names in table.items():
+            if name in names:
+                return getattr(importlib.import_module(mod), name)
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+
+    return __getattr__

@@ -137,22 +137,6 @@ def resolve_method(method, output=None):
     return m
 
 
-def lazy_kernels(module: str, table: dict):
-    """A module ``__getattr__`` (PEP 562) that imports, on first use, the names of ``table``
-    (``{module name: (attribute names)}``) from their modules: an output module declares
-    itself and runs its uncompiled path without Numba, and ``module.kernel_name`` still works
-    (:mod:`.escape`, :mod:`.poincare`)."""
-    def __getattr__(name):
-        import importlib
-
-        for mod, names in table.items():
-            if name in names:
-                return getattr(importlib.import_module(mod), name)
-        raise AttributeError(f"module {module!r} has no attribute {name!r}")
-
-    return __getattr__
-
-
 def method_cost_factor(method) -> float:
     """CPU time per tracer-period of ``method`` relative to the exact lanes (cost models)."""
     from ..method_names import is_plain_exact

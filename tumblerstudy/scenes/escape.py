@@ -64,9 +64,8 @@ import numpy as np
 
 from ..method_names import METHOD_KINDS
 from ..protocol import FILL_HALF, param_record, rbar_message, rbar_violation
-from . import escape_numpy
-from .base import (Knob, Output, Variable, lazy_kernels, method_cost_factor, register_output,
-                   resolve_method)
+from . import escape_numpy, lazy_kernels
+from .base import Knob, Output, Variable, method_cost_factor, register_output, resolve_method
 from .escape_estimators import (HIST_LOG_MIN, HIST_PER_DECADE, NBINS, NSTAT,  # noqa: F401
                                 STATS, dispersion_fit, finish_numpy, first_passage_median,
                                 hist_quantile, median_stderr, window_rate)

@@ -61,9 +61,8 @@ import numpy as np
 
 from ..method_names import METHOD_KINDS, is_plain_exact
 from ..protocol import FILL_HALF, YS, param_record, rbar_message, rbar_violation
-from . import escape_numpy, poincare_numpy
-from .base import (Knob, KnobError, Output, Variable, lazy_kernels, register_output,
-                   resolve_method)
+from . import escape_numpy, lazy_kernels, poincare_numpy
+from .base import Knob, KnobError, Output, Variable, register_output, resolve_method
 
 #: The Numba side of this output, imported on first use (PEP 562, as in :mod:`.escape`), so
 #: that declaring it and running a small exact study through :mod:`.poincare_numpy` load no
