@@ -11,6 +11,7 @@ strong check of the operation order.
 """
 
 import math
+import os
 import subprocess
 import sys
 
@@ -256,9 +257,11 @@ def test_small_poincare_study_compiles_nothing(tmp_path):
     """Notebook 05's first study (Fig. psecs_wns) from a cold Numba cache and without Numba in
     the process: no kernel compiled, no notice, the archive's numbers the compiled kernel's."""
     study = tmp_path / "p.toml"
-    study.write_text(open(ts.__file__.replace("tumblerstudy/__init__.py",
-                                              "studies/figure_psecs_wns.toml")).read()
-                     .replace("tracers = 20, periods = 500", "tracers = 6, periods = 120"))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "studies", "figure_psecs_wns.toml")) as fh:
+        text = fh.read()
+    assert "tracers = 20, periods = 500" in text
+    study.write_text(text.replace("tracers = 20, periods = 500", "tracers = 6, periods = 120"))
     cache = tmp_path / "cache"
     cache.mkdir()
     code = ("import sys; from tumblerstudy.cli import main; rc = main(sys.argv[1:]); "
