@@ -13,7 +13,8 @@ unless the user did, which saves it ~0.07 s of numpy's import), and the
 first quickstart on a cold Numba cache (an empty ``NUMBA_CACHE_DIR`` before each run: what
 the first run after ``pip install .`` meets, <= 5 s), beside the same run with the numpy lanes
 switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once; skip it with
-``--no-compiled``).
+``--no-compiled``), and notebook 05's first study (``studies/figure_psecs_wns.toml``, poincare)
+on a cold cache.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from _clock import load  # noqa: E402
 
 ROOT = HERE.parent
 STUDY = str(ROOT / "studies" / "quickstart.toml")
+PSECS = str(ROOT / "studies" / "figure_psecs_wns.toml")
 
 
 def child_cpu(args, before=None):
@@ -82,7 +84,10 @@ def main(argv=None):
                   ["env", "OPENBLAS_NUM_THREADS=1", py, str(HERE / "numpy_quickstart.py")], None,
                   None),
                  ("tumblerstudy run quickstart.toml (cold)",
-                  cold_env + ts + ["run", STUDY, "-o", out, "--quiet"], cold, 5.0)]
+                  cold_env + ts + ["run", STUDY, "-o", out, "--quiet"], cold, 5.0),
+                 # notebook 05's first study (poincare, Fig. psecs_wns) on a cold Numba cache
+                 ("tumblerstudy run figure_psecs_wns.toml (cold)",
+                  cold_env + ts + ["run", PSECS, "-o", out, "--quiet"], cold, None)]
         for _, args, pre, _ in cases:                       # warm everything once
             if pre:
                 pre()
