@@ -63,18 +63,23 @@ def method_ok(method, fill=None) -> bool:
                                        or not np.any(np.asarray(fill, dtype=float) != 0.5))
 
 
-def eligible(P, fill, tracers, periods, method) -> bool:
-    """Whether a chunk of rows ``P`` runs here: :func:`method_ok`, and then the method's
-    ``lanes`` where the planner set it (``"numpy"``: the whole output is small, see
-    :func:`tumblerstudy.scenes.escape._compiles`; ``"numba"``: it is not, so its chunks, small
-    or not, run compiled), else (a direct call) at most :data:`MAX_TRACER_PERIODS`
-    tracer-periods in the chunk."""
+def runs_here(tracer_periods, method, fill=None) -> bool:
+    """Whether a chunk of ``tracer_periods`` runs on the numpy lanes: they are on
+    (:func:`enabled`), :func:`method_ok`, and then the method's ``lanes`` where the planner set
+    it (``"numpy"``: the whole output is small, :func:`output_compiles`; ``"numba"``: it is
+    not, so its chunks, small or not, run compiled), else (a direct call) at most
+    :data:`MAX_TRACER_PERIODS` tracer-periods in the chunk."""
     if not (enabled() and method_ok(method, fill)):
         return False
     lanes = method.get("lanes") if isinstance(method, dict) else None
     if lanes is not None:
         return lanes == "numpy"
-    return P.shape[0] * int(tracers) * int(periods) <= MAX_TRACER_PERIODS
+    return int(tracer_periods) <= MAX_TRACER_PERIODS
+
+
+def eligible(P, fill, tracers, periods, method) -> bool:
+    """Whether an ``escape_rate`` chunk of rows ``P`` runs here (:func:`runs_here`)."""
+    return runs_here(P.shape[0] * int(tracers) * int(periods), method, fill)
 
 
 def output_compiles(op, tracer_periods) -> bool:
@@ -169,8 +174,9 @@ def lanes(P, nt, periods, mode, window, delta, L, hist_spec):
         d = br - r0
         dd = d - md
         md = md + dd / k
-        cnd = cnd + dn * (d - md)
-        m2d = m2d + dd * (d - md)
+        e = d - md                                           # the kernel's (d - md), once
+        cnd = cnd + dn * e
+        m2d = m2d + dd * e
         ad = np.abs(d)
         dmax = np.where(ad > dmax, ad, dmax)
         fp = np.where((fp < 0.0) & (np.abs(br - rb) > delta), float(n), fp)

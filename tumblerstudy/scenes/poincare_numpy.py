@@ -23,20 +23,13 @@ import numpy as np
 
 from .. import closed_form_numpy as cfn
 from . import escape_numpy
-from .escape_numpy import MAX_TRACER_PERIODS, method_ok
 
 
 def eligible(m, nt, last, method, fill=None) -> bool:
-    """Whether ``m`` rows of ``nt`` tracers over ``last`` periods run here: the numpy lanes are
-    on (:func:`.escape_numpy.enabled`), the method is plain ``exact`` and every row half full
-    (:func:`.escape_numpy.method_ok`), and the planner said ``lanes = "numpy"`` for the output
-    (else, a direct call, at most :data:`.escape_numpy.MAX_TRACER_PERIODS` tracer-periods)."""
-    if not (escape_numpy.enabled() and method_ok(method, fill)):
-        return False
-    lanes = method.get("lanes") if isinstance(method, dict) else None
-    if lanes is not None:
-        return lanes == "numpy"
-    return int(m) * int(nt) * int(last) <= MAX_TRACER_PERIODS
+    """Whether ``m`` rows of ``nt`` tracers over ``last`` periods run here
+    (:func:`.escape_numpy.runs_here`: plain ``exact``, half full, and the planner's
+    ``lanes = "numpy"`` or, a direct call, a small enough chunk)."""
+    return escape_numpy.runs_here(int(m) * int(nt) * int(last), method, fill)
 
 
 def points(P, seeds_in, nt, mode, store, part=None):
