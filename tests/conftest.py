@@ -14,3 +14,12 @@ try:
         _hyp_settings.load_profile("ci")
 except ImportError:  # pragma: no cover
     pass
+
+# ``ts.iterate``, ``ts.orbit`` and ``ts.bulk_radius`` run a small call in numpy on a budget of
+# CPU time per process (tumblerstudy/api_numpy.py: the same numbers, bit for bit).  The tests
+# that call them through the facade test the compiled kernels, so here the budget is 0 (every
+# call compiled, as before that path existed); tests/test_api_numpy.py sets it where it tests
+# the numpy path, and child processes started by tests get the default.
+import tumblerstudy.api_numpy as _api_numpy  # noqa: E402
+
+_api_numpy.BUDGET_S = 0.0

@@ -193,13 +193,13 @@ def test_minimal_accumulator_of_the_contract_doc(name):
 _CHILD = r"""
 import json, math, numpy as np
 import tumblerstudy as ts
-from tumblerstudy.model import driver
+from tumblerstudy.model import api, driver
 from tumblerstudy.dynamics.actions import bulk_action
 from tumblerstudy.dynamics.seeds import seed_points
 from tumblerstudy.scenes import escape, poincare
 P = np.array([[0.15, 0.165, math.pi, math.pi, 0.9]])
-ts.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 2)
-ts.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 1, method="rk4", dt=0.01)
+api.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 2)     # the compiled path
+api.iterate(np.array([[0.1, -0.5, 0.2]]), (0.15, 0.165, 3.0, 2.0), 1, method="rk4", dt=0.01)
 escape._raw_statistics(P, 3, 4, "transect", 2, 0.01, 2, {"kind": "exact32"})
 poincare.poincare_points(P, dict(tracers=2, periods=3, every=1, first=0, seeding="transect",
                                  points=[]), lanes="numba")

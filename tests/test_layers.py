@@ -29,7 +29,8 @@ ROOT = "tumblerstudy"
 LAYERS = [("tumblerstudy.protocol", 0), ("tumblerstudy.analytic", 0), ("tumblerstudy.validate", 0),
           # plain data of the method registry and the numpy twin of the closed form: outside
           # the model package only so that importing them loads no Numba
-          ("tumblerstudy.method_names", 0), ("tumblerstudy.closed_form_numpy", 1),
+          ("tumblerstudy.method_names", 0), ("tumblerstudy.points", 0),
+          ("tumblerstudy.closed_form_numpy", 1), ("tumblerstudy.api_numpy", 1),
           ("tumblerstudy.model", 1), ("tumblerstudy.dynamics", 2), ("tumblerstudy.scenes", 3),
           ("tumblerstudy.study", 4), ("tumblerstudy.cli", 5), ("tumblerstudy.figures", 5),
           ("tumblerstudy.demo", 5), ("tumblerstudy.findings", 5), ("tumblerstudy.tradeoff", 5),

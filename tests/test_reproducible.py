@@ -33,6 +33,8 @@ CHILD = r"""
 import json, math
 import numpy as np
 import tumblerstudy as ts
+from tumblerstudy import api_numpy
+from tumblerstudy.model import api
 from tumblerstudy.dynamics import mixing as mx
 from tumblerstudy.dynamics import seeds
 from tumblerstudy.scenes import escape, escape_numpy
@@ -47,7 +49,9 @@ for mode, name in enumerate(seeds.SEEDINGS):
     s = np.empty((24, 3))
     seeds.seed_points(0.9, 0.165, 24, mode, s)
     out["seed_" + name] = hx(s)
-    out["orbit_" + name] = hx(ts.iterate(s, proto, 25))
+    out["orbit_" + name] = hx(api.iterate(s, proto, 25))           # the compiled kernel
+    # and the numpy path of a small ts.iterate (tumblerstudy/api_numpy.py)
+    out["orbit_numpy_" + name] = hx(api_numpy.lanes(api.as_points(s)[0], proto.record, 25))
     out["escape_" + name] = hx(escape.tracer_statistics(P, 16, 60, seeding=name))
     # the uncompiled path of small studies (numpy ufuncs, which numpy dispatches by CPU)
     r = escape_numpy.chunk_statistics(P, 16, 60, name, 10, 0.01, 50, 1e-6)

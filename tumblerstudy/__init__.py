@@ -61,9 +61,9 @@ _check_numba_threads()
 #: tumblerstudy`` and the CLI's help, plan, info and compare load neither numba nor the kernels.
 _LAZY = {
     "Protocol": (".protocol", "Protocol"), "PhysicalLimitWarning": (".protocol", "PhysicalLimitWarning"),
-    "DomainError": (".model", "DomainError"), "bulk_radius": (".model", "bulk_radius"),
-    "in_layer": (".model", "in_layer"), "iterate": (".model", "iterate"),
-    "layer_entry_point": (".model", "layer_entry_point"), "orbit": (".model", "orbit"),
+    "DomainError": (".points", "DomainError"), "bulk_radius": (".api_numpy", "bulk_radius"),
+    "in_layer": (".model", "in_layer"), "iterate": (".api_numpy", "iterate"),
+    "layer_entry_point": (".model", "layer_entry_point"), "orbit": (".api_numpy", "orbit"),
     "rotate": (".model", "rotate"), "streamline_period": (".model", "streamline_period"),
     "trajectory": (".model.trajectory", "trajectory"), "analytic": (".analytic", None),
     "Study": (".study.spec", "Study"), "StudyError": (".study.spec", "StudyError"),

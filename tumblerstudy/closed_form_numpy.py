@@ -298,6 +298,22 @@ def advance_rb(a, y, b, rot, radius=True):
     return a_new, y_new, (_radius(lay, L2, D, om, r2) if radius else None)
 
 
+def wall_distance(a, y, b, eps):
+    """``D = L^2 - A^2`` of :func:`.model.exact.streamline_state` (``streamline_bf``'s layer and
+    bulk forms, clamped to ``[0, L2]``, ``0`` on a degenerate section) of arrays, ``eps`` an
+    array of the lanes' layer depth."""
+    e2 = eps * eps
+    L2, a2, dlt, u = _section(a, y, b, eps)
+    lay = u > _ZERO
+    D = ((-y) * (u + dlt)) / e2
+    W = _ONE - (a2 + y * y + b * b)               # geometry.radius2
+    putmask(W, W < _WALL_SNAP, _ZERO)
+    putmask(D, ~lay, W / (_ONE - e2))
+    _clamp(D, L2)
+    putmask(D, L2 <= _ZERO, _ZERO)
+    return D
+
+
 def bulk_radius(a, y, b, eps):
     """:func:`.model.closed_form.bulk_radius_bf` of arrays (the z rotation: ``a = x``, ``b = z``)."""
     e2 = eps * eps

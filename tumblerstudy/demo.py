@@ -1,6 +1,7 @@
 """``tumblerstudy demo``: iterate the map and print the symmetric-case invariant and a bowl depth.
 
-A smoke test of an installation that needs no study file: it checks the two facts the
+A smoke test of an installation (of its compiled kernels: it calls :mod:`tumblerstudy.model`,
+not the facade, whose small calls may run in numpy) that needs no study file: it checks the two facts the
 rest of the package stands on (paper section 3: the bulk radius is conserved when
 eps_z == eps_x and not otherwise; section 4.1: the bowl of period-one points has depth
 sqrt(c)) and prints them.
@@ -30,6 +31,7 @@ def main(argv=None) -> int:
 
     import tumblerstudy as ts
     from tumblerstudy.analytic import bowl_depth
+    from tumblerstudy.model import api as kernels   # the compiled kernels, whatever the size
     from tumblerstudy.study.spec import parse_expr
 
     theta = parse_expr(args.theta)
@@ -41,11 +43,11 @@ def main(argv=None) -> int:
     print(f"tumblerstudy {ts.__version__}: {len(pts)} tracers x {args.periods} periods")
     for eps_x in (args.eps, 1.1 * args.eps):
         p = ts.Protocol(args.eps, eps_x, theta, theta)
-        r0 = ts.bulk_radius(pts, p.eps_z, "z")
+        r0 = kernels.bulk_radius(pts, p.eps_z, "z")
         t0 = time.perf_counter()
-        end = ts.iterate(pts, p, args.periods)
+        end = kernels.iterate(pts, p, args.periods)
         dt = time.perf_counter() - t0
-        drift = np.abs(ts.bulk_radius(end, p.eps_z, "z") - r0).max()
+        drift = np.abs(kernels.bulk_radius(end, p.eps_z, "z") - r0).max()
         print(f"  {p}\n    max |change of bulk radius| = {drift:.3e}   ({dt:.2f} s)")
 
     eps = args.eps

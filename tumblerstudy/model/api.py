@@ -9,87 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..protocol import FILL, FILL_HALF, YS, Protocol, _check_eps, surface_heights
+from ..points import DOMAIN_TOL, DomainError, as_points  # noqa: F401  (re-exported)
+from ..points import as_protocol as _as_protocol
+from ..points import axis_index as _axis
+from ..points import n_periods as _n_periods
+from ..points import surface_of as _surface_of
+from ..protocol import FILL, FILL_HALF, _check_eps
 from . import exact, integrators
-
-#: Points may lie this far outside the half-ball (round-off of user input); they are
-#: projected onto it (|X| scaled to 1, y set to 0) before any computation.
-DOMAIN_TOL = 1e-10
-
-_AXES = {"z": 0, "x": 1}
-
-
-class DomainError(ValueError):
-    """Points outside the filled half-ball, or not finite."""
-
-
-def _fmt_rows(idx, pts, limit=5):
-    shown = ", ".join(f"#{i} ({pts[i, 0]:.6g}, {pts[i, 1]:.6g}, {pts[i, 2]:.6g})" for i in idx[:limit])
-    more = f" and {len(idx) - limit} more" if len(idx) > limit else ""
-    return shown + more
-
-
-def as_points(points, name="points", ys=0.0):
-    """Validate ``points`` and return ``(array (n, 3) float64 C-contiguous, was_single)``.
-
-    Raises :class:`DomainError` (a ``ValueError``) naming how many and which rows are
-    not finite or lie outside the half-ball beyond :data:`DOMAIN_TOL`.  Rows within the
-    tolerance are projected onto the domain (a copy; the input is never modified).
-    """
-    if np.iscomplexobj(points):  # float64 conversion would silently drop the imaginary part
-        raise ValueError(f"{name} must be real; got a complex array")
-    try:
-        arr = np.array(points, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric array of shape (n, 3): {exc}") from None
-    single = arr.ndim == 1
-    if single:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (n, 3) or (3,), got shape {np.shape(points)}")
-    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-    if bad.size:
-        raise DomainError(
-            f"{bad.size} of {arr.shape[0]} {name} are not finite (NaN or inf): {_fmt_rows(bad, arr)}")
-    r2 = np.einsum("ij,ij->i", arr, arr)
-    out = np.flatnonzero((r2 > (1.0 + DOMAIN_TOL) ** 2) | (arr[:, 1] > ys + DOMAIN_TOL))
-    if out.size:
-        what = "half-ball |X| <= 1, y <= 0" if ys == 0.0 else f"ball |X| <= 1, y <= {ys:.6g}"
-        raise DomainError(
-            f"{out.size} of {arr.shape[0]} {name} lie outside the filled {what} "
-            f"(tolerance {DOMAIN_TOL:g}): {_fmt_rows(out, arr)}")
-    np.minimum(arr[:, 1], ys, out=arr[:, 1])
-    over = r2 > 1.0
-    if over.any():
-        arr[over] /= np.sqrt(r2[over])[:, None]
-    return np.ascontiguousarray(arr), single
-
-
-def _surface_of(protocol):
-    """``ys`` of a protocol's fill (0.0 when half full or not yet a valid protocol)."""
-    f = protocol.get("fill") if isinstance(protocol, dict) else getattr(protocol, "fill", None)
-    try:
-        f = float(f)
-    except (TypeError, ValueError):
-        return 0.0
-    return float(surface_heights([f])[0]) if 0.0 < f < 1.0 and f != FILL_HALF else 0.0
-
-
-def _as_protocol(protocol):
-    if isinstance(protocol, Protocol):
-        return protocol
-    if isinstance(protocol, dict):
-        return Protocol(**protocol)
-    if isinstance(protocol, (tuple, list)) and len(protocol) == 4:
-        return Protocol(*protocol)
-    raise TypeError("protocol must be a Protocol, a dict of its four fields, or a 4-tuple")
-
-
-def _n_periods(n):
-    if isinstance(n, (bool, np.bool_)) or int(n) != n:
-        raise ValueError(f"n_periods must be an integer, got {n!r}")
-    return int(n)
-
 
 def _on_device(device, name, m, pts, R, n):
     """``(out, status)`` of :mod:`.backends.cuda`'s ``name`` (``iterate_record`` /
@@ -107,21 +33,8 @@ def _on_device(device, name, m, pts, R, n):
 
 def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", device="cpu",
             **settings):
-    """Apply the period map ``Phi`` (z rotation then x rotation) ``n_periods`` times.
-
-    Negative ``n_periods`` applies the inverse ``Phi^{-1}``.  Returns an array of the
-    same shape as ``points``.  ``parallel=True`` runs a numba ``prange`` kernel (do not
-    use it inside dask workers: one level of parallelism at a time).
-
-    ``method`` selects the integrator (:mod:`.integrators`: ``"exact"`` (default),
-    ``"exact32"`` (returns float32), ``"rk4"`` (``dt``, ``interface``), ``"dopri5"``
-    (``rtol``, ``atol``, ``max_steps``, ``interface``)); its settings are keyword
-    arguments, e.g. ``iterate(pts, p, 10, method="rk4", dt=1e-3)``.
-
-    ``device="cuda"`` runs the closed forms (``exact``, ``exact32``) on the GPU, one thread
-    per point (:mod:`.backends.cuda`, ``docs/gpu.md``; ``parallel`` does not apply); without
-    a GPU it raises :class:`~.backends.DeviceUnavailable` (a ``ValueError``).
-    """
+    """The compiled path of ``ts.iterate`` (:func:`tumblerstudy.api_numpy.iterate`, whose
+    docstring is the reference): every call on the Numba kernels, validated the same way."""
     from ..validate import period_count, plain_array
 
     pts, single = as_points(plain_array("points", points), ys=_surface_of(protocol))
@@ -135,11 +48,8 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", de
 
 
 def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settings):
-    """Positions after ``0, 1, ..., n_periods`` periods: array ``(n, |n_periods|+1, 3)``.
-
-    Negative ``n_periods`` follows the inverse map.  ``method``, its settings and ``device``
-    as in :func:`iterate`.
-    """
+    """The compiled path of ``ts.orbit`` (:func:`tumblerstudy.api_numpy.orbit`, whose
+    docstring is the reference)."""
     from ..validate import period_count, plain_array
 
     pts, single = as_points(plain_array("points", points), ys=_surface_of(protocol))
@@ -163,13 +73,6 @@ def rotate(points, eps, theta, axis="z"):
     out = np.empty_like(pts)
     exact.single_axis_kernel(pts, eps, theta, ax, out)
     return out[0] if single else out
-
-
-def _axis(axis):
-    try:
-        return _AXES[axis]
-    except KeyError:
-        raise ValueError(f"axis must be 'z' or 'x', got {axis!r}") from None
 
 
 def _state(points, eps, axis):
