@@ -19,6 +19,7 @@ import math
 import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # ts.iterate: time the compiled kernel (api_numpy)
 
 import numpy as np  # noqa: E402
 from _clock import cpu, load  # noqa: E402

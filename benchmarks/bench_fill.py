@@ -26,6 +26,7 @@ from _clock import against_base  # noqa: E402
 
 CHILD = r"""
 import json, math, os, sys, time
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")   # ts.iterate: the compiled kernel
 import numpy as np
 import tumblerstudy as ts
 

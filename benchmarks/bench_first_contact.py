@@ -13,8 +13,10 @@ unless the user did, which saves it ~0.07 s of numpy's import), and the
 first quickstart on a cold Numba cache (an empty ``NUMBA_CACHE_DIR`` before each run: what
 the first run after ``pip install .`` meets, <= 5 s), beside the same run with the numpy lanes
 switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once; skip it with
-``--no-compiled``), and notebook 05's first study (``studies/figure_psecs_wns.toml``, poincare)
-on a cold cache.
+``--no-compiled``), notebook 05's first study (``studies/figure_psecs_wns.toml``, poincare)
+on a cold cache, and the README's first lines of Python (``ts.iterate``, ``ts.orbit``,
+``ts.bulk_radius``: ``tumblerstudy/api_numpy.py``) on a cold cache, beside the same lines with
+every call compiled, on a warm cache and (unless ``--no-compiled``) a cold one.
 """
 
 from __future__ import annotations
@@ -34,6 +36,15 @@ from _clock import load  # noqa: E402
 
 ROOT = HERE.parent
 STUDY = str(ROOT / "studies" / "quickstart.toml")
+#: the README's first lines of Python (ts.iterate, ts.orbit, ts.bulk_radius, a bowl depth)
+FIRST_PYTHON = """
+import math, tumblerstudy as ts
+p = ts.Protocol(eps_z=0.15, eps_x=0.165, theta_z=math.pi, theta_x=math.pi)
+x = ts.iterate([[-0.25, -0.5, -0.1]], p, n_periods=100)
+orb = ts.orbit([[-0.25, -0.5, -0.1]], p, 500)
+ts.bulk_radius(x, p.eps_z, "z")
+ts.analytic.bowl_depth(0.15, math.pi)
+"""
 PSECS = str(ROOT / "studies" / "figure_psecs_wns.toml")
 
 
@@ -87,7 +98,13 @@ def main(argv=None):
                   cold_env + ts + ["run", STUDY, "-o", out, "--quiet"], cold, 5.0),
                  # notebook 05's first study (poincare, Fig. psecs_wns) on a cold Numba cache
                  ("tumblerstudy run figure_psecs_wns.toml (cold)",
-                  cold_env + ts + ["run", PSECS, "-o", out, "--quiet"], cold, None)]
+                  cold_env + ts + ["run", PSECS, "-o", out, "--quiet"], cold, None),
+                 # the README's first lines of Python (tumblerstudy/api_numpy.py), cold and
+                 # with every call compiled on a warm cache
+                 ("README's first Python lines (cold)", cold_env + [py, "-c", FIRST_PYTHON], cold,
+                  None),
+                 ("  the same compiled, warm cache",
+                  ["env", "TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", FIRST_PYTHON], None, None)]
         for _, args, pre, _ in cases:                       # warm everything once
             if pre:
                 pre()
@@ -103,6 +120,9 @@ def main(argv=None):
             name = "  the same, every kernel compiled"
             t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0"] + ts
                           + ["run", STUDY, "-o", out, "--quiet"], cold)
+            print(f"{name:42s} {t:6.3f} s CPU (once)")
+            name = "README's first Python lines, compiled cold"
+            t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", FIRST_PYTHON], cold)
             print(f"{name:42s} {t:6.3f} s CPU (once)")
         q, n = res["tumblerstudy run quickstart.toml (warm)"], res["numpy script of the same study"]
         n1 = res["  the same, OPENBLAS_NUM_THREADS=1"]

@@ -15,6 +15,8 @@ import math
 import os
 import time
 
+os.environ.setdefault("TUMBLERSTUDY_NUMPY_LANES", "0")  # ts.iterate: time the compiled kernel (api_numpy)
+
 import numpy as np
 
 import tumblerstudy as ts
