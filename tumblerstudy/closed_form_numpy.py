@@ -63,7 +63,14 @@ where = np.where
 #     written in place by its producer (``out=``: no copy), and the operation runs once on
 #     the stack (e.g. the Dekker split of ``t`` and ``den`` in atan2, the clamps of ``D`` and
 #     ``A^2``); the rows of a stack can be read in another order through strided views.
+#   * a result is written over a temporary that nothing else reads any more (``t -= u``,
+#     ``np.sqrt(t, t)``, ``np.subtract(u, t, t)``) rather than into a fresh array: on a few
+#     hundred lanes a fresh result costs ~0.1-0.15 us of allocation on top of the ~0.3 us of
+#     the call.  ``t += u`` is ``t + u`` (IEEE addition and multiplication commute), and a
+#     non-commutative operation keeps its operands' order through the ufunc's ``out``.
 # Elementwise, every lane still sees the compiled kernel's operations in its order.
+_mul, _add, _sub, _div = np.multiply, np.add, np.subtract, np.divide
+_sqrt, _neg, _abs = np.sqrt, np.negative, np.abs
 _K = np.array          # a 0-d float64 constant: _K(0.5)
 _ZERO, _ONE, _TWO, _HALF = _K(0.0), _K(1.0), _K(2.0), _K(0.5)
 _HALF_PI, _WALL_SNAP, _TWO_OVER_PI = _K(HALF_PI), _K(WALL_SNAP), _K(TWO_OVER_PI)
@@ -73,67 +80,103 @@ _P = tuple(_K(c) for c in P)
 _TAN_BM = np.array([[TAN_3PI8], [TAN_PI8]])
 #: atan2's ``(hi, lo)`` of pi/4 as a column
 _HL_MID = np.array([[PIO4_HI], [PIO4_LO]])
-#: sincos's ``qf * PIO2_HI`` and ``qf * PIO2_LO`` in one call
-_PIO2_HL = np.array([[PIO2_HI], [PIO2_LO]])
+_PIO2_HI0, _PIO2_LO0 = _K(PIO2_HI), _K(PIO2_LO)
 
 
 def _horner(z, coef):
     """``c0 + z (c1 + z (c2 + ...))``: the nesting of :mod:`.model.fastmath`'s polynomials
     (``z * p`` then ``+ c``, in place on a fresh array: addition and multiplication commute)."""
     p = z * coef[-1]
-    np.add(p, coef[-2], out=p)
+    p += coef[-2]
     for c in coef[-3::-1]:
-        np.multiply(p, z, out=p)
-        np.add(p, c, out=p)
+        p *= z
+        p += c
     return p
 
 
 #: the sine and cosine polynomials side by side (rows), evaluated in one Horner pass on (2, n)
 _SC = tuple(np.array([[s], [c]]) for s, c in zip(S, C))
+#: up to this many lanes the pass runs on a flat (2 n,) array against flat coefficients (a
+#: (2, n) operand broadcast against (2, 1) or (n,) costs numpy ~0.5 us more a call than
+#: same-shape operands: ~6 us an advance on 480 lanes)
+_FLAT_MAX = 4096
+_sc_cache: dict = {}
+
+
+def _sc_flat(n):
+    """:data:`_SC` as flat ``(2 n,)`` coefficient arrays (sine's n times, then cosine's), kept
+    for the last few lane counts."""
+    c = _sc_cache.get(n)
+    if c is None:
+        if len(_sc_cache) >= 4:
+            _sc_cache.pop(next(iter(_sc_cache)))
+        c = _sc_cache[n] = tuple(np.repeat(np.array([sv, cv]), n) for sv, cv in zip(S, C))
+    return c
 
 
 def sincos(x):
     """:func:`.model.fastmath.sincos` of an array (``|x| < 3 pi / 4``)."""
     n = x.shape[0]
-    qf = np.floor(x * _TWO_OVER_PI + _HALF)
-    qhl = qf * _PIO2_HL                       # qf * PIO2_HI, qf * PIO2_LO
-    r0 = x - qhl[0]
-    ql = qhl[1]
+    qf = x * _TWO_OVER_PI
+    qf += _HALF
+    np.floor(qf, qf)
+    r0 = qf * _PIO2_HI0
+    _sub(x, r0, r0)                           # x - qf PIO2_HI
+    ql = qf * _PIO2_LO0
     r = r0 - ql
-    rl = (r0 - r) - ql
-    z = r * r
-    ps, pc = _horner(z, _SC)          # each row its own polynomial, in its own order
+    rl = r0 - r
+    rl -= ql                                  # (r0 - r) - ql
+    if n <= _FLAT_MAX:                # each half its own polynomial, in its own order
+        Z = np.empty(2 * n)
+        z = _mul(r, r, Z[:n])
+        Z[n:] = z
+        ps, pc = _horner(Z, _sc_flat(n)).reshape(2, n)
+    else:
+        z = r * r
+        ps, pc = _horner(z, _SC)
     B = np.empty((4, n))              # s, c, -s, -c
-    np.add(r, rl + r * (z * ps), out=B[0])
+    ps *= z
+    ps *= r                           # r * (z * ps)
+    ps += rl                          # rl + r * (z * ps)
+    _add(r, ps, B[0])
     hz = _HALF * z
     w = _ONE - hz
-    np.add(w, (((_ONE - w) - hz) - r * rl) + (z * z) * pc, out=B[1])
-    np.negative(B[0:2], out=B[2:4])
+    u = _ONE - w
+    u -= hz
+    r *= rl
+    u -= r                            # ((1 - w) - hz) - r * rl
+    z *= z
+    z *= pc                           # (z * z) * pc
+    u += z
+    _add(w, u, B[1])
+    _neg(B[0:2], B[2:4])
     q0 = qf == _ZERO
     qp = qf > _ZERO
     # sn = q0 ? s : (qp ? c : -c),  cs = q0 ? c : (qp ? -s : s)
     sc = where(q0, B[0:2], where(qp, B[1:3], B[3::-3]))
-    return np.copysign(sc[0], x), sc[1]
+    return np.copysign(sc[0], x, sc[0]), sc[1]
 
 
 def atan2_xpos(y, x):
     """:func:`.model.fastmath.atan2_xpos` of arrays (``x >= 0``)."""
     n = y.shape[0]
     G = np.empty((3, n))                      # |y|, -|x|, |x|
-    ay = np.abs(y, out=G[0])
-    ax = np.abs(x, out=G[2])
-    np.negative(ax, out=G[1])                 # -|x|
+    ay = _abs(y, G[0])
+    ax = _abs(x, G[2])
+    _neg(ax, G[1])                            # -|x|
     bm = ay > ax * _TAN_BM                    # big, mid
     big, mid = bm[0], bm[1]
     NM = np.empty((2, n))
-    nm = np.subtract(ay, ax, out=NM[0])
-    dm = np.add(ay, ax, out=NM[1])
+    nm = _sub(ay, ax, NM[0])
+    dm = _add(ay, ax, NM[1])
     ax_big = ax >= ay
     uv = where(ax_big, G[1::-1], G[0:2])      # u = ax_big ? -|x| : |y|,  v = ax_big ? |y| : -|x|
     E = np.empty((2, n))                      # en, ed
-    np.subtract(uv[1], nm - uv[0], out=E[0])
+    _sub(nm, uv[0], E[0])
+    _sub(uv[1], E[0], E[0])                   # v - (nm - u)
     w2 = where(ax_big, G[0::2], G[2::-2])     # ax_big ? |y| : |x|,  ax_big ? |x| : |y|
-    np.subtract(w2[0], dm - w2[1], out=E[1])
+    _sub(dm, w2[1], E[1])
+    _sub(w2[0], E[1], E[1])
     # num = big ? -|x| : (mid ? nm : |y|),  den = big ? |y| : (mid ? dm : |x|)
     ND = where(big, G[1::-1], where(mid, NM, G[0::2]))
     num, den = ND[0], ND[1]
@@ -143,27 +186,44 @@ def atan2_xpos(y, x):
     HL = np.add(big, mid, dtype=np.float64) * _HL_MID
     dsafe = where(den != _ZERO, den, _ONE)
     TD = np.empty((2, n))                     # t, den: their Dekker splits in one pass
-    t = np.divide(num, dsafe, out=TD[0])
+    t = _div(num, dsafe, TD[0])
     TD[1] = den
     ph = t * den
     ca = _SPLITTER * TD
     SP = np.empty((2, 2, n))                  # (th, dh), (tt, dt)
-    np.subtract(ca, ca - TD, out=SP[0])
-    np.subtract(TD, SP[0], out=SP[1])
+    _sub(ca, TD, SP[1])
+    _sub(ca, SP[1], SP[0])                    # ca - (ca - TD)
+    _sub(TD, SP[0], SP[1])
     PR = SP[:, 0, None, :] * SP[None, :, 1, :]     # (th dh, th dt), (tt dh, tt dt)
-    pl = ((PR[0, 0] - ph) + PR[0, 1] + PR[1, 0]) + PR[1, 1]
+    pl = PR[0, 0] - ph
+    pl += PR[0, 1]
+    pl += PR[1, 0]
+    pl += PR[1, 1]                            # ((th dh - ph) + th dt + tt dh) + tt dt
     in_mid = mid != big
     E = where(in_mid, E, _ZERO)
     en, ed = E[0], E[1]
-    tl = (((num - ph) - pl) + (en - t * ed)) / dsafe
-    tl = where((den > _ZERO) & (den < _SPLIT_MAX), tl, _ZERO)
+    tl = num - ph
+    tl -= pl
+    ed *= t                                   # t * ed
+    _sub(en, ed, ed)
+    tl += ed                                  # ((num - ph) - pl) + (en - t * ed)
+    tl /= dsafe
+    np.putmask(tl, ~((den > _ZERO) & (den < _SPLIT_MAX)), _ZERO)
     z = t * t
     p = _horner(z, _P)
     hi = HL[0]
     sh = hi + t
-    el = t - (sh - hi)
-    res = sh + ((el + HL[1]) + (tl / (_ONE + z) + t * (z * p)))
-    return np.copysign(res, y)
+    el = sh - hi
+    _sub(t, el, el)                           # t - (sh - hi)
+    el += HL[1]                               # el + lo
+    q = _ONE + z
+    _div(tl, q, q)                            # tl / (1 + z)
+    p *= z
+    p *= t                                    # t * (z * p)
+    q += p
+    el += q
+    _add(sh, el, el)
+    return np.copysign(el, y, el)
 
 
 def sincos_turn(u):
@@ -200,12 +260,14 @@ putmask = np.putmask
 
 def _section(a, y, b, eps):
     """:func:`.model.closed_form._section`: ``(L2, a2, delta, u)``."""
-    L2 = (_ONE - b) * (_ONE + b)
+    L2 = _ONE - b
+    L2 *= _ONE + b                            # (1 - b) * (1 + b)
     a2 = a * a
     da = L2 - a2
     putmask(da, da < _ZERO, _ZERO)
-    dlt = eps * np.sqrt(da)
-    return L2, a2, dlt, y + dlt
+    _sqrt(da, da)
+    da *= eps                                 # eps * sqrt(da)
+    return L2, a2, da, y + da
 
 
 def _clamp(v, hi):
@@ -217,11 +279,13 @@ def _clamp(v, hi):
 
 
 def _radius(lay, L2, D, om, r2):
-    """:func:`.model.closed_form._radius`; ``om = 1 - eps^2``, ``r2 = a^2 + y^2 + b^2``."""
-    r_l = _ONE - om * D
+    """:func:`.model.closed_form._radius`; ``om = 1 - eps^2``, ``r2 = a^2 + y^2 + b^2`` (a
+    fresh array: written over)."""
+    r_l = om * D
+    _sub(_ONE, r_l, r_l)                      # 1 - om D
     putmask(r_l, r_l < _ZERO, _ZERO)
     putmask(r2, lay & (L2 > _ZERO), r_l)
-    return np.sqrt(r2, out=r2)
+    return _sqrt(r2, r2)
 
 
 def advance_rb(a, y, b, rot, radius=True):
@@ -242,52 +306,76 @@ def advance_rb(a, y, b, rot, radius=True):
     w_l = u / eps
     DAb = np.empty((2, n))                         # the bulk form
     DAl = np.empty((2, n))                         # the layer form
-    np.divide(ny * (u + dlt), e2, out=DAl[0])
-    np.add(a2, w_l * w_l, out=DAl[1])
-    r2 = a2 + y * y + b * b                       # geometry.radius2
+    t = u + dlt
+    t *= ny
+    _div(t, e2, DAl[0])                            # (-y (u + delta)) / eps^2
+    _mul(w_l, w_l, DAl[1])
+    DAl[1] += a2                                   # a2 + w_l^2
+    r2 = y * y
+    r2 += a2
+    r2 += b * b                                    # geometry.radius2: a^2 + y^2 + b^2
     W = _ONE - r2
     putmask(W, W < _WALL_SNAP, _ZERO)
-    np.divide(W, om, out=DAb[0])
-    np.add(a2, ((ny - dlt) * (ny + dlt)) / om, out=DAb[1])
+    _div(W, om, DAb[0])
+    t = ny - dlt
+    t *= ny + dlt
+    t /= om
+    _add(a2, t, DAb[1])                            # a2 + ((-y - delta)(-y + delta)) / om
     D, A2 = _clamp(where(lay, DAl, DAb), L2)
     # the two angles in one call on twice the lanes (elementwise: the same bits, half the calls)
     YX = np.empty((2, 2 * n))
-    A = np.sqrt(A2, out=YX[0, :n])
+    A = _sqrt(A2, YX[0, :n])
     YX[0, n:] = a
-    np.multiply(eps, np.sqrt(D), out=YX[1, :n])
+    t = _sqrt(D, YX[1, :n])
+    t *= eps                                       # eps sqrt(D)
     w = YX[1, n:]
     w[...] = ny
     putmask(w, lay, w_l)
     both = atan2_xpos(YX[0], YX[1])
     alpha_e, ang = both[:n], both[n:]
-    T = epi + _TWO * alpha_e
-    s_l = eps * (ang + _HALF_PI)
+    T = _TWO * alpha_e
+    T += epi                                       # eps pi + 2 alpha_e
+    s_l = ang + _HALF_PI
+    s_l *= eps
     putmask(s_l, s_l > epi, epi)
-    s = epi + (alpha_e - ang)                     # s_b, then the select
+    s = alpha_e - ang
+    s += epi                                       # s_b, then the select
     putmask(s, s < epi, epi)
     putmask(s, s > T, T)
     putmask(s, lay, s_l)
     # advance along the streamline
-    s = s + rot.theta
-    s = s - T * np.floor(s / T)
+    s += rot.theta
+    q = s / T
+    np.floor(q, q)
+    q *= T
+    s -= q                                         # s - T floor(s / T)
     putmask(s, s >= T, _ZERO)
     inl = s < epi
-    ph = alpha_e - (s - epi)
-    putmask(ph, inl, s / eps - _HALF_PI)
+    ph = s - epi
+    _sub(alpha_e, ph, ph)                          # alpha_e - (s - eps pi)
+    q = s / eps
+    q -= _HALF_PI
+    putmask(ph, inl, q)
     sn, cs = sincos(ph)
     c = A * cs
-    rt = A * A + e2 * D
-    putmask(rt, inl, D + c * c)
-    rt = np.sqrt(rt, out=rt)
+    rt = A * A
+    rt += e2 * D
+    q = c * c
+    q += D
+    putmask(rt, inl, q)                            # inl ? D + c^2 : A^2 + eps^2 D
+    _sqrt(rt, rt)
     den = c + rt
     npos = ~(den > _ZERO)
     putmask(den, npos, _ONE)
-    y_new = rot.neps * D / den                    # y_l, then the select
+    y_new = rot.neps * D
+    y_new /= den                                   # y_l, then the select
     putmask(y_new, npos, _ZERO)
-    q = -rt * cs
+    q = -rt
+    q *= cs
     putmask(y_new, ~inl, q)
     putmask(rt, inl, A)
-    a_new = rt * sn
+    a_new = rt
+    a_new *= sn
     deg = L2 <= _ZERO
     if deg.any():
         putmask(a_new, deg, _ZERO)
