@@ -88,7 +88,7 @@ def test_bulk_radius_is_the_compiled_kernels_bit_for_bit(budget):
 def test_the_facade_takes_the_numpy_path_while_it_is_cheap(budget, monkeypatch):
     calls = []
     real = api_numpy._model
-    monkeypatch.setattr(api_numpy, "_model", lambda: calls.append(1) or real())
+    monkeypatch.setattr(api_numpy, "_model", lambda *a: calls.append(1) or real(*a))
     p = ts.Protocol(0.15, 0.165, math.pi, math.pi)
     x0 = [-0.25, -0.5, -0.1]
     x = ts.iterate(x0, p, 100)
@@ -118,7 +118,7 @@ def test_the_switch_sends_every_call_to_the_kernels(budget, monkeypatch):
     monkeypatch.setenv(api_numpy.ENV_SWITCH, "0")
     calls = []
     real = api_numpy._model
-    monkeypatch.setattr(api_numpy, "_model", lambda: calls.append(1) or real())
+    monkeypatch.setattr(api_numpy, "_model", lambda *a: calls.append(1) or real(*a))
     p = ts.Protocol(0.15, 0.165, math.pi, math.pi)
     ts.iterate([-0.25, -0.5, -0.1], p, 2)
     ts.orbit([-0.25, -0.5, -0.1], p, 2)

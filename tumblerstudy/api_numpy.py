@@ -91,8 +91,21 @@ def _spend(cost) -> bool:
     return True
 
 
-def _model():
-    """:mod:`tumblerstudy.model.api`, the compiled path (imports Numba)."""
+#: the driver functions of ts.iterate and ts.orbit, and the CPU seconds their first call
+#: costs on an empty Numba cache less a warm call's (measured alone in a fresh process)
+_KERNELS = {"iterate": ("iterate_records", 7), "orbit": ("orbit_records", 7)}
+
+
+def _model(what=None, parallel=False):
+    """:mod:`tumblerstudy.model.api`, the compiled path (imports Numba); a call of ``what``
+    (iterate, orbit) whose driver function has no cache yet says first that it compiles
+    (:func:`tumblerstudy.compile_cache.announce`)."""
+    if what in _KERNELS:
+        from .compile_cache import announce
+
+        func, secs = _KERNELS[what]
+        func += "_parallel" if parallel else ""
+        announce(f"ts.{what}", [("model/driver.py", func)], secs)
     from .model import api
     return api
 
@@ -166,8 +179,8 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", de
         if float(R[0, FILL]) == FILL_HALF and _spend(estimate(pts.shape[0], n)):
             out = lanes(pts, R, n)
             return out[0] if single else out
-    return _model().iterate(points, protocol, n_periods, parallel=parallel, method=method,
-                            device=device, **settings)
+    return _model("iterate", parallel).iterate(points, protocol, n_periods, parallel=parallel,
+                                               method=method, device=device, **settings)
 
 
 def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settings):
@@ -182,7 +195,8 @@ def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settin
         if float(R[0, FILL]) == FILL_HALF and _spend(estimate(pts.shape[0], n)):
             out = lanes(pts, R, n, path=True)
             return out[0] if single else out
-    return _model().orbit(points, protocol, n_periods, method=method, device=device, **settings)
+    return _model("orbit").orbit(points, protocol, n_periods, method=method, device=device,
+                                 **settings)
 
 
 def _loaded(name) -> bool:

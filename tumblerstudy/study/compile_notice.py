@@ -1,10 +1,9 @@
 """Say once, before a run, that Numba kernels are about to be compiled, and roughly how long.
 
-Numba compiles a kernel on its first call and keeps it in its on-disk cache: an index file
-(``*.nbi``) per cached function, beside the source's ``__pycache__`` or under
-``NUMBA_CACHE_DIR``.  An output none of whose kernel modules (:func:`_kernel_files`) has an
-index file yet (a fresh install, or caches the cache guard just dropped after an edit) is
-cold: :func:`notice` returns one line naming the outputs and an estimate from :data:`COLD_COMPILE_S` (measured cold CPU seconds per output
+Numba compiles a kernel on its first call and keeps it in its on-disk cache
+(:mod:`tumblerstudy.compile_cache`).  An output none of whose kernel modules
+(:func:`_kernel_files`) has an index file yet (a fresh install, or caches the cache guard just
+dropped after an edit) is cold: :func:`notice` returns one line naming the outputs and an estimate from :data:`COLD_COMPILE_S` (measured cold CPU seconds per output
 and method, issue 22, shared 2-core machine), or ``None`` when every needed module is warm.
 A heuristic: a warm index may lack the one specialisation a study needs (another method);
 only outputs the study runs are looked at, and Numba compiles only the specialisations called.
@@ -12,8 +11,9 @@ only outputs the study runs are looked at, and Numba compiles only the specialis
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from ..compile_cache import is_cold
 
 #: cold-compile CPU seconds (output, method) measured with a fresh NUMBA_CACHE_DIR (issue 22)
 COLD_COMPILE_S = {("escape_rate", "exact"): 12.1, ("escape_rate", "exact32"): 16.2,
@@ -61,28 +61,6 @@ def _kernel_files(output) -> list:
                     and getattr(c, "__file__", None)):
                 files.add(Path(c.__file__))
     return sorted(files)
-
-
-def _cache_dirs(src: Path):
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    if user:               # Numba caches there only: a folder per source folder
-        root = Path(user)  # (``<name>_<hash of its path>`` in Numba 0.6x, else a mirror)
-        yield from root.glob(f"{src.parent.name}_*")
-        yield root / Path(*src.resolve().parent.parts[1:])
-    else:
-        yield src.parent / "__pycache__"
-
-
-def is_cold(src: Path) -> bool:
-    """Whether no Numba index file of the module ``src`` exists in any cache folder."""
-    stem = src.stem + "."
-    for d in _cache_dirs(src):
-        try:
-            if any(p.name.startswith(stem) for p in d.glob("*.nbi")):
-                return False
-        except OSError:
-            continue
-    return True
 
 
 def notice(plan) -> str | None:
