@@ -16,7 +16,8 @@ switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once;
 ``--no-compiled``), notebook 05's first study (``studies/figure_psecs_wns.toml``, poincare)
 on a cold cache, and the README's first lines of Python (``ts.iterate``, ``ts.orbit``,
 ``ts.bulk_radius``: ``tumblerstudy/api_numpy.py``) on a cold cache, beside the same lines with
-every call compiled, on a warm cache and (unless ``--no-compiled``) a cold one.
+every call compiled, on a warm cache and (unless ``--no-compiled``) a cold one; with those,
+once, the README's whole first Python block on a cold cache.
 """
 
 from __future__ import annotations
@@ -46,6 +47,14 @@ ts.bulk_radius(x, p.eps_z, "z")
 ts.analytic.bowl_depth(0.15, math.pi)
 """
 PSECS = str(ROOT / "studies" / "figure_psecs_wns.toml")
+
+
+def readme_block() -> str:
+    """The first Python block of the README's "Using it"."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    part = text[text.index("## Using it"):]
+    start = part.index("```python\n") + len("```python\n")
+    return part[start:part.index("```", start)]
 
 
 def child_cpu(args, before=None):
@@ -124,6 +133,17 @@ def main(argv=None):
             name = "README's first Python lines, compiled cold"
             t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", FIRST_PYTHON], cold)
             print(f"{name:42s} {t:6.3f} s CPU (once)")
+            # the README's whole Python block (run_study writes into the folder: a copy of
+            # studies/ in a scratch one), cold: what a new user's first session costs
+            work = os.path.join(d, "readme")
+            shutil.copytree(ROOT / "studies", os.path.join(work, "studies"))
+            a0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cold()
+            subprocess.run(cold_env + [py, "-c", readme_block()], cwd=work,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+            b0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = (b0.ru_utime - a0.ru_utime) + (b0.ru_stime - a0.ru_stime)
+            print(f"{'README Python block, cold cache':42s} {t:6.3f} s CPU (once)")
         q, n = res["tumblerstudy run quickstart.toml (warm)"], res["numpy script of the same study"]
         n1 = res["  the same, OPENBLAS_NUM_THREADS=1"]
         print(f"quickstart / numpy script: {q / n:.2f} [{'met' if q <= n else 'NOT met'}] "

@@ -245,4 +245,4 @@ def test_refusals():
         manifold(bulk_point(0.62), Protocol(EPS, 0.16, PI, PI))
     with pytest.raises(ValueError, match="kind"):
         manifold(bulk_point(0.62), PROT, kind="both")
-    assert ts.manifold is manifold
+    assert ts.manifold.__wrapped__ is manifold     # the facade: it, saying once that it compiles
