@@ -23,6 +23,7 @@ import pytest
 import tumblerstudy as ts
 from tumblerstudy import api_numpy
 from tumblerstudy.model import api as compiled
+from test_numpy_lanes import _ball, _seams   # the wall, the free surface, the poles, the interface
 
 PROTOCOLS = [(0.15, 0.165, math.pi, math.pi), (0.1, 0.3, 0.0, 2.0),
              (0.2, 0.2, 2 * math.pi, 0.2 * math.pi), (0.05, 0.5, 1.0, 4.0),
@@ -30,21 +31,9 @@ PROTOCOLS = [(0.15, 0.165, math.pi, math.pi), (0.1, 0.3, 0.0, 2.0),
 
 
 def _points():
-    rng = np.random.default_rng(11)
-    p = rng.normal(size=(600, 3))
-    p /= np.linalg.norm(p, axis=1)[:, None]
-    p *= rng.uniform(0, 1, (600, 1)) ** (1 / 3)
-    p[:, 1] = -np.abs(p[:, 1])
-    t = np.linspace(-1, 1, 21)
-    wall = np.column_stack([np.sin(2 * t), -np.abs(np.cos(2 * t)) * np.cos(t),
-                            -np.abs(np.cos(2 * t)) * np.sin(t)])
-    wall /= np.linalg.norm(wall, axis=1)[:, None]
-    surface = np.column_stack([0.9 * t, np.zeros_like(t), 0.4 * t[::-1]])
-    poles = np.array([[0, -1e-9, 1.0 - 1e-12], [1.0 - 1e-12, -1e-9, 0], [0, 0, 1.0],
-                      [1.0, 0, 0], [0, -1.0, 0], [0, 0, 0], [-0.0, -0.0, -0.0]])
-    a = 0.8 * t
-    iface = np.column_stack([a, -0.15 * np.sqrt(np.maximum(0.81 - a * a, 0)), 0.3 * t])
-    return np.vstack([p, wall, surface, poles, iface])
+    p = _ball(np.random.default_rng(11), 600)
+    signed_zero = np.array([[-0.0, -0.0, -0.0], [0.0, -0.0, -0.0]])
+    return np.vstack([p, _seams(), signed_zero])
 
 
 def _bits(a):
