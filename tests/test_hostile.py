@@ -730,10 +730,12 @@ def test_scheduler_that_is_not_dask(tmp_path, mode):
 # --------------------------------------------------------------------------- signals
 
 SIG_STUDY = STUDY.replace("rbar = [0.6, 0.8]", 'rbar = {start = 0.3, stop = 0.9, num = 4}') \
-    .replace("tracers = 2, periods = 3", "tracers = 300, periods = 20000") + "[run]\nchunk_size = 1\n"
-# ~0.5 s of kernel a point (4 points on 2 workers): the run outlasts test_sigint_sample's
-# random delay of < 1 s after the dashboard line (with 300 periods it ended before the
-# signal about one time in five once escape_rate's statistics moved into numba)
+    .replace("tracers = 2, periods = 3", "tracers = 300, periods = 60000") + "[run]\nchunk_size = 1\n"
+# ~1.2 s of kernel a point (4 points on 2 workers, ~2.5 s of work after the dashboard line):
+# the run outlasts test_sigint_sample's random delay of < 0.6 s after that line (with 300
+# periods it ended before the signal about one time in five once escape_rate's statistics
+# moved into numba; with 20000 periods and a delay of < 1 s it still did now and then, on a
+# warm cache: seen once in a CI run)
 
 
 def _signal_case(tmp_path, sig, delay, executor, after_start=False):
@@ -788,7 +790,7 @@ def test_sigint_sample(tmp_path):
 
     from tumblerstudy.study import run_study
 
-    rc = _signal_case(tmp_path, signal.SIGINT, random.random(), "cluster", after_start=True)
+    rc = _signal_case(tmp_path, signal.SIGINT, 0.6 * random.random(), "cluster", after_start=True)
     assert rc == 130
     clean = run_study(SIG_STUDY and _clean_study(tmp_path), output=str(tmp_path / "clean.nc"),
                       client="inline", quiet=True)
