@@ -781,7 +781,7 @@ def _signal_case(tmp_path, sig, delay, executor, after_start=False):
                         "--executor", "inline"], cwd=tmp_path, env=env, capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    return p.returncode
+    return p.returncode, err
 
 
 @pytest.mark.timeout(300)
@@ -790,8 +790,9 @@ def test_sigint_sample(tmp_path):
 
     from tumblerstudy.study import run_study
 
-    rc = _signal_case(tmp_path, signal.SIGINT, 0.6 * random.random(), "cluster", after_start=True)
-    assert rc == 130
+    rc, err = _signal_case(tmp_path, signal.SIGINT, 0.6 * random.random(), "cluster",
+                           after_start=True)
+    assert rc == 130, err
     clean = run_study(SIG_STUDY and _clean_study(tmp_path), output=str(tmp_path / "clean.nc"),
                       client="inline", quiet=True)
     with xr.open_dataset(tmp_path / "s.nc") as got:
