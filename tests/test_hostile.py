@@ -738,6 +738,16 @@ SIG_STUDY = STUDY.replace("rbar = [0.6, 0.8]", 'rbar = {start = 0.3, stop = 0.9,
 # warm cache: seen once in a CI run)
 
 
+def _as_from_a_shell():
+    """In the child before exec: SIGINT and SIGTERM at their defaults and not blocked, as a
+    command typed in a shell starts -- not as the test runner's process happens to be.  (In
+    the full suite under xdist the run ignored a SIGINT three CI runs in a row, never alone:
+    the worker it was started from had inherited or set another disposition.)"""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
 def _signal_case(tmp_path, sig, delay, executor, after_start=False):
     """Send ``sig`` to a run's process group ``delay`` s after it started (``after_start``:
     after the cluster announced its dashboard, i.e. mid-run); check the exit and the resume."""
@@ -746,7 +756,8 @@ def _signal_case(tmp_path, sig, delay, executor, after_start=False):
     CASES["signals"] += 1
     p = subprocess.Popen([PY, "-m", "tumblerstudy", "run", "s.toml", "-o", "s.nc", "--workers", "2",
                           "--executor", executor], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_as_from_a_shell)
     first = ""
     if after_start:  # up to "tumblerstudy: dask dashboard at ..." (a cold cache announces
         while True:  # its compile first)
@@ -792,7 +803,8 @@ def test_sigint_sample(tmp_path):
 
     rc, err = _signal_case(tmp_path, signal.SIGINT, 0.6 * random.random(), "cluster",
                            after_start=True)
-    assert rc == 130, err
+    assert rc == 130, (err, "the test process: SIGINT handler", signal.getsignal(signal.SIGINT),
+                       "blocked", signal.pthread_sigmask(signal.SIG_BLOCK, []))
     clean = run_study(SIG_STUDY and _clean_study(tmp_path), output=str(tmp_path / "clean.nc"),
                       client="inline", quiet=True)
     with xr.open_dataset(tmp_path / "s.nc") as got:
