@@ -741,8 +741,10 @@ SIG_STUDY = STUDY.replace("rbar = [0.6, 0.8]", 'rbar = {start = 0.3, stop = 0.9,
 def _as_from_a_shell():
     """In the child before exec: SIGINT and SIGTERM at their defaults and not blocked, as a
     command typed in a shell starts -- not as the test runner's process happens to be.  (In
-    the full suite under xdist the run ignored a SIGINT three CI runs in a row, never alone:
-    the worker it was started from had inherited or set another disposition.)"""
+    the full suite under xdist the run ignored the SIGINT three clean-clone CI runs in a row,
+    never alone.  A watch of every xdist worker's SIGINT handler and mask after each test saw
+    no test change them, so the cause is not found; with this the fourth run passed.  Note
+    that a ``preexec_fn`` also makes CPython fork the child rather than vfork it.)"""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
