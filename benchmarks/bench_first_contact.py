@@ -37,15 +37,6 @@ from _clock import load  # noqa: E402
 
 ROOT = HERE.parent
 STUDY = str(ROOT / "studies" / "quickstart.toml")
-#: the README's first lines of Python (ts.iterate, ts.orbit, ts.bulk_radius, a bowl depth)
-FIRST_PYTHON = """
-import math, tumblerstudy as ts
-p = ts.Protocol(eps_z=0.15, eps_x=0.165, theta_z=math.pi, theta_x=math.pi)
-x = ts.iterate([[-0.25, -0.5, -0.1]], p, n_periods=100)
-orb = ts.orbit([[-0.25, -0.5, -0.1]], p, 500)
-ts.bulk_radius(x, p.eps_z, "z")
-ts.analytic.bowl_depth(0.15, math.pi)
-"""
 PSECS = str(ROOT / "studies" / "figure_psecs_wns.toml")
 
 
@@ -55,6 +46,13 @@ def readme_block() -> str:
     part = text[text.index("## Using it"):]
     start = part.index("```python\n") + len("```python\n")
     return part[start:part.index("```", start)]
+
+
+def first_python() -> str:
+    """The README block's import and its first paragraph (ts.iterate, ts.orbit,
+    ts.bulk_radius, a bowl depth)."""
+    paras = readme_block().split("\n\n")
+    return paras[0] + "\n" + paras[1] + "\n"
 
 
 def child_cpu(args, before=None):
@@ -74,6 +72,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     py = sys.executable
     ts = [py, "-m", "tumblerstudy"]
+    first = first_python()
     with tempfile.TemporaryDirectory() as d:
         arc = os.path.join(d, "quickstart.nc")
         out = os.path.join(d, "q2.nc")
@@ -110,10 +109,10 @@ def main(argv=None):
                   cold_env + ts + ["run", PSECS, "-o", out, "--quiet"], cold, None),
                  # the README's first lines of Python (tumblerstudy/api_numpy.py), cold and
                  # with every call compiled on a warm cache
-                 ("README's first Python lines (cold)", cold_env + [py, "-c", FIRST_PYTHON], cold,
+                 ("README's first Python lines (cold)", cold_env + [py, "-c", first], cold,
                   None),
                  ("  the same compiled, warm cache",
-                  ["env", "TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", FIRST_PYTHON], None, None)]
+                  ["env", "TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", first], None, None)]
         for _, args, pre, _ in cases:                       # warm everything once
             if pre:
                 pre()
@@ -131,7 +130,7 @@ def main(argv=None):
                           + ["run", STUDY, "-o", out, "--quiet"], cold)
             print(f"{name:42s} {t:6.3f} s CPU (once)")
             name = "README's first Python lines, compiled cold"
-            t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", FIRST_PYTHON], cold)
+            t = child_cpu(cold_env + ["TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", first], cold)
             print(f"{name:42s} {t:6.3f} s CPU (once)")
             # the README's whole Python block (run_study writes into the folder: a copy of
             # studies/ in a scratch one), cold: what a new user's first session costs

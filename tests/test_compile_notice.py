@@ -90,9 +90,11 @@ def test_announce_says_it_once_and_only_when_cold(tmp_path, monkeypatch, capsys)
 
 
 def test_the_facades_compiling_functions_name_real_kernels():
-    """Every file (and function) ts._COMPILES names exists and holds a cached Numba kernel, so
-    the notice cannot go stale silently when kernels move."""
-    for name, (files, secs) in ts._COMPILES.items():
+    """Every file (and function) compile_cache.API_COLD names exists and holds a cached Numba
+    kernel, so the notice cannot go stale silently when kernels move; every function the
+    facade announces has its entry."""
+    assert ts._ANNOUNCED <= set(compile_cache.API_COLD)
+    for name, (files, secs) in compile_cache.API_COLD.items():
         assert 1 <= secs <= 60 and name in ts._LAZY
         for f in files:
             path, func = (f, None) if isinstance(f, str) else f

@@ -76,32 +76,22 @@ _LAZY = {
 }
 
 
-#: public functions whose first call compiles Numba kernels for several seconds: name ->
-#: (the kernels' source files, relative to the package, or (file, function); the CPU seconds
-#: of that first call on an empty Numba cache less a warm call's, measured alone in a fresh
-#: process on the shared 2-core machine).  Their first call says so on stderr, once, when
-#: those files have no cache yet (:func:`tumblerstudy.compile_cache.announce`).  ts.iterate
-#: and ts.orbit say it in api_numpy, when a call goes to the kernels.
-_COMPILES = {
-    "trajectory": (("model/trajectory.py",), 4),
-    "lyapunov": (("dynamics/lyapunov.py",), 9),
-    "manifold": (("dynamics/grow.py", "dynamics/surface.py"), 12),
-    "kam_tube": (("dynamics/islands.py",), 11),
-    "period_one_curves": ((("model/exact.py", "iterate_kernel"),), 4),
-}
+#: public functions whose first call compiles Numba kernels for several seconds: it says so
+#: on stderr, once, when their kernels have no cache yet (their files and measured seconds:
+#: :data:`tumblerstudy.compile_cache.API_COLD`).  ts.iterate and ts.orbit say it in api_numpy,
+#: when a call goes to the kernels.
+_ANNOUNCED = frozenset({"trajectory", "lyapunov", "manifold", "kam_tube", "period_one_curves"})
 
 
 def _announcing(name, fn):
-    """``fn`` saying before its first call that it compiles (:data:`_COMPILES`)."""
+    """``fn`` saying before its first call that it compiles (:data:`_ANNOUNCED`)."""
     import functools
-
-    files, secs = _COMPILES[name]
 
     @functools.wraps(fn)
     def first_call_says_it_compiles(*args, **kwargs):
-        from .compile_cache import announce
+        from .compile_cache import announce_first_call
 
-        announce(f"ts.{name}", files, secs)
+        announce_first_call(name)
         return fn(*args, **kwargs)
     # pickled by reference as tumblerstudy.<name> (this object: cached in the module's globals)
     first_call_says_it_compiles.__module__ = __name__
@@ -116,7 +106,7 @@ def __getattr__(name):
         mod, attr = _LAZY[name]
         m = importlib.import_module(mod, __name__)
         v = m if attr is None else getattr(m, attr)
-        if name in _COMPILES:
+        if name in _ANNOUNCED:
             v = globals()[name] = _announcing(name, v)   # one wrapper: ts.f is ts.f
         return v
     if not name.startswith("__"):

@@ -35,7 +35,6 @@ first lines both ways.
 
 from __future__ import annotations
 
-import os
 import sys
 
 import numpy as np
@@ -56,8 +55,8 @@ PER_POINT_PERIOD_S = 9.0e-7
 #: :func:`bulk_radius`'s: seconds per call and per point
 PER_CALL_S = 1.0e-4
 PER_POINT_S = 1.0e-7
-#: the environment switch of the studies' numpy lanes (``"0"``: everything compiled)
-ENV_SWITCH = "TUMBLERSTUDY_NUMPY_LANES"
+#: the switch of every numpy-lanes path (``"0"``: everything compiled)
+ENV_SWITCH = cfn.ENV_SWITCH
 
 _state = {"spent": 0.0, "compiled": False}
 
@@ -76,7 +75,7 @@ def _eligible(method, device, parallel, settings, name) -> bool:
     """Whether a call may run here before its arguments are read: the numpy lanes are on,
     it is what they compute (``exact`` without settings, on the CPU, not ``parallel``) and the
     compiled kernel is not already in use in this process."""
-    return (os.environ.get(ENV_SWITCH, "1") != "0" and not _state["compiled"]
+    return (cfn.enabled() and not _state["compiled"]
             and method == "exact" and not settings and device == "cpu" and not parallel
             and not _loaded(name))
 
@@ -91,60 +90,25 @@ def _spend(cost) -> bool:
     return True
 
 
-#: the driver functions of ts.iterate and ts.orbit, and the CPU seconds their first call
-#: costs on an empty Numba cache less a warm call's (measured alone in a fresh process)
-_KERNELS = {"iterate": ("iterate_records", 7), "orbit": ("orbit_records", 7)}
-
-
 def _model(what=None, parallel=False):
     """:mod:`tumblerstudy.model.api`, the compiled path (imports Numba); a call of ``what``
     (iterate, orbit) whose driver function has no cache yet says first that it compiles
-    (:func:`tumblerstudy.compile_cache.announce`)."""
-    if what in _KERNELS:
-        from .compile_cache import announce
+    (:func:`tumblerstudy.compile_cache.announce_first_call`)."""
+    if what is not None:
+        from .compile_cache import announce_first_call
 
-        func, secs = _KERNELS[what]
-        func += "_parallel" if parallel else ""
-        announce(f"ts.{what}", [("model/driver.py", func)], secs)
+        announce_first_call(what, [("model/driver.py", "iterate_records_parallel")]
+                            if parallel else None)
     from .model import api
     return api
 
 
-def _rotations(R, m, forward):
-    """The two :class:`~tumblerstudy.closed_form_numpy.Rotation` s of a period over ``m``
-    lanes, in order: about z then x (forward), about x by ``-theta_x`` then z by ``-theta_z``
-    (inverse), as the kernel's ``_closed_plain`` selects them."""
-    ez, ex, tz, tx = (np.full(m, R[0, k]) for k in (EPS_Z, EPS_X, THETA_Z, THETA_X))
-    if forward:
-        return cfn.Rotation(ez, tz), cfn.Rotation(ex, tx)
-    return cfn.Rotation(ex, -tx), cfn.Rotation(ez, -tz)
-
-
-def _period(x, y, z, r1, r2, forward):
-    if forward:
-        x, y, _ = cfn.advance_rb(x, y, z, r1, False)       # about z: a = x, b = z
-        z, y, _ = cfn.advance_rb(z, y, x, r2, False)       # about x: a = z, b = x
-    else:
-        z, y, _ = cfn.advance_rb(z, y, x, r1, False)
-        x, y, _ = cfn.advance_rb(x, y, z, r2, False)
-    return x, y, z
-
-
 def lanes(pts, R, n, path=False):
     """``Phi^n`` (``n < 0``: the inverse) of the rows of ``pts`` (``(m, 3)`` float64, valid)
-    under the one-row record ``R``: ``(m, 3)``, or with ``path`` the positions after
-    ``0..|n|`` periods ``(m, |n| + 1, 3)``."""
-    forward = n >= 0
-    r1, r2 = _rotations(R, pts.shape[0], forward)
-    x, y, z = (np.array(pts[:, k]) for k in range(3))
-    if path:
-        out = np.empty((pts.shape[0], abs(n) + 1, 3))
-        out[:, 0] = pts
-    for k in range(abs(n)):
-        x, y, z = _period(x, y, z, r1, r2, forward)
-        if path:
-            out[:, k + 1, 0], out[:, k + 1, 1], out[:, k + 1, 2] = x, y, z
-    return out if path else np.column_stack([x, y, z])
+    under the one-row record ``R``: :func:`tumblerstudy.closed_form_numpy.iterate` (``path``:
+    the positions after ``0..|n|`` periods)."""
+    ez, ex, tz, tx = (np.full(pts.shape[0], R[0, k]) for k in (EPS_Z, EPS_X, THETA_Z, THETA_X))
+    return cfn.iterate(pts, ez, ex, tz, tx, n, path=path)
 
 
 def _args(points, protocol, n_periods):
@@ -173,12 +137,9 @@ def iterate(points, protocol, n_periods=1, *, parallel=False, method="exact", de
     per point (:mod:`.backends.cuda`, ``docs/gpu.md``; ``parallel`` does not apply); without
     a GPU it raises :class:`~.backends.DeviceUnavailable` (a ``ValueError``).
     """
-    if _eligible(method, device, parallel, settings, "iterate"):
-        pts, single, p, n = _args(points, protocol, n_periods)
-        R = p.record
-        if float(R[0, FILL]) == FILL_HALF and _spend(estimate(pts.shape[0], n)):
-            out = lanes(pts, R, n)
-            return out[0] if single else out
+    out = _uncompiled("iterate", points, protocol, n_periods, parallel, method, device, settings)
+    if out is not None:
+        return out
     return _model("iterate", parallel).iterate(points, protocol, n_periods, parallel=parallel,
                                                method=method, device=device, **settings)
 
@@ -189,14 +150,24 @@ def orbit(points, protocol, n_periods, *, method="exact", device="cpu", **settin
     Negative ``n_periods`` follows the inverse map.  ``method``, its settings and ``device``
     as in :func:`iterate`.
     """
-    if _eligible(method, device, False, settings, "orbit"):
-        pts, single, p, n = _args(points, protocol, n_periods)
-        R = p.record
-        if float(R[0, FILL]) == FILL_HALF and _spend(estimate(pts.shape[0], n)):
-            out = lanes(pts, R, n, path=True)
-            return out[0] if single else out
+    out = _uncompiled("orbit", points, protocol, n_periods, False, method, device, settings)
+    if out is not None:
+        return out
     return _model("orbit").orbit(points, protocol, n_periods, method=method, device=device,
                                  **settings)
+
+
+def _uncompiled(name, points, protocol, n_periods, parallel, method, device, settings):
+    """The result of ``ts.<name>`` (iterate, orbit) on the numpy lanes, or ``None`` where the
+    call is not theirs (:func:`_eligible`, a fill other than 1/2, over :data:`BUDGET_S`)."""
+    if not _eligible(method, device, parallel, settings, name):
+        return None
+    pts, single, p, n = _args(points, protocol, n_periods)
+    R = p.record
+    if float(R[0, FILL]) != FILL_HALF or not _spend(estimate(pts.shape[0], n)):
+        return None
+    out = lanes(pts, R, n, path=name == "orbit")
+    return out[0] if single else out
 
 
 def _loaded(name) -> bool:
@@ -226,7 +197,6 @@ def bulk_radius(points, eps, axis="z"):
         if _spend(PER_CALL_S + PER_POINT_S * pts.shape[0]):
             a, b = (pts[:, 0], pts[:, 2]) if ax == 0 else (pts[:, 2], pts[:, 0])
             D = cfn.wall_distance(a, pts[:, 1], b, np.full(pts.shape[0], e))
-            R2 = 1.0 - (1.0 - e * e) * D          # model.api.bulk_radius, on the kernel's D
-            out = np.sqrt(np.clip(R2, 0.0, None))
+            out = cfn.radius_from_wall_distance(D, e)       # model.api.bulk_radius's step
             return out[0] if single else out
     return _model().bulk_radius(points, eps, axis)

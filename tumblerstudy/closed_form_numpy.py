@@ -29,6 +29,8 @@ Float64 and method ``exact`` only (no reciprocal form, no float32, half full: ``
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 # the constants of model.fastmath and model.precision (float64), repeated here so that this module
@@ -419,10 +421,44 @@ def period_rb(x, y, z, rz, rx):
     return x, y, z, r
 
 
-def iterate(seeds, ez, ex, tz, tx, n_periods):
-    """``Phi^n`` of the rows of ``seeds`` (``(n, 3)``), protocol arrays per lane (forward only)."""
+def iterate(seeds, ez, ex, tz, tx, n_periods, path=False):
+    """``Phi^n`` of the rows of ``seeds`` (``(m, 3)``; ``n < 0``: the inverse), protocol arrays
+    per lane: ``(m, 3)``, or with ``path`` the positions after ``0..|n|`` periods
+    ``(m, |n| + 1, 3)``.  The inverse rotates about x by ``-theta_x``, then about z by
+    ``-theta_z``, as the kernel's ``stepper._closed_plain`` selects them."""
+    n = int(n_periods)
+    forward = n >= 0
     x, y, z = (np.array(seeds[:, k], dtype=np.float64) for k in range(3))
-    rz, rx = Rotation(ez, tz), Rotation(ex, tx)
-    for _ in range(int(n_periods)):
-        x, y, z, _r = period_rb(x, y, z, rz, rx)
-    return np.column_stack([x, y, z])
+    if forward:
+        r1, r2 = Rotation(ez, tz), Rotation(ex, tx)
+    else:
+        r1, r2 = Rotation(ex, -np.asarray(tx)), Rotation(ez, -np.asarray(tz))
+    if path:
+        out = np.empty((x.shape[0], abs(n) + 1, 3))
+        out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = x, y, z
+    for k in range(abs(n)):
+        if forward:
+            x, y, _ = advance_rb(x, y, z, r1, False)      # about z: a = x, b = z
+            z, y, _ = advance_rb(z, y, x, r2, False)      # about x: a = z, b = x
+        else:
+            z, y, _ = advance_rb(z, y, x, r1, False)
+            x, y, _ = advance_rb(x, y, z, r2, False)
+        if path:
+            out[:, k + 1, 0], out[:, k + 1, 1], out[:, k + 1, 2] = x, y, z
+    return out if path else np.column_stack([x, y, z])
+
+
+def radius_from_wall_distance(D, eps):
+    """The bulk radius ``sqrt(max(1 - (1 - eps^2) D, 0))`` of a streamline with wall distance
+    ``D`` (``eps`` a float): the last step of ``ts.bulk_radius`` on either path."""
+    return np.sqrt(np.clip(1.0 - (1.0 - eps * eps) * D, 0.0, None))
+
+
+#: set to "0" to run every small study and API call compiled (benchmarks that time the
+#: kernels, debugging): :mod:`tumblerstudy.scenes.escape_numpy`, :mod:`tumblerstudy.api_numpy`
+ENV_SWITCH = "TUMBLERSTUDY_NUMPY_LANES"
+
+
+def enabled() -> bool:
+    """Whether the numpy lanes may run (the environment variable :data:`ENV_SWITCH` is not "0")."""
+    return os.environ.get(ENV_SWITCH, "1") != "0"

@@ -22,6 +22,22 @@ PACKAGE = Path(__file__).resolve().parent
 
 _said: set = set()
 
+#: public functions whose first call compiles Numba kernels for several seconds: name ->
+#: (the kernels' source files, relative to the package, or (file, function); the CPU seconds
+#: of that first call on an empty Numba cache less a warm call's, measured alone in a fresh
+#: process on the shared 2-core machine, issue 22).  The facade (``tumblerstudy.__init__``)
+#: announces the first five before their first call; :mod:`tumblerstudy.api_numpy` announces
+#: ``iterate`` and ``orbit`` when a call goes to the kernels.
+API_COLD = {
+    "trajectory": (("model/trajectory.py",), 4),
+    "lyapunov": (("dynamics/lyapunov.py",), 9),
+    "manifold": (("dynamics/grow.py", "dynamics/surface.py"), 12),
+    "kam_tube": (("dynamics/islands.py",), 11),
+    "period_one_curves": ((("model/exact.py", "iterate_kernel"),), 4),
+    "iterate": ((("model/driver.py", "iterate_records"),), 7),
+    "orbit": ((("model/driver.py", "orbit_records"),), 7),
+}
+
 
 def cache_dirs(src: Path):
     """The folders where Numba keeps the cache of the source file ``src``."""
@@ -45,6 +61,13 @@ def is_cold(src: Path, func: str | None = None) -> bool:
         except OSError:
             continue
     return True
+
+
+def announce_first_call(name: str, files=None) -> bool:
+    """:func:`announce` for the public function ``ts.<name>`` of :data:`API_COLD` (``files``:
+    others than its entry's, e.g. the parallel driver)."""
+    entry_files, secs = API_COLD[name]
+    return announce(f"ts.{name}", entry_files if files is None else files, secs)
 
 
 def announce(what: str, files, seconds: float, stream=None) -> bool:

@@ -14,6 +14,7 @@ from ..points import as_protocol as _as_protocol
 from ..points import axis_index as _axis
 from ..points import n_periods as _n_periods
 from ..points import surface_of as _surface_of
+from ..closed_form_numpy import radius_from_wall_distance
 from ..protocol import FILL, FILL_HALF, _check_eps
 from . import exact, integrators
 
@@ -112,8 +113,7 @@ def bulk_radius(points, eps, axis="z"):
     the symmetric case ``eps_z == eps_x``, by the whole period map (paper section 3).
     """
     _, st, single, eps = _state(points, eps, axis)
-    R2 = 1.0 - (1.0 - eps * eps) * st[:, 1]
-    return _ret(np.sqrt(np.clip(R2, 0.0, None)), single)
+    return _ret(radius_from_wall_distance(st[:, 1], eps), single)
 
 
 def streamline_period(points, eps, axis="z"):

@@ -32,7 +32,6 @@ with its compile; ``python benchmarks/bench_first_contact.py`` measures both.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -42,13 +41,9 @@ from ..method_names import is_plain_exact
 #: outputs (a direct call: chunks) up to this many tracer-periods (tracers x periods x grid
 #: points) run here
 MAX_TRACER_PERIODS = 2_000_000
-#: set to "0" to run every chunk compiled (benchmarks that time the kernels, debugging)
-ENV_SWITCH = "TUMBLERSTUDY_NUMPY_LANES"
-
-
-def enabled() -> bool:
-    """Whether small outputs may run here (the environment variable :data:`ENV_SWITCH` is not "0")."""
-    return os.environ.get(ENV_SWITCH, "1") != "0"
+#: the switch of every numpy-lanes path (``closed_form_numpy.ENV_SWITCH``: "0" runs every
+#: chunk compiled), and whether it is on
+ENV_SWITCH, enabled = cfn.ENV_SWITCH, cfn.enabled
 #: the seedings (dynamics.seeds.SEEDINGS: mode 0 and 1)
 SEEDINGS = ("transect", "uniform")
 #: dynamics.seeds._GOLDEN_TURN
