@@ -23,3 +23,30 @@ except ImportError:  # pragma: no cover
 import tumblerstudy.api_numpy as _api_numpy  # noqa: E402
 
 _api_numpy.BUDGET_S = 0.0
+_api_numpy.NATIVE_BUDGET_S = 0.0
+
+import pytest  # noqa: E402
+
+from tumblerstudy import native as _native  # noqa: E402
+
+
+def fresh_native(monkeypatch, switch=None):
+    """The process's state of :mod:`tumblerstudy.native` as before its first call, with
+    ``TUMBLERSTUDY_NATIVE`` set to ``switch`` (``None``: unset); undone after the test."""
+    if switch is None:
+        monkeypatch.delenv(_native.ENV_SWITCH, raising=False)
+    else:
+        monkeypatch.setenv(_native.ENV_SWITCH, switch)
+    monkeypatch.setattr(_native, "_state", {"tried": False, "fn": None, "target": None,
+                                            "why": None, "engine": None})
+
+
+@pytest.fixture(params=["native", "numpy"])
+def lanes_backend(request, monkeypatch):
+    """Run a test of the uncompiled lanes twice: the map from the shipped object
+    (``tumblerstudy.native``, where the machine loads it: ``tests/test_native.py`` fails where
+    it should and does not) and the numpy lanes (``TUMBLERSTUDY_NATIVE=0``)."""
+    fresh_native(monkeypatch, None if request.param == "native" else "0")
+    if request.param == "native" and not _native.available():
+        pytest.skip(f"no shipped object loads here: {_native.status()['why']}")
+    return request.param

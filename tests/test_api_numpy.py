@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 import tumblerstudy as ts
-from tumblerstudy import api_numpy
+from conftest import fresh_native
+from tumblerstudy import api_numpy, native
 from tumblerstudy.model import api as compiled
 from test_numpy_lanes import _ball, _seams   # the wall, the free surface, the poles, the interface
 
@@ -40,18 +41,36 @@ def _bits(a):
     return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
 
 
-@pytest.fixture
-def budget(monkeypatch):
-    """A fresh process's state of the numpy path, with its default budget."""
+def _fresh(monkeypatch):
     monkeypatch.setattr(api_numpy, "BUDGET_S", 1.0)
-    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "compiled": False})
+    monkeypatch.setattr(api_numpy, "NATIVE_BUDGET_S", math.inf)
+    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "spent_native": 0.0,
+                                              "compiled": False})
     monkeypatch.setattr(api_numpy, "_loaded", lambda name: False)
     monkeypatch.delenv(api_numpy.ENV_SWITCH, raising=False)
     return api_numpy
 
 
+@pytest.fixture
+def budget(monkeypatch):
+    """A fresh process's state of the numpy path (no shipped object: ``TUMBLERSTUDY_NATIVE=0``),
+    with its default budget."""
+    fresh_native(monkeypatch, "0")
+    return _fresh(monkeypatch)
+
+
+@pytest.fixture
+def native_budget(monkeypatch):
+    """A fresh process's state where the shipped object runs the map (its default budget:
+    unlimited)."""
+    fresh_native(monkeypatch)
+    if not native.available():
+        pytest.skip(f"no shipped object loads here: {native.status()['why']}")
+    return _fresh(monkeypatch)
+
+
 @pytest.mark.parametrize("prot", PROTOCOLS)
-def test_iterate_and_orbit_are_the_compiled_kernels_bit_for_bit(prot):
+def test_iterate_and_orbit_are_the_compiled_kernels_bit_for_bit(prot, lanes_backend):
     pts, _ = compiled.as_points(_points())
     p = ts.Protocol(*prot)
     for n in (1, 7, 60, -1, -7, -60):
@@ -101,6 +120,25 @@ def test_the_facade_takes_the_numpy_path_while_it_is_cheap(budget, monkeypatch):
     ts.iterate(x0, p, 1)
     ts.bulk_radius([x0], 0.15)
     assert len(calls) == 7 and budget.spent() == s
+
+
+def test_with_the_shipped_object_every_small_call_runs_it(native_budget, monkeypatch):
+    """The map from ``tumblerstudy.native``: no budget runs out (the compiled kernel is no
+    faster), the numpy budget is not touched, the numbers are the kernels'."""
+    calls = []
+    real = api_numpy._model
+    monkeypatch.setattr(api_numpy, "_model", lambda *a: calls.append(1) or real(*a))
+    p = ts.Protocol(0.15, 0.165, math.pi, math.pi)
+    x0 = [-0.25, -0.5, -0.1]
+    big = np.tile(np.array([x0]), (2000, 1))
+    assert api_numpy.estimate(2000, 1000) > api_numpy.BUDGET_S
+    got = ts.iterate(big, p, 1000)
+    orb = ts.orbit([x0], p, -50)
+    assert calls == [] and not native_budget._state["compiled"]
+    assert native_budget.spent() == 0.0 and native_budget._state["spent_native"] == \
+        pytest.approx(api_numpy.estimate_native(2000, 1000) + api_numpy.estimate_native(1, 50))
+    np.testing.assert_array_equal(_bits(got[:1]), _bits(compiled.iterate([x0], p, 1000)))
+    np.testing.assert_array_equal(_bits(orb), _bits(compiled.orbit([x0], p, -50)))
 
 
 def test_the_switch_sends_every_call_to_the_kernels(budget, monkeypatch):

@@ -30,7 +30,7 @@ LAYERS = [("tumblerstudy.protocol", 0), ("tumblerstudy.analytic", 0), ("tumblers
           # plain data of the method registry and the numpy twin of the closed form: outside
           # the model package only so that importing them loads no Numba
           ("tumblerstudy.method_names", 0), ("tumblerstudy.points", 0),
-          ("tumblerstudy.compile_cache", 0),
+          ("tumblerstudy.compile_cache", 0), ("tumblerstudy.native", 0),
           ("tumblerstudy.closed_form_numpy", 1), ("tumblerstudy.api_numpy", 1),
           ("tumblerstudy.model", 1), ("tumblerstudy.dynamics", 2), ("tumblerstudy.scenes", 3),
           ("tumblerstudy.study", 4), ("tumblerstudy.cli", 5), ("tumblerstudy.figures", 5),

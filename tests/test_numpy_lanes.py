@@ -85,7 +85,7 @@ PROTOCOLS = [  # eps_z, eps_x, theta_z, theta_x: generic, the seams of theta, sy
 
 
 @pytest.mark.parametrize("prot", PROTOCOLS)
-def test_map_is_ts_iterate_bit_for_bit(prot):
+def test_map_is_ts_iterate_bit_for_bit(prot, lanes_backend):
     from tumblerstudy.model.api import as_points
 
     # ts.iterate first rounds points a few ulps off the ball onto it (as_points): both start there
@@ -125,7 +125,7 @@ CASES = [  # (rows, tracers, periods, seeding, window, band, lags, tolerance)
 
 
 @pytest.mark.parametrize("case", range(len(CASES)))
-def test_escape_rate_is_the_kernels_bit_for_bit(case):
+def test_escape_rate_is_the_kernels_bit_for_bit(case, lanes_backend):
     P, nt, periods, seeding, window, band, lags, tol = CASES[case]
     got = escape_numpy.chunk_statistics(P, nt, periods, seeding, min(window, periods), band, lags,
                                         tol)
@@ -231,7 +231,7 @@ POINCARE_CASES = [
 
 
 @pytest.mark.parametrize("case", range(len(POINCARE_CASES)))
-def test_poincare_is_the_kernels_bit_for_bit(case):
+def test_poincare_is_the_kernels_bit_for_bit(case, lanes_backend):
     """Positions and bulk radii of every stored period, numpy lanes against the Numba driver
     (seedings transect, uniform and points -- a pole and the centre among them --, every and
     first, zero periods, a single stored period, a part of a split point, theta = 0 and 2 pi)."""

@@ -76,7 +76,7 @@ print("RESULT " + json.dumps(out))
 
 
 _OVERRIDE_VARS = ("NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", "OPENBLAS_CORETYPE",
-                  "GLIBC_TUNABLES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")
+                  "GLIBC_TUNABLES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "TUMBLERSTUDY_NATIVE")
 
 
 def _dispatch_features(pred):
@@ -110,13 +110,17 @@ def _overrides(tmp_path_factory):
                      "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX512F"},
         "generic": {"NUMBA_CPU_NAME": "generic", "NUMBA_CPU_FEATURES": "",
                     "NUMBA_CACHE_DIR": str(tmp_path_factory.mktemp("numba-generic"))},
+        # the small-study lanes from the x86-64 baseline object, and from numpy
+        # (tumblerstudy/native.py: the default picks the best object this CPU runs)
+        "object-x86-64": {"TUMBLERSTUDY_NATIVE": "x86-64"},
+        "no-object": {"TUMBLERSTUDY_NATIVE": "0"},
     }
 
 
-@pytest.mark.parametrize("case", ["zen3", "baseline", "generic"])
+@pytest.mark.parametrize("case", ["zen3", "baseline", "generic", "object-x86-64", "no-object"])
 def test_bit_identical_under_cpu_overrides(case, reference, tmp_path_factory):
     env = _overrides(tmp_path_factory)[case]
-    if case != "generic" and not env["NPY_DISABLE_CPU_FEATURES"]:
+    if "NPY_DISABLE_CPU_FEATURES" in env and not env["NPY_DISABLE_CPU_FEATURES"]:
         pytest.skip("this numpy build dispatches to no such CPU feature")
     got = _run(env)
     assert set(got) == set(reference)

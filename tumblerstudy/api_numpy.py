@@ -35,11 +35,13 @@ first lines both ways.
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
 
 from . import closed_form_numpy as cfn
+from . import native
 from .points import as_points, as_protocol, axis_index, surface_of
 from .points import n_periods as _n_periods
 from .protocol import EPS_X, EPS_Z, FILL, FILL_HALF, THETA_X, THETA_Z, _check_eps
@@ -55,15 +57,31 @@ PER_POINT_PERIOD_S = 9.0e-7
 #: :func:`bulk_radius`'s: seconds per call and per point
 PER_CALL_S = 1.0e-4
 PER_POINT_S = 1.0e-7
+#: CPU seconds one process may spend on calls that run the shipped object code
+#: (:mod:`tumblerstudy.native`): unlimited, as it is the compiled kernel's code at the compiled
+#: kernel's speed (``conftest.py`` sets 0 so that the facade's tests test the Numba path)
+NATIVE_BUDGET_S = math.inf
+#: :func:`estimate_native`'s model: seconds per call, per period and per point-period
+#: (``benchmarks/bench_first_contact.py``'s API rows; the x86-64 baseline object's 0.13 us per
+#: point-period, the AVX2 one's 0.06)
+NATIVE_PER_CALL_S = 3.0e-5
+NATIVE_PER_PERIOD_S = 5.0e-7
+NATIVE_PER_POINT_PERIOD_S = 1.5e-7
 #: the switch of every numpy-lanes path (``"0"``: everything compiled)
 ENV_SWITCH = cfn.ENV_SWITCH
 
-_state = {"spent": 0.0, "compiled": False}
+_state = {"spent": 0.0, "spent_native": 0.0, "compiled": False}
 
 
 def estimate(n_points: int, n_periods: int) -> float:
     """Estimated CPU seconds of ``n_periods`` periods of ``n_points`` points in numpy."""
     return abs(int(n_periods)) * (PER_PERIOD_S + PER_POINT_PERIOD_S * int(n_points))
+
+
+def estimate_native(n_points: int, n_periods: int) -> float:
+    """Estimated CPU seconds of the same call on the shipped object (:mod:`tumblerstudy.native`)."""
+    return NATIVE_PER_CALL_S + abs(int(n_periods)) * (
+        NATIVE_PER_PERIOD_S + NATIVE_PER_POINT_PERIOD_S * int(n_points))
 
 
 def spent() -> float:
@@ -80,13 +98,15 @@ def _eligible(method, device, parallel, settings, name) -> bool:
             and not _loaded(name))
 
 
-def _spend(cost) -> bool:
-    """Charge ``cost`` CPU seconds to the process's budget if it fits; else the compiled
-    kernel takes this call and every later one (it is loaded now: a call costs it little)."""
-    if _state["spent"] + cost > BUDGET_S:
+def _spend(cost, on_native=False) -> bool:
+    """Charge ``cost`` CPU seconds to the process's budget (:data:`BUDGET_S`, or with
+    ``on_native`` :data:`NATIVE_BUDGET_S`) if it fits; else the compiled kernel takes this call
+    and every later one (it is loaded now: a call costs it little)."""
+    key, limit = ("spent_native", NATIVE_BUDGET_S) if on_native else ("spent", BUDGET_S)
+    if _state[key] + cost > limit:
         _state["compiled"] = True
         return False
-    _state["spent"] += cost
+    _state[key] += cost
     return True
 
 
@@ -164,7 +184,11 @@ def _uncompiled(name, points, protocol, n_periods, parallel, method, device, set
         return None
     pts, single, p, n = _args(points, protocol, n_periods)
     R = p.record
-    if float(R[0, FILL]) != FILL_HALF or not _spend(estimate(pts.shape[0], n)):
+    if float(R[0, FILL]) != FILL_HALF:
+        return None
+    on_native = native.available()
+    cost = (estimate_native if on_native else estimate)(pts.shape[0], n)
+    if not _spend(cost, on_native):
         return None
     out = lanes(pts, R, n, path=name == "orbit")
     return out[0] if single else out

@@ -33,6 +33,8 @@ import os
 
 import numpy as np
 
+from . import native
+
 # the constants of model.fastmath and model.precision (float64), repeated here so that this module
 # imports no Numba; tests/test_numpy_lanes.py checks that they are the same numbers
 PI = 3.141592653589793
@@ -429,6 +431,19 @@ def iterate(seeds, ez, ex, tz, tx, n_periods, path=False):
     n = int(n_periods)
     forward = n >= 0
     x, y, z = (np.array(seeds[:, k], dtype=np.float64) for k in range(3))
+    if native.available():                      # the same operations, compiled (native.py)
+        steps = np.empty((abs(n), 3, x.shape[0])) if path else None
+        if forward:
+            native.advance(x, y, z, ez, ex, tz, tx, n, path=steps)
+        else:
+            native.advance(x, y, z, ex, ez, -np.asarray(tx, dtype=np.float64),
+                           -np.asarray(tz, dtype=np.float64), -n, inverse=True, path=steps)
+        if not path:
+            return np.column_stack([x, y, z])
+        out = np.empty((x.shape[0], abs(n) + 1, 3))
+        out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = seeds[:, 0], seeds[:, 1], seeds[:, 2]
+        out[:, 1:] = steps.transpose(2, 0, 1)
+        return out
     if forward:
         r1, r2 = Rotation(ez, tz), Rotation(ex, tx)
     else:

@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 from .. import closed_form_numpy as cfn
+from .. import native
 from ..method_names import is_plain_exact
 
 #: outputs (a direct call: chunks) up to this many tracer-periods (tracers x periods x grid
@@ -184,8 +185,14 @@ def lanes(P, nt, periods, mode, window, delta, L, hist_spec):
             np.add.at(hist, (rows, _bins(np.abs(br - rw), log_min, per_decade, nbins)), 1)
             rw = br
 
+    path = np.empty((periods, x.shape[0])) if native.available() else None
+    if path is not None:                                     # the map compiled (native.py)
+        native.advance(x, y, z, ez, ex, tz, tx, periods, br=path)
     for n in range(1, periods + 1):
-        x, y, z, br = cfn.period_rb(x, y, z, rz, rx)
+        if path is None:
+            x, y, z, br = cfn.period_rb(x, y, z, rz, rx)
+        else:
+            br = path[n - 1]
         if n >= 2:
             fold(br, n - 1)
     fold(cfn.bulk_radius(x, y, z, ez), periods)              # r_N (_escape_finish)

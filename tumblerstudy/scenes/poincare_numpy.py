@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import closed_form_numpy as cfn
+from .. import native
 from . import escape_numpy
 
 
@@ -62,9 +63,20 @@ def points(P, seeds_in, nt, mode, store, part=None):
 
     hit(0)
     last = int(store[-1]) if nk else 0
-    for step in range(1, last + 1):
-        x, y, z, br = cfn.period_rb(x, y, z, rz, rx)
-        if pending:                               # br = r(X_{step-1}), the stored period's
+    step = 0
+    while step < last:
+        if native.available():                    # the map compiled (native.py), on to the
+            nxt = k + 1 if pending else k         # next stored period
+            ahead = int(store[nxt]) if nxt < nk else last
+            br = np.empty((1, x.shape[0]))
+            native.advance(x, y, z, ez, ex, tz, tx, 1, br=br)
+            native.advance(x, y, z, ez, ex, tz, tx, ahead - step - 1)
+            br = br[0]
+            step = ahead
+        else:
+            x, y, z, br = cfn.period_rb(x, y, z, rz, rx)
+            step += 1
+        if pending:                               # br = r(X_{stored}), the stored period's
             rad[:, :, k] = br.reshape(m, n)
             k += 1
             pending = False
