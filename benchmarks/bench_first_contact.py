@@ -9,14 +9,16 @@ beside the targets of issue 22, with the load average: ``python -c "import tumbl
 ``compare``, the warm quickstart ``tumblerstudy run`` (<= 0.7 s and no more than the plain
 numpy script of the same study, ``benchmarks/numpy_quickstart.py``, run beside it, as typed
 and with one OpenBLAS thread: the command line sets ``OPENBLAS_NUM_THREADS=1`` for itself
-unless the user did, which saves it ~0.07 s of numpy's import), and the
+unless the user did, which saves it ~0.07 s of numpy's import; and beside it the same run with
+the map from the numpy lanes rather than the shipped object code, ``TUMBLERSTUDY_NATIVE=0``:
+``tumblerstudy/native.py``), and the
 first quickstart on a cold Numba cache (an empty ``NUMBA_CACHE_DIR`` before each run: what
 the first run after ``pip install .`` meets, <= 5 s), beside the same run with the numpy lanes
 switched off (``TUMBLERSTUDY_NUMPY_LANES=0``: every kernel compiled, timed once; skip it with
 ``--no-compiled``), notebook 05's first study (``studies/figure_psecs_wns.toml``, poincare)
 on a cold cache, and the README's first lines of Python (``ts.iterate``, ``ts.orbit``,
-``ts.bulk_radius``: ``tumblerstudy/api_numpy.py``) on a cold cache, beside the same lines with
-every call compiled, on a warm cache and (unless ``--no-compiled``) a cold one; with those,
+``ts.bulk_radius``: ``tumblerstudy/api_numpy.py``) on a cold cache, beside the same lines on
+the numpy lanes and with every call compiled, on a warm cache and (unless ``--no-compiled``) a cold one; with those,
 once, the README's whole first Python block on a cold cache.
 """
 
@@ -96,6 +98,10 @@ def main(argv=None):
                  ("tumblerstudy compare a.nc a.nc", ts + ["compare", arc, arc], None, None),
                  ("tumblerstudy run quickstart.toml (warm)", ts + ["run", STUDY, "-o", out, "--quiet"],
                   rm, 0.7),
+                 # the map from numpy rather than the shipped object (tumblerstudy/native.py)
+                 ("  the same, numpy lanes (no object)",
+                  ["env", "TUMBLERSTUDY_NATIVE=0"] + ts + ["run", STUDY, "-o", out, "--quiet"],
+                  rm, None),
                  ("numpy script of the same study", [py, str(HERE / "numpy_quickstart.py")], None,
                   None),
                  # the same script with one OpenBLAS thread, as the command line runs itself
@@ -111,6 +117,8 @@ def main(argv=None):
                  # with every call compiled on a warm cache
                  ("README's first Python lines (cold)", cold_env + [py, "-c", first], cold,
                   None),
+                 ("  the same, numpy lanes (no object)",
+                  cold_env + ["TUMBLERSTUDY_NATIVE=0", py, "-c", first], cold, None),
                  ("  the same compiled, warm cache",
                   ["env", "TUMBLERSTUDY_NUMPY_LANES=0", py, "-c", first], None, None)]
         for _, args, pre, _ in cases:                       # warm everything once

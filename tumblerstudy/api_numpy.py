@@ -1,4 +1,5 @@
-"""``ts.iterate``, ``ts.orbit``, ``ts.bulk_radius``: a small call runs in numpy, compiling nothing.
+"""``ts.iterate``, ``ts.orbit``, ``ts.bulk_radius``: a small call runs uncompiled (numpy, or the
+shipped object code of the map), compiling nothing.
 
 The README's first lines of Python (``ts.iterate`` of one point for 100 periods, ``ts.orbit``
 of 500, ``ts.bulk_radius``) used to cost 9.4 s of CPU on a fresh install, almost all of it
@@ -9,8 +10,17 @@ compiled kernel's operations in its order, so its numbers bit for bit
 (``tests/test_api_numpy.py`` compares them with :mod:`tumblerstudy.model.api`, forward and
 inverse, at the seams of the closed form).  Which path ran is invisible in the result.
 
-Which path runs
----------------
+The map from the shipped object code
+-----------------------------------
+Where :mod:`tumblerstudy.native` loads (Linux x86-64, the objects built from the present
+source) ``closed_form_numpy.iterate`` runs the lanes from machine code compiled ahead of time
+from the kernels' own ``advance_rb``: the compiled kernel's speed (~0.06 us per point-period
+with AVX2, ~0.13 us on the x86-64 baseline) without importing Numba.  Such a call is charged
+to :data:`NATIVE_BUDGET_S`, unlimited: nothing is gained by moving to the Numba kernel (save
+``parallel``, which goes there anyway).  Elsewhere the numpy lanes run, on the budget below.
+
+Which path runs (numpy lanes)
+-----------------------------
 Numpy pays ~0.2 ms per period whatever the number of points (its per-call overhead) plus
 0.6-0.9 us per point-period (:func:`estimate` takes the upper end), against ~0.06 us per
 point-period compiled after a one-off ~0.6 s (importing Numba, loading its cached kernel) or

@@ -25,6 +25,10 @@ vectorised LLVM loop, so the results equal the kernel's bit for bit on every inp
 mirrored here; that test fails otherwise.
 
 Float64 and method ``exact`` only (no reciprocal form, no float32, half full: ``ys = 0``).
+
+:func:`iterate` (and the callers in ``scenes/escape_numpy.py``, ``scenes/poincare_numpy.py``)
+run the map from the shipped object code of the same closed form where
+:mod:`tumblerstudy.native` loads it: the same bits, ~10x fewer CPU seconds.
 """
 
 from __future__ import annotations

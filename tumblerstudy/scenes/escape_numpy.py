@@ -24,9 +24,13 @@ both seedings):
   dispersion fit of ``_dispersion_row`` (closed-form sums in its order) in place of
   ``lstsq``.
 
-Cost: ~0.5 us per tracer-period (numpy's per-call overhead on a few hundred lanes) against
-~0.06 us compiled, so beyond a few million tracer-periods the compiled kernel wins even
-with its compile; ``python benchmarks/bench_first_contact.py`` measures both.
+The map itself runs from the shipped object code where :mod:`tumblerstudy.native` loads (the
+kernels' ``advance_rb`` compiled ahead of time: every period's bulk radius at once, then the
+accumulator folds them in order), else in numpy.  Cost: with the object ~0.06-0.13 us per
+tracer-period for the map plus the accumulator's numpy calls (~20 us a period); in numpy
+~0.5 us per tracer-period (numpy's per-call overhead on a few hundred lanes) against ~0.06 us
+compiled, so beyond a few million tracer-periods the compiled kernel wins even with its
+compile; ``python benchmarks/bench_first_contact.py`` measures them.
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@ half-full study runs here instead (:func:`eligible`), as ``escape_rate`` does in
   the next period's ``r`` (the z rotation's streamline state of the stored point), the last
   stored period's its own bulk radius (the kernel's ``block_radius``).
 
+The map runs from the shipped object code where :mod:`tumblerstudy.native` loads (from one
+stored period to the next in two calls: the first period with its bulk radius, then the
+rest), else one numpy period at a time.
+
 The same bits as the compiled path (``tests/test_numpy_lanes.py``: every seeding, ``every``
 and ``first``, zero periods, parts of a split point, theta = 0).
 """
