@@ -52,7 +52,7 @@ def _best(f, repeat):
 
 def _fresh(target):
     os.environ[native.ENV_SWITCH] = target
-    native._state.update(tried=False, fn=None, target=None, why=None, engine=None)
+    native._state = dict(native.FRESH)
     return native.available()
 
 

@@ -23,7 +23,7 @@ except ImportError:  # pragma: no cover
 import tumblerstudy.api_numpy as _api_numpy  # noqa: E402
 
 _api_numpy.BUDGET_S = 0.0
-_api_numpy.NATIVE_BUDGET_S = 0.0
+_api_numpy.NATIVE = False
 
 import pytest  # noqa: E402
 
@@ -37,8 +37,7 @@ def fresh_native(monkeypatch, switch=None):
         monkeypatch.delenv(_native.ENV_SWITCH, raising=False)
     else:
         monkeypatch.setenv(_native.ENV_SWITCH, switch)
-    monkeypatch.setattr(_native, "_state", {"tried": False, "fn": None, "target": None,
-                                            "why": None, "engine": None})
+    monkeypatch.setattr(_native, "_state", dict(_native.FRESH))
 
 
 @pytest.fixture(params=["native", "numpy"])

@@ -43,9 +43,8 @@ def _bits(a):
 
 def _fresh(monkeypatch):
     monkeypatch.setattr(api_numpy, "BUDGET_S", 1.0)
-    monkeypatch.setattr(api_numpy, "NATIVE_BUDGET_S", math.inf)
-    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "spent_native": 0.0,
-                                              "compiled": False})
+    monkeypatch.setattr(api_numpy, "NATIVE", True)
+    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "compiled": False})
     monkeypatch.setattr(api_numpy, "_loaded", lambda name: False)
     monkeypatch.delenv(api_numpy.ENV_SWITCH, raising=False)
     return api_numpy
@@ -61,8 +60,7 @@ def budget(monkeypatch):
 
 @pytest.fixture
 def native_budget(monkeypatch):
-    """A fresh process's state where the shipped object runs the map (its default budget:
-    unlimited)."""
+    """A fresh process's state where the shipped object runs the map (no budget)."""
     fresh_native(monkeypatch)
     if not native.available():
         pytest.skip(f"no shipped object loads here: {native.status()['why']}")
@@ -134,9 +132,7 @@ def test_with_the_shipped_object_every_small_call_runs_it(native_budget, monkeyp
     assert api_numpy.estimate(2000, 1000) > api_numpy.BUDGET_S
     got = ts.iterate(big, p, 1000)
     orb = ts.orbit([x0], p, -50)
-    assert calls == [] and not native_budget._state["compiled"]
-    assert native_budget.spent() == 0.0 and native_budget._state["spent_native"] == \
-        pytest.approx(api_numpy.estimate_native(2000, 1000) + api_numpy.estimate_native(1, 50))
+    assert calls == [] and not native_budget._state["compiled"] and native_budget.spent() == 0.0
     np.testing.assert_array_equal(_bits(got[:1]), _bits(compiled.iterate([x0], p, 1000)))
     np.testing.assert_array_equal(_bits(orb), _bits(compiled.orbit([x0], p, -50)))
 

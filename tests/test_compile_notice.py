@@ -134,13 +134,12 @@ def test_iterate_and_orbit_say_it_when_they_go_to_the_kernels(fn, tmp_path, monk
     p = ts.Protocol(0.15, 0.165, math.pi, math.pi)
     getattr(ts, fn)([[-0.25, -0.5, -0.1]], p, 3)              # budget 0 (conftest): compiled
     getattr(ts, fn)([[-0.25, -0.5, -0.1]], p, 3)
-    assert api_numpy.BUDGET_S == 0.0 and api_numpy.NATIVE_BUDGET_S == 0.0
+    assert api_numpy.BUDGET_S == 0.0 and api_numpy.NATIVE is False
     assert capsys.readouterr().err.count(f"compiling Numba kernels for ts.{fn}") == 1
     # the numpy path says nothing: it compiles nothing
     monkeypatch.setattr(api_numpy, "BUDGET_S", 1.0)
-    monkeypatch.setattr(api_numpy, "NATIVE_BUDGET_S", math.inf)
-    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "spent_native": 0.0,
-                                              "compiled": False})
+    monkeypatch.setattr(api_numpy, "NATIVE", True)
+    monkeypatch.setattr(api_numpy, "_state", {"spent": 0.0, "compiled": False})
     monkeypatch.setattr(api_numpy, "_loaded", lambda name: False)
     monkeypatch.setattr(compile_cache, "_said", set())
     getattr(ts, fn)([[-0.25, -0.5, -0.1]], p, 3)

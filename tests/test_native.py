@@ -101,25 +101,24 @@ def _check_target_against_the_kernels():
     pts, _ = compiled.as_points(np.vstack([_ball(np.random.default_rng(21), 800), _seams()]))
     for prot in [(0.15, 0.165, math.pi, math.pi), (0.1, 0.3, 0.0, 2.0),
                  (0.2, 0.2, 2 * math.pi, 0.2 * math.pi), (0.3, 0.12, 7.5, 0.0)]:
-        for n in (1, 60, -60):
+        ez, ex, tz, tx = prot
+        for n in (1, 60):
             x, y, z = (np.ascontiguousarray(pts[:, c]) for c in range(3))
-            ez, ex, tz, tx = prot
-            if n > 0:
-                path = np.empty((n, 3, len(x)))
-                br = np.empty((n, len(x)))
-                assert native.advance(x, y, z, ez, ex, tz, tx, n, br=br, path=path)
-                ref = compiled.orbit(pts, prot, n)
-                np.testing.assert_array_equal(_bits(path.transpose(2, 0, 1)), _bits(ref[:, 1:]))
-                # br: the z rotation's bulk radius of the point before each period (the
+            path = np.empty((n, 3, len(x)))
+            br = np.empty((n, len(x)))
+            assert native.advance(x, y, z, ez, ex, tz, tx, n, br=br, path=path)
+            ref = compiled.orbit(pts, prot, n)
+            np.testing.assert_array_equal(_bits(path.transpose(2, 0, 1)), _bits(ref[:, 1:]))
+            np.testing.assert_array_equal(_bits(np.column_stack([x, y, z])), _bits(ref[:, -1]))
+            if n == 1:
+                # br: the z rotation's bulk radius of the point before the period (the
                 # kernels' closed_form.bulk_radius_bf, the driver's block radius)
-                if n == 1:
-                    rb = [bulk_radius_bf(a, y_, b, ez) for a, y_, b in ref[:, 0]]
-                    np.testing.assert_array_equal(_bits(br[0]), _bits(rb), err_msg=str(prot))
-            else:
-                assert native.advance(x, y, z, ex, ez, -tx, -tz, -n, inverse=True)
-                ref = compiled.orbit(pts, prot, n)[:, -1]
-            np.testing.assert_array_equal(_bits(np.column_stack([x, y, z])),
-                                          _bits(ref[:, -1] if ref.ndim == 3 else ref))
+                rb = [bulk_radius_bf(a, y_, b, ez) for a, y_, b in ref[:, 0]]
+                np.testing.assert_array_equal(_bits(br[0]), _bits(rb), err_msg=str(prot))
+        x, y, z = (np.ascontiguousarray(pts[:, c]) for c in range(3))
+        assert native.advance(x, y, z, ex, ez, -tx, -tz, 60, inverse=True)
+        np.testing.assert_array_equal(_bits(np.column_stack([x, y, z])),
+                                      _bits(compiled.iterate(pts, prot, -60)))
     for case in (0, 1, 4):
         P, nt, periods, seeding, window, band, lags, tol = CASES[case]
         got = escape_numpy.chunk_statistics(P, nt, periods, seeding, min(window, periods), band,

@@ -15,9 +15,9 @@ The map from the shipped object code
 Where :mod:`tumblerstudy.native` loads (Linux x86-64, the objects built from the present
 source) ``closed_form_numpy.iterate`` runs the lanes from machine code compiled ahead of time
 from the kernels' own ``advance_rb``: the compiled kernel's speed (~0.06 us per point-period
-with AVX2, ~0.13 us on the x86-64 baseline) without importing Numba.  Such a call is charged
-to :data:`NATIVE_BUDGET_S`, unlimited: nothing is gained by moving to the Numba kernel (save
-``parallel``, which goes there anyway).  Elsewhere the numpy lanes run, on the budget below.
+with AVX2, ~0.13 us on the x86-64 baseline) without importing Numba.  Such calls have no
+budget (:data:`NATIVE`): nothing is gained by moving to the Numba kernel (save ``parallel``,
+which goes there anyway).  Elsewhere the numpy lanes run, on the budget below.
 
 Which path runs (numpy lanes)
 -----------------------------
@@ -45,7 +45,6 @@ first lines both ways.
 
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -67,31 +66,19 @@ PER_POINT_PERIOD_S = 9.0e-7
 #: :func:`bulk_radius`'s: seconds per call and per point
 PER_CALL_S = 1.0e-4
 PER_POINT_S = 1.0e-7
-#: CPU seconds one process may spend on calls that run the shipped object code
-#: (:mod:`tumblerstudy.native`): unlimited, as it is the compiled kernel's code at the compiled
-#: kernel's speed (``conftest.py`` sets 0 so that the facade's tests test the Numba path)
-NATIVE_BUDGET_S = math.inf
-#: :func:`estimate_native`'s model: seconds per call, per period and per point-period
-#: (``benchmarks/bench_first_contact.py``'s API rows; the x86-64 baseline object's 0.13 us per
-#: point-period, the AVX2 one's 0.06)
-NATIVE_PER_CALL_S = 3.0e-5
-NATIVE_PER_PERIOD_S = 5.0e-7
-NATIVE_PER_POINT_PERIOD_S = 1.5e-7
+#: whether a call runs on the shipped object code (:mod:`tumblerstudy.native`) where it
+#: loads, with no budget: it is the compiled kernel's code at the compiled kernel's speed
+#: (``conftest.py`` sets ``False`` so that the facade's tests test the Numba path)
+NATIVE = True
 #: the switch of every numpy-lanes path (``"0"``: everything compiled)
 ENV_SWITCH = cfn.ENV_SWITCH
 
-_state = {"spent": 0.0, "spent_native": 0.0, "compiled": False}
+_state = {"spent": 0.0, "compiled": False}
 
 
 def estimate(n_points: int, n_periods: int) -> float:
     """Estimated CPU seconds of ``n_periods`` periods of ``n_points`` points in numpy."""
     return abs(int(n_periods)) * (PER_PERIOD_S + PER_POINT_PERIOD_S * int(n_points))
-
-
-def estimate_native(n_points: int, n_periods: int) -> float:
-    """Estimated CPU seconds of the same call on the shipped object (:mod:`tumblerstudy.native`)."""
-    return NATIVE_PER_CALL_S + abs(int(n_periods)) * (
-        NATIVE_PER_PERIOD_S + NATIVE_PER_POINT_PERIOD_S * int(n_points))
 
 
 def spent() -> float:
@@ -108,15 +95,13 @@ def _eligible(method, device, parallel, settings, name) -> bool:
             and not _loaded(name))
 
 
-def _spend(cost, on_native=False) -> bool:
-    """Charge ``cost`` CPU seconds to the process's budget (:data:`BUDGET_S`, or with
-    ``on_native`` :data:`NATIVE_BUDGET_S`) if it fits; else the compiled kernel takes this call
-    and every later one (it is loaded now: a call costs it little)."""
-    key, limit = ("spent_native", NATIVE_BUDGET_S) if on_native else ("spent", BUDGET_S)
-    if _state[key] + cost > limit:
+def _spend(cost) -> bool:
+    """Charge ``cost`` CPU seconds to the process's budget if it fits; else the compiled
+    kernel takes this call and every later one (it is loaded now: a call costs it little)."""
+    if _state["spent"] + cost > BUDGET_S:
         _state["compiled"] = True
         return False
-    _state[key] += cost
+    _state["spent"] += cost
     return True
 
 
@@ -196,9 +181,7 @@ def _uncompiled(name, points, protocol, n_periods, parallel, method, device, set
     R = p.record
     if float(R[0, FILL]) != FILL_HALF:
         return None
-    on_native = native.available()
-    cost = (estimate_native if on_native else estimate)(pts.shape[0], n)
-    if not _spend(cost, on_native):
+    if not (NATIVE and native.available()) and not _spend(estimate(pts.shape[0], n)):
         return None
     out = lanes(pts, R, n, path=name == "orbit")
     return out[0] if single else out

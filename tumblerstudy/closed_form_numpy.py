@@ -445,7 +445,7 @@ def iterate(seeds, ez, ex, tz, tx, n_periods, path=False):
         if not path:
             return np.column_stack([x, y, z])
         out = np.empty((x.shape[0], abs(n) + 1, 3))
-        out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = seeds[:, 0], seeds[:, 1], seeds[:, 2]
+        out[:, 0] = seeds
         out[:, 1:] = steps.transpose(2, 0, 1)
         return out
     if forward:

@@ -7,7 +7,7 @@ tracer-period, about ten times the compiled kernel.  This module runs the same l
 machine code compiled ahead of time from the Numba source (:mod:`.model.native_lanes`:
 ``numba.cfunc`` of the very ``advance_rb`` the kernels inline) and shipped in
 ``tumblerstudy/native_objects``: llvmlite (installed with Numba) loads the object into memory
-(~0.05 s of CPU: no Numba import, no compile) and ctypes calls it.
+(~0.08 s of CPU: no Numba import, no compile) and ctypes calls it.
 
 The same bits
 -------------
@@ -46,14 +46,20 @@ MANIFEST_NAME = "manifest.json"
 #: the files (relative to the package) whose text the objects are compiled from
 SOURCES = ("model/native_lanes.py", "model/closed_form.py", "model/geometry.py",
            "model/fastmath.py", "model/fastmath32.py", "model/precision.py")
-INVERSE, RECORD_BR, RECORD_PATH = 1, 2, 4      # model.native_lanes' flags
+#: the flags of the compiled function (model.native_lanes)
+INVERSE, RECORD_BR, RECORD_PATH = 1, 2, 4
+#: the object format this loader reads: bump when the signature or the flags change
+FORMAT = 1
 #: the C library functions an object may call (the x86-64 baseline has no rounding
 #: instruction: ``floor`` is a call there), each exactly specified (the same result from any
 #: C library), resolved from the process at load
 ALLOWED_UNDEFINED = ("floor",)
 
 _lock = threading.Lock()
-_state: dict = {"tried": False, "fn": None, "target": None, "why": None, "engine": None}
+#: the state before the first load attempt (a copy is the process's :data:`_state`; tests and
+#: benchmarks put a fresh copy in place to load again under another ``ENV_SWITCH``)
+FRESH = {"tried": False, "fn": None, "target": None, "why": None, "engine": None}
+_state: dict = dict(FRESH)
 
 
 def source_digest(root: Path = HERE) -> str:
@@ -121,8 +127,8 @@ def _load():
                                                                                     "amd64"):
         return None, None, f"objects are for Linux x86-64, not {sys.platform} {platform.machine()}"
     manifest = json.loads((OBJECTS / MANIFEST_NAME).read_text())
-    if manifest.get("format") != 1:
-        return None, None, f"object format {manifest.get('format')}, this loader reads 1"
+    if manifest.get("format") != FORMAT:
+        return None, None, f"object format {manifest.get('format')}, this loader reads {FORMAT}"
     if manifest["source_sha256"] != source_digest():
         return None, None, ("objects compiled from other source (rebuild: python -m "
                             "tumblerstudy.model.native_lanes)")

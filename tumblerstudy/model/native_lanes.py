@@ -53,11 +53,10 @@ from pathlib import Path
 import numba
 from numba import types
 
+from .. import native
+from ..native import INVERSE, RECORD_BR, RECORD_PATH
 from .closed_form import advance_rb
 
-INVERSE, RECORD_BR, RECORD_PATH = 1, 2, 4
-#: object format: bump when the signature or the flags change
-FORMAT = 1
 #: ``{target: LLVM features it needs from the host}``, best first: LLVM's x86-64 levels
 #: (``x86-64-v3``: AVX2 and its companions; ``x86-64``: SSE2, every x86-64 CPU)
 TARGETS = {
@@ -71,24 +70,16 @@ SIGNATURE = types.void(_F64P, _F64P, _F64P, _F64P, _F64P, _F64P, types.int64, ty
 
 
 @numba.njit(error_model="numpy", inline="always")
-def _forward(xp, yp, zp, pp, n, j):
-    """Lane ``j``: about z, then x; returns the bulk radius before."""
-    x1, y1, r = advance_rb(xp[j], yp[j], zp[j], pp[j], pp[2 * n + j])      # a = x, b = z
-    z1, y2, _ = advance_rb(zp[j], y1, x1, pp[n + j], pp[3 * n + j])        # a = z, b = x
-    xp[j] = x1
+def _period(ap, yp, bp, pp, n, j):
+    """Lane ``j``: the first rotation about the axis ``b`` (``a, y`` in its section), then
+    the second about the axis ``a``; returns the bulk radius before.  With ``(a, b) = (x, z)``
+    that is about z then x (the forward map), with ``(z, x)`` about x then z (the inverse)."""
+    a1, y1, r = advance_rb(ap[j], yp[j], bp[j], pp[j], pp[2 * n + j])
+    b1, y2, _ = advance_rb(bp[j], y1, a1, pp[n + j], pp[3 * n + j])
+    ap[j] = a1
     yp[j] = y2
-    zp[j] = z1
+    bp[j] = b1
     return r
-
-
-@numba.njit(error_model="numpy", inline="always")
-def _inverse(xp, yp, zp, pp, n, j):
-    """Lane ``j``: about x, then z."""
-    z1, y1, _ = advance_rb(zp[j], yp[j], xp[j], pp[j], pp[2 * n + j])
-    x1, y2, _ = advance_rb(xp[j], y1, z1, pp[n + j], pp[3 * n + j])
-    xp[j] = x1
-    yp[j] = y2
-    zp[j] = z1
 
 
 @numba.njit(error_model="numpy", inline="always")
@@ -110,13 +101,13 @@ def lanes(xp, yp, zp, pp, brp, pathp, n, periods, flags):
         q = 3 * k * n
         if inverse:
             for j in range(n):
-                _inverse(xp, yp, zp, pp, n, j)
+                _period(zp, yp, xp, pp, n, j)
         elif rec_br:
             for j in range(n):
-                brp[o + j] = _forward(xp, yp, zp, pp, n, j)
+                brp[o + j] = _period(xp, yp, zp, pp, n, j)
         else:
             for j in range(n):
-                _forward(xp, yp, zp, pp, n, j)
+                _period(xp, yp, zp, pp, n, j)
         if rec_path:
             for j in range(n):
                 _store(xp, yp, zp, pathp, q, n, j)
@@ -125,12 +116,10 @@ def lanes(xp, yp, zp, pp, brp, pathp, n, periods, flags):
 def compile_object():
     """``(object bytes, symbol, undefined symbols)`` of :func:`lanes` for the CPU that Numba is
     configured for in this process."""
-    from ..native import undefined_symbols
-
     cf = numba.cfunc(SIGNATURE, nopython=True, error_model="numpy", nogil=True)(lanes)
     lib = cf._library
     obj = lib._codegen._tm.emit_object(lib._final_module)
-    return obj, cf.native_name, undefined_symbols(obj)
+    return obj, cf.native_name, native.undefined_symbols(obj)
 
 
 def _emit(path):
@@ -140,15 +129,12 @@ def _emit(path):
     obj, symbol, undefined = compile_object()
     Path(path).write_bytes(obj)
     Path(path + ".json").write_text(json.dumps({
-        "symbol": symbol, "undefined": undefined,
-        "cpu": os.environ.get("NUMBA_CPU_NAME"), "numba": numba.__version__,
+        "symbol": symbol, "undefined": undefined, "numba": numba.__version__,
         "llvmlite": llvmlite.__version__}))
 
 
 def build(out_dir: Path) -> dict:
     """Compile every target into ``out_dir`` (a process each): the manifest, also written there."""
-    from .. import native
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     entries = {}
@@ -157,7 +143,7 @@ def build(out_dir: Path) -> dict:
         for target, needs in TARGETS.items():
             name = f"exact_lanes-{target}.o"
             env = dict(os.environ, NUMBA_CPU_NAME=target, NUMBA_CPU_FEATURES="",
-                       NUMBA_CACHE_DIR=os.path.join(cache, target), PYTHONHASHSEED="0")
+                       NUMBA_CACHE_DIR=os.path.join(cache, target))
             code = ("import sys; from tumblerstudy.model.native_lanes import _emit; "
                     "_emit(sys.argv[1])")
             subprocess.run([sys.executable, "-c", code, str(out_dir / name)], env=env, check=True)
@@ -172,7 +158,7 @@ def build(out_dir: Path) -> dict:
                                "undefined": facts["undefined"], "needs": list(needs)}
     import llvmlite.binding as llvm
 
-    manifest = {"format": FORMAT, "triple": llvm.get_process_triple(),
+    manifest = {"format": native.FORMAT, "triple": llvm.get_process_triple(),
                 "numba": facts["numba"], "llvmlite": facts["llvmlite"],
                 "sources": list(native.SOURCES), "source_sha256": native.source_digest(),
                 "targets": entries}
@@ -182,8 +168,6 @@ def build(out_dir: Path) -> dict:
 
 def main(argv=None) -> int:
     import argparse
-
-    from .. import native
 
     ap = argparse.ArgumentParser(description="Build the exact map's shipped lane objects "
                                              "(tumblerstudy/native_objects).")
